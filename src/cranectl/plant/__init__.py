@@ -1,0 +1,19 @@
+"""The crane: parameters and presets, the symbolic 5-DOF model, angle conversions."""
+
+from ._convert import (
+    from_manual_angles,
+    from_manual_force,
+    from_manual_state,
+    to_manual_angles,
+    to_manual_force,
+    to_manual_state,
+)
+from ._kernels import COMPILED
+from ._params import CHAPTER, INTECO, PRESETS, CraneParams, Friction, Limits, preset
+from .model import CraneModel
+
+__all__ = [
+    "CHAPTER", "COMPILED", "INTECO", "PRESETS", "CraneModel", "CraneParams", "Friction",
+    "Limits", "from_manual_angles", "from_manual_force", "from_manual_state", "preset",
+    "to_manual_angles", "to_manual_force", "to_manual_state",
+]

@@ -1,0 +1,172 @@
+"""Physical parameters of the crane, as frozen dataclasses, and the named presets.
+
+Force sign convention (written down once): the control vector acting on the plant is
+``u = [F_x, F_y, F_R]`` and enters the model (eq. 4.1) as the generalised force
+``tau = [F_x, F_y, 0, 0, F_R]``. ``F_R`` is the force *along increasing R*: positive
+pays the line out, so holding a payload of mass ``M_c`` needs ``F_R = -M_c g``.
+The InTeCo manual takes its force positive when the line winds up; its
+``F_R`` is minus ours (see :func:`cranectl.plant.to_manual_force`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+
+def _check_positive(obj, names):
+    for n in names:
+        v = getattr(obj, n)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{type(obj).__name__}.{n} must be a finite positive number, got {v!r}")
+
+
+def _check_nonneg(obj, names):
+    for n in names:
+        v = getattr(obj, n)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"{type(obj).__name__}.{n} must be a finite number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Coulomb plus viscous friction per actuated axis: ``T = f_c sign(v) + f_v v``.
+
+    The sign function is smoothed as ``tanh(v / v_eps)``: a stated width, so that the
+    dynamics stay Lipschitz and a fixed-step integration converges as the step shrinks
+    (see the step-convergence test). Below ``v_eps`` the axis behaves as if stuck
+    behind a steep viscous slope ``f_c / v_eps``.
+    """
+
+    fc_x: float = 5.0  # N, rail
+    fv_x: float = 100.0  # N s/m, rail
+    fc_y: float = 7.5  # N, cart
+    fv_y: float = 82.0  # N s/m, cart
+    fc_R: float = 10.0  # N, lift-line
+    fv_R: float = 75.0  # N s/m, lift-line
+    v_eps: float = 0.01  # m/s, width of the smoothed sign
+
+    def __post_init__(self):
+        _check_nonneg(self, ("fc_x", "fv_x", "fc_y", "fv_y", "fc_R", "fv_R"))
+        _check_positive(self, ("v_eps",))
+
+    @classmethod
+    def off(cls) -> "Friction":
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    @property
+    def coulomb(self) -> np.ndarray:
+        """Coulomb levels of (x_w, y_w, R) [N]."""
+        return np.array([self.fc_x, self.fc_y, self.fc_R])
+
+    @property
+    def viscous(self) -> np.ndarray:
+        """Viscous coefficients of (x_w, y_w, R) [N s/m]."""
+        return np.array([self.fv_x, self.fv_y, self.fv_R])
+
+    @property
+    def is_off(self) -> bool:
+        return not (self.coulomb.any() or self.viscous.any())
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Travel and actuator limits. A state outside ``[lo - margin, hi + margin]`` ends a
+    simulation as diverged; forces are saturated at ``u_max`` (and the time at
+    saturation is logged, never hidden)."""
+
+    x: tuple[float, float] = (-0.75, 0.75)  # m, rail travel
+    y: tuple[float, float] = (-0.75, 0.75)  # m, cart travel
+    R: tuple[float, float] = (0.05, 1.5)  # m, lift-line length
+    u_max: tuple[float, float, float] = (40.0, 40.0, 40.0)  # N, |F_x|, |F_y|, |F_R|
+    angle_max: float = 1.2  # rad, |alpha|, |beta| beyond which the run is diverged
+    margin: float = 0.5  # m, slack beyond travel before a run counts as diverged
+
+    def __post_init__(self):
+        for n in ("x", "y", "R"):
+            lo, hi = getattr(self, n)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"Limits.{n} must be a finite range lo < hi, got {(lo, hi)!r}")
+        if self.R[0] <= 0:
+            raise ValueError(f"Limits.R lower end must be > 0, got {self.R[0]!r}")
+        if len(self.u_max) != 3 or not all(math.isfinite(v) and v > 0 for v in self.u_max):
+            raise ValueError(f"Limits.u_max must be three finite positive forces, got {self.u_max!r}")
+        _check_positive(self, ("angle_max",))
+        _check_nonneg(self, ("margin",))
+
+
+@dataclass(frozen=True)
+class CraneParams:
+    """Masses (manual's names; the chapter calls them M_r, M_c, M_m), gravity, friction
+    and limits of a 3D overhead crane."""
+
+    M_s: float = 6.5  # kg, rail (bridge), moves along X
+    M_w: float = 0.8  # kg, cart, moves along X and Y
+    M_c: float = 1.3  # kg, payload (point mass on a massless rigid line)
+    g: float = 9.81  # m/s^2
+    friction: Friction = field(default_factory=Friction)
+    limits: Limits = field(default_factory=Limits)
+    name: str = "custom"
+
+    def __post_init__(self):
+        _check_positive(self, ("M_s", "M_w", "M_c", "g"))
+        if not isinstance(self.friction, Friction):
+            raise ValueError(f"CraneParams.friction must be a Friction, got {self.friction!r}")
+        if not isinstance(self.limits, Limits):
+            raise ValueError(f"CraneParams.limits must be a Limits, got {self.limits!r}")
+
+    def without_friction(self) -> "CraneParams":
+        return replace(self, friction=Friction.off())
+
+    def replace(self, **changes) -> "CraneParams":
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, (Friction, Limits)):
+                out[f.name] = {g.name: getattr(v, g.name) for g in fields(v)}
+            else:
+                out[f.name] = v
+        return out
+
+    @property
+    def vector(self) -> np.ndarray:
+        """``[M_s, M_w, M_c, g]``, the layout the generated model code takes."""
+        return np.array([self.M_s, self.M_w, self.M_c, self.g], dtype=float)
+
+    @property
+    def friction_vector(self) -> np.ndarray:
+        """``[fc_x, fc_y, fc_R, fv_x, fv_y, fv_R, v_eps]``."""
+        f = self.friction
+        return np.array([f.fc_x, f.fc_y, f.fc_R, f.fv_x, f.fv_y, f.fv_R, f.v_eps], dtype=float)
+
+
+#: The chapter's rig (section 4.6): rail 6.5 kg, cart 0.8 kg, payload 1.3 kg, rail 1.5 m.
+#: Force limits are not given there; 40 N per axis is our stated assumption.
+CHAPTER = CraneParams(name="chapter")
+
+#: The InTeCo manual's rig, with its travel (X 0.72 m, Y 0.88 m, line 0.62 m) and the
+#: drive force at full PWM inferred as about 34 N per axis. Travel is stated about the
+#: centre of the workspace (the rig's encoders count from one end: shift at the boundary).
+INTECO = CraneParams(
+    M_s=2.2,
+    M_w=1.155,
+    M_c=1.0,
+    limits=Limits(x=(-0.36, 0.36), y=(-0.44, 0.44), R=(0.05, 0.67), u_max=(34.0, 34.0, 34.0),
+                  margin=0.1),
+    name="inteco",
+)
+
+PRESETS: dict[str, CraneParams] = {"chapter": CHAPTER, "inteco": INTECO}
+
+
+def preset(name: str) -> CraneParams:
+    """Return the named parameter preset (``chapter`` or ``inteco``)."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}") from None

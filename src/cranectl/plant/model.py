@@ -1,0 +1,86 @@
+"""The 5-DOF overhead-crane model, eq. (4.1):
+
+    M(q) q_ddot + C(q, q_dot) q_dot + G(q) + F(q_dot) = tau,   tau = [F_x, F_y, 0, 0, F_R]
+
+M, C (Christoffel form) and G come from the symbolic Lagrangian derivation in
+``tools/derive_model.py`` (generated code in ``_generated.py``); F is the rig's
+Coulomb-plus-viscous friction on the three actuated axes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._layout import NX
+from ._kernels import KERNELS
+from ._params import CraneParams, preset
+
+
+def _u3(tau) -> np.ndarray:
+    tau = np.asarray(tau, dtype=float)
+    if tau.shape == (3,):
+        return tau
+    if tau.shape == (5,):
+        if tau[2] != 0 or tau[3] != 0:
+            raise ValueError(f"the swing angles are not actuated: tau[2:4] must be 0, got {tau[2:4]!r}")
+        return tau[[0, 1, 4]]
+    raise ValueError(f"forces must have shape (3,) [F_x, F_y, F_R] or (5,), got {tau.shape}")
+
+
+class CraneModel:
+    """The crane's dynamics for one parameter set. All methods are pure functions of
+    their arguments; the object only holds the parameters and their array forms."""
+
+    def __init__(self, params: CraneParams | str = "chapter", kernels=None):
+        self.params = preset(params) if isinstance(params, str) else params
+        self._p = self.params.vector
+        self._fr = self.params.friction_vector
+        self._k = kernels if kernels is not None else KERNELS
+
+    def mass_matrix(self, q) -> np.ndarray:
+        return self._k.mass_matrix_into(np.asarray(q, float), self._p, np.empty((5, 5)))
+
+    def coriolis_matrix(self, q, qd) -> np.ndarray:
+        return self._k.coriolis_matrix_into(
+            np.asarray(q, float), np.asarray(qd, float), self._p, np.empty((5, 5))
+        )
+
+    def gravity(self, q) -> np.ndarray:
+        return self._k.gravity_into(np.asarray(q, float), self._p, np.empty(5))
+
+    def friction(self, qd) -> np.ndarray:
+        """Friction forces F(q_dot) (5-vector, zero on the angles) [N]."""
+        return self._k.friction_into(np.asarray(qd, float), self._fr, np.empty(5))
+
+    def energy(self, x) -> tuple[float, float]:
+        """(kinetic, potential) energy [J] of state x; potential is zero at the
+        suspension point's height."""
+        x = np.asarray(x, float)
+        e = self._k.energy_into(x[:5], x[5:], self._p, np.empty(2))
+        return float(e[0]), float(e[1])
+
+    def total_energy(self, x) -> float:
+        return sum(self.energy(x))
+
+    def payload(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """Payload position and velocity in the world frame [m, m/s] (Z up)."""
+        x = np.asarray(x, float)
+        o = self._k.payload_into(x[:5], x[5:], np.empty(6))
+        return o[:3].copy(), o[3:].copy()
+
+    def derivative(self, t: float, x, tau) -> np.ndarray:
+        """State derivative f(t, x, tau); tau is [F_x, F_y, F_R] or the 5-vector."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (NX,):
+            raise ValueError(f"state must have shape ({NX},), got {x.shape}")
+        return self._k.deriv_into(x, _u3(tau), self._p, self._fr, np.empty(NX))
+
+    __call__ = derivative
+
+    def step(self, x, u, h: float, n: int = 1) -> np.ndarray:
+        """Advance by n fixed RK4 steps of size h with u = [F_x, F_y, F_R] held."""
+        return self._k.rk4_hold(np.asarray(x, float), _u3(u), self._p, self._fr, float(h), int(n))
+
+    def hanging_force(self) -> np.ndarray:
+        """Forces that hold the payload at rest: [0, 0, -M_c g]."""
+        return np.array([0.0, 0.0, -self.params.M_c * self.params.g])
