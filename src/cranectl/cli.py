@@ -1,0 +1,195 @@
+"""The command line: argument parsing only; the work is done by the modules it calls.
+
+    cranectl simulate [--preset chapter] [--controller NAME] [--trajectory circle] ...
+    cranectl chapter  [--out DIR] [--quick]
+
+A user's mistake (bad value, unknown name, unwritable folder) ends with a one-line
+message naming the bad value and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+
+class UserError(Exception):
+    """A mistake in what the user asked for."""
+
+
+def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
+    if len(vals) == 1:
+        vals = vals * n
+    if len(vals) != n:
+        raise UserError(f"{what} must be {n} comma-separated numbers, got {text!r}")
+    for v in vals:
+        if not math.isfinite(v):
+            raise UserError(f"{what} must be finite, got {text!r}")
+    return vals
+
+
+def _param_overrides(params, items):
+    changes = {}
+    fields = {"M_s", "M_w", "M_c", "g"}
+    for it in items or []:
+        name, sep, val = it.partition("=")
+        if not sep or name not in fields:
+            raise UserError(f"--param takes NAME=VALUE with NAME one of {sorted(fields)}, got {it!r}")
+        try:
+            changes[name] = float(val)
+        except ValueError:
+            raise UserError(f"--param {name} must be a number, got {val!r}") from None
+    return replace(params, **changes) if changes else params
+
+
+def prepare_out_dir(path: Path, overwrite: bool = True) -> Path:
+    """Create the output folder and check that it can be written."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise UserError(f"output folder {str(path)!r} is not writable: {e.strerror or e}") from None
+    return path
+
+
+def _progress_bar(total_label: str, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(total=1000, desc=total_label, leave=False, file=sys.stderr,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
+
+    def update(frac):
+        bar.n = int(frac * 1000)
+        bar.refresh()
+        if frac >= 1.0:
+            bar.close()
+
+    return update
+
+
+def cmd_simulate(a) -> int:
+    from .control import registry
+    from .metrics import summary
+    from .plant import CraneModel, preset
+    from .reference import TRAJECTORIES
+    from .sim import check_steps, simulate
+
+    try:
+        params = preset(a.preset)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    params = _param_overrides(params, a.param)
+    if a.trajectory not in TRAJECTORIES:
+        raise UserError(f"unknown trajectory {a.trajectory!r}; choose one of {', '.join(TRAJECTORIES)}")
+    if not (math.isfinite(a.R_d) and a.R_d > 0):
+        raise UserError(f"--R-d (line length) must be > 0, got {a.R_d!r}")
+    check_steps(a.ts, a.h)
+    gains = dict(kp=_floats(a.kp, 3, "--kp"), kd=_floats(a.kd, 3, "--kd"),
+                 ki=_floats(a.ki, 3, "--ki"))
+    ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed, **gains)
+    ref = TRAJECTORIES[a.trajectory](a.R_d)
+    out = prepare_out_dir(Path(a.out))
+    res = simulate(CraneModel(params), ctrl, ref, a.duration, ts=a.ts, h=a.h,
+                   progress=_progress_bar("simulate", not a.quiet),
+                   meta={"trajectory": a.trajectory, "R_d": a.R_d, "seed": a.seed})
+    res.save(out / "run.npz")
+    res.save(out / "run.csv")
+    res.plot(out / "run.png")
+    s = summary(res)
+    from .sim.result import atomic_write
+
+    atomic_write(out / "summary.json", lambda fh: json.dump(
+        {"status": res.status, **s, "wall_time_s": res.meta["wall_time_s"]}, fh, indent=2))
+    print(f"{res.meta['controller']} on {params.name}, {a.trajectory}, "
+          f"{res.time[-1]:.2f} s simulated in {res.meta['wall_time_s']:.2f} s: {res.status}")
+    print("RMS tracking error [mm]: " + ", ".join(
+        f"{ax} {1e3 * s[f'rms_e_{ax}']:.2f}" for ax in ("x_w", "y_w", "R")))
+    print(f"peak swing [deg]: alpha {s['peak_alpha_deg']:.3f}, beta {s['peak_beta_deg']:.3f}")
+    print(f"wrote {out}/run.npz, run.csv, run.png, summary.json")
+    return 0 if res.ok else 1
+
+
+def cmd_chapter(a) -> int:
+    from .experiments import chapter
+
+    return chapter.run_cli(a, UserError, prepare_out_dir, _progress_bar)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .control import registry
+    from .plant import PRESETS
+    from .reference import TRAJECTORIES
+
+    ctrl_help = "; ".join(f"{n}: {d}" for n, (_, d) in registry.BUILDERS.items())
+    p = argparse.ArgumentParser(
+        prog="cranectl",
+        description="Adaptive anti-swing control of 3D overhead cranes.",
+        epilog=f"presets: {', '.join(PRESETS)}.  controllers: {', '.join(registry.names())}.",
+    )
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    s = sub.add_parser("simulate", help="one closed-loop simulation with a plot and a log",
+                       description=f"Closed-loop simulation. Controllers: {ctrl_help}.")
+    s.add_argument("--preset", default="chapter", help=f"crane parameters: {', '.join(PRESETS)}")
+    s.add_argument("--controller", default="pid+antiswing",
+                   help=f"one of: {', '.join(registry.names())} (default %(default)s)")
+    s.add_argument("--trajectory", default="circle", help=f"one of: {', '.join(TRAJECTORIES)}")
+    s.add_argument("--duration", type=float, default=60.0, help="seconds (default %(default)s)")
+    s.add_argument("--ts", type=float, default=0.01, help="controller sample time [s]")
+    s.add_argument("--h", type=float, default=1e-3, help="integration step [s], divides ts")
+    s.add_argument("--R-d", dest="R_d", type=float, default=0.8, help="line length [m]")
+    s.add_argument("--kp", default="5,5,1", help="K_p on x_w,y_w,R [N/m]")
+    s.add_argument("--kd", default="80,80,10", help="K_d on x_w,y_w,R [N s/m]")
+    s.add_argument("--ki", default="0.25,0.25,0.1", help="K_i on x_w,y_w,R [N/(m s)] (PID)")
+    s.add_argument("--param", action="append", metavar="NAME=VALUE",
+                   help="override a crane parameter: M_s, M_w, M_c [kg], g [m/s^2]")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", default="cranectl-out/simulate", help="output folder")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_simulate)
+
+    c = sub.add_parser("chapter", help="reproduce the chapter's experiment and judge its claims")
+    c.add_argument("--out", default="cranectl-out/chapter", help="output folder")
+    c.add_argument("--quick", action="store_true", help="short smoke run")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing report")
+    c.add_argument("--preset", default="chapter", help=f"crane parameters: {', '.join(PRESETS)}")
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    c.add_argument("--quiet", action="store_true", help="no progress bar")
+    c.set_defaults(func=cmd_chapter)
+    return p
+
+
+def main(argv=None) -> int:
+    p = build_parser()
+    a = p.parse_args(argv)
+    if not getattr(a, "func", None):
+        p.print_help()
+        return 2
+    try:
+        return a.func(a)
+    except (UserError, ValueError) as e:
+        print(f"cranectl: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cranectl: interrupted; nothing half-written was left behind", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

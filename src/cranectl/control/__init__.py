@@ -1,0 +1,12 @@
+"""Controllers: the protocol, PD/PID, anti-swing PID (4.9), the composition (4.7),
+PD with FCMAC compensation (4.14), velocity estimation and baselines."""
+
+from ._base import Controller
+from .antiswing import CHAPTER_ANTISWING, AntiSwingPID, Composite
+from .estimator import VelocityEstimator, WithVelocityEstimate
+from .pid import CHAPTER_KD, CHAPTER_KI, CHAPTER_KP, PD, PID
+
+__all__ = [
+    "CHAPTER_ANTISWING", "CHAPTER_KD", "CHAPTER_KI", "CHAPTER_KP", "PD", "PID",
+    "AntiSwingPID", "Composite", "Controller", "VelocityEstimator", "WithVelocityEstimate",
+]

@@ -1,0 +1,75 @@
+"""Position PD and PID on the actuated axes (x_w, y_w, R), in the chapter's form.
+
+The chapter writes the PD law (4.14) as ``tau = -K Lambda (x - x_d) - K (x_dot - x_d_dot)``
+with ``K = K_d`` and ``K Lambda = K_p``, i.e. ``Lambda = K_d^-1 K_p``; the PID comparison
+adds ``-K_i int (x - x_d) dt``. Gains are per actuated axis, in N/m, N s/m and N/(m s).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._base import check_gains, tracking_errors
+
+#: The chapter's gains (section 4.6) on (x_w, y_w, R), read as newtons.
+CHAPTER_KP = (5.0, 5.0, 1.0)  # N/m
+CHAPTER_KD = (80.0, 80.0, 10.0)  # N s/m
+CHAPTER_KI = (0.25, 0.25, 0.1)  # N/(m s)
+
+
+class PD:
+    """``u = -K_p e - K_d e_dot`` on (x_w, y_w, R)."""
+
+    name = "pd"
+
+    def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD):
+        g = check_gains("PD", kp=kp, kd=kd)
+        self.kp = np.broadcast_to(g["kp"], 3).copy()
+        self.kd = np.broadcast_to(g["kd"], 3).copy()
+        self.log: dict[str, float] = {}
+
+    def reset(self) -> None:
+        self.log = {}
+
+    def __call__(self, t, x, ref):
+        e, ed = tracking_errors(x, ref)
+        return -self.kp * e - self.kd * ed
+
+
+class PID:
+    """``u = -K_p e - K_d e_dot - K_i int e`` on (x_w, y_w, R), with anti-windup.
+
+    Anti-windup by conditional integration (clamping): when ``u_max`` is given and the
+    unsaturated output of an axis is beyond its limit, that axis's integral is not
+    advanced in the direction that would push it further. The integral is advanced with
+    the sample time ``ts`` (forward Euler, after the output is computed).
+    """
+
+    name = "pid"
+
+    def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ki=CHAPTER_KI, ts: float = 0.01,
+                 u_max=None):
+        g = check_gains("PID", kp=kp, kd=kd, ki=ki)
+        self.kp = np.broadcast_to(g["kp"], 3).copy()
+        self.kd = np.broadcast_to(g["kd"], 3).copy()
+        self.ki = np.broadcast_to(g["ki"], 3).copy()
+        self.ts = float(ts)
+        self.u_max = None if u_max is None else np.broadcast_to(np.asarray(u_max, float), 3).copy()
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = np.zeros(3)
+        self.log = {}
+
+    def __call__(self, t, x, ref):
+        e, ed = tracking_errors(x, ref)
+        u = -self.kp * e - self.kd * ed - self.ki * self.integral
+        grow = np.ones(3, dtype=bool)
+        if self.u_max is not None:
+            # integrating e moves u by -ki*e: block it where u is beyond the limit and
+            # the step would push it further out
+            beyond = np.abs(u) > self.u_max
+            grow = ~(beyond & (np.sign(-self.ki * e) == np.sign(u)))
+        self.integral = self.integral + np.where(grow, e * self.ts, 0.0)
+        self.log = {"int_x": self.integral[0], "int_y": self.integral[1], "int_R": self.integral[2]}
+        return u

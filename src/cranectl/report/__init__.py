@@ -1,0 +1,1 @@
+"""Figures, animation, tables and the report."""

@@ -1,0 +1,166 @@
+"""The sampled-data closed loop, as a digital controller closes it.
+
+Every ``ts`` the controller reads what it measures and computes forces; the forces are
+saturated per axis (``params.limits.u_max``) and held (zero-order hold) while the plant
+is integrated with fixed-step RK4 at ``h = ts / n``. Divergence (a non-finite state or
+one outside the travel, line or angle range) stops the run with a status that says
+what and when; what was computed up to then is kept.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+
+import numpy as np
+
+from .._layout import COORD_NAMES, INPUT_NAMES, IR, IX, IY, NX, STATE_NAMES
+from ..plant import CraneModel
+from ..reference import Reference
+from .result import SimResult, default_units
+
+
+class Quantizer:
+    """Encoder quantisation of the measured coordinates (positions [m], angles [rad]).
+    Defaults: 1.534e-3 rad angle resolution (model.md, 4096 pulses/rev), 10 um positions."""
+
+    def __init__(self, position: float = 1e-5, angle: float = 1.534e-3):
+        if not (position > 0 and angle > 0 and math.isfinite(position) and math.isfinite(angle)):
+            raise ValueError(f"quantisation steps must be finite and > 0, got {position!r}, {angle!r}")
+        self.step = np.array([position, position, angle, angle, position])
+
+    def __call__(self, x):
+        y = x.copy()
+        y[:5] = np.round(x[:5] / self.step) * self.step
+        return y
+
+
+def check_steps(ts: float, h: float) -> int:
+    """Number of RK4 substeps per sample; errors name the bad value."""
+    for name, v in (("ts", ts), ("h", h)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite positive time step, got {v!r}")
+    if h > ts * (1 + 1e-12):
+        raise ValueError(f"integration step h={h} must not exceed the sample time ts={ts}")
+    n = round(ts / h)
+    if abs(n * h - ts) > 1e-9 * ts:
+        raise ValueError(f"sample time ts={ts} must be a whole number of integration steps h={h}")
+    return n
+
+
+def hanging_state(q0=(0.0, 0.0, 0.0, 0.0, 0.8)) -> np.ndarray:
+    """The crane at rest at q0 with the payload hanging still."""
+    x = np.zeros(NX)
+    x[:5] = q0
+    return x
+
+
+def _out_of_range(x, lim):
+    m = lim.margin
+    checks = (
+        ("x_w", x[IX], lim.x[0] - m, lim.x[1] + m),
+        ("y_w", x[IY], lim.y[0] - m, lim.y[1] + m),
+        ("R", x[IR], max(lim.R[0] - m, 1e-3), lim.R[1] + m),
+        ("alpha", x[2], -lim.angle_max, lim.angle_max),
+        ("beta", x[3], -lim.angle_max, lim.angle_max),
+    )
+    for name, v, lo, hi in checks:
+        if not lo <= v <= hi:
+            return f"{name}={v:.4g} outside [{lo:.4g}, {hi:.4g}]"
+    return None
+
+
+def simulate(model: CraneModel, controller, reference: Reference, duration: float,
+             ts: float = 0.01, h: float = 1e-3, x0=None, sensor=None, saturate: bool = True,
+             progress=None, meta: dict | None = None) -> SimResult:
+    """Run ``controller`` against ``model`` following ``reference`` for ``duration`` s.
+
+    ``x0`` defaults to the payload hanging at rest under the reference's start point.
+    ``sensor`` (e.g. :class:`Quantizer`) maps the true state to what the controller
+    measures. ``progress`` is an optional callable taking the fraction done.
+    """
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a finite positive number of seconds, got {duration!r}")
+    n_sub = check_steps(ts, h)
+    h = ts / n_sub
+    N = int(round(duration / ts))
+    lim = model.params.limits
+    u_max = np.asarray(lim.u_max, dtype=float)
+
+    if x0 is None:
+        x = hanging_state(reference(0.0).q)
+    else:
+        x = np.array(x0, dtype=float)
+        if x.shape != (NX,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"x0 must be {NX} finite numbers, got {x0!r}")
+        if x[IR] <= 0:
+            raise ValueError(f"initial line length R must be > 0, got {x[IR]!r}")
+    controller.reset()
+
+    T = np.empty(N + 1)
+    X = np.empty((N + 1, NX))
+    REF = np.empty((N + 1, 10))
+    U = np.zeros((N + 1, 3))
+    UC = np.zeros((N + 1, 3))
+    logs: dict[str, list] = {}
+    status = "ok"
+    wall0 = _time.perf_counter()
+    k = 0
+    for k in range(N + 1):
+        t = k * ts
+        ref = reference(t)
+        T[k], X[k] = t, x
+        REF[k, :5], REF[k, 5:] = ref.q, ref.qd
+        if k == N:
+            break
+        y = sensor(x) if sensor is not None else x
+        u_cmd = np.asarray(controller(t, y, ref), dtype=float)
+        if u_cmd.shape != (3,) or not np.all(np.isfinite(u_cmd)):
+            status = f"controller returned non-finite or ill-shaped forces {u_cmd!r} at t={t:.3f} s"
+            break
+        u = np.clip(u_cmd, -u_max, u_max) if saturate else u_cmd
+        UC[k], U[k] = u_cmd, u
+        for name, v in controller.log.items():
+            logs.setdefault(name, [np.nan] * k).append(float(v))
+        for lst in logs.values():  # a channel missing this step stays NaN
+            if len(lst) < k + 1:
+                lst.append(np.nan)
+        x = model.step(x, u, h, n_sub)
+        if not np.all(np.isfinite(x)):
+            status = f"diverged: non-finite state at t={t + ts:.3f} s"
+        else:
+            bad = _out_of_range(x, lim)
+            if bad:
+                status = f"diverged: {bad} at t={t + ts:.3f} s"
+        if status != "ok":
+            k += 1
+            T[k], X[k] = t + ts, x
+            ref = reference(t + ts)
+            REF[k, :5], REF[k, 5:] = ref.q, ref.qd
+            break
+        if progress is not None and k % 200 == 0:
+            progress(k / N)
+    n = k + 1
+    if n >= 2 and status == "ok":  # the last sample holds the force it was reached with
+        U[n - 1], UC[n - 1] = U[n - 2], UC[n - 2]
+    if progress is not None:
+        progress(1.0)
+    ch = {name: X[:n, i] for i, name in enumerate(STATE_NAMES)}
+    for i, name in enumerate(COORD_NAMES):
+        ch[name + "_ref"] = REF[:n, i]
+        ch[name + "_dot_ref"] = REF[:n, 5 + i]
+    for i, name in enumerate(INPUT_NAMES):
+        ch[name] = U[:n, i]
+        ch[name + "_cmd"] = UC[:n, i]
+        ch["sat_" + name[2:]] = (np.abs(UC[:n, i]) > u_max[i]).astype(float) if saturate \
+            else np.zeros(n)
+    for name, lst in logs.items():
+        arr = np.full(n, np.nan)
+        m = min(len(lst), n)
+        arr[:m] = lst[:m]
+        ch["ctrl." + name] = arr
+    info = dict(meta or {})
+    info.update(preset=model.params.name, params=model.params.as_dict(), ts=ts, h=h,
+                controller=getattr(controller, "name", type(controller).__name__),
+                duration=duration, wall_time_s=_time.perf_counter() - wall0)
+    return SimResult(T[:n].copy(), ch, default_units(), info, status)
