@@ -99,6 +99,8 @@ def cmd_simulate(a) -> int:
     if not (math.isfinite(a.R_d) and a.R_d > 0):
         raise UserError(f"--R-d (line length) must be > 0, got {a.R_d!r}")
     check_steps(a.ts, a.h)
+    if not (math.isfinite(a.duration) and a.duration > 0):
+        raise UserError(f"--duration must be a positive number of seconds, got {a.duration!r}")
     gains = dict(kp=_floats(a.kp, 3, "--kp"), kd=_floats(a.kd, 3, "--kd"),
                  ki=_floats(a.ki, 3, "--ki"))
     ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed, **gains)

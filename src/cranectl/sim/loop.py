@@ -158,6 +158,8 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         arr = np.full(n, np.nan)
         m = min(len(lst), n)
         arr[:m] = lst[:m]
+        if m == n - 1 and m >= 1:  # the last sample holds the last computed value
+            arr[m] = arr[m - 1]
         ch["ctrl." + name] = arr
     info = dict(meta or {})
     info.update(preset=model.params.name, params=model.params.as_dict(), ts=ts, h=h,

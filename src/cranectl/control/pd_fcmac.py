@@ -1,0 +1,136 @@
+"""Position PD with fuzzy CMAC compensation, eq. (4.14):
+
+    tau = -K r - f_hat,   r = (x_dot - x_d_dot) + Lambda (x - x_d),   f_hat = W_hat Phi(s)
+
+on the actuated axes (x_w, y_w, R), with ``K = K_d`` and ``Lambda = K_d^-1 K_p`` so that
+``-K r = -K_p e - K_d e_dot`` is the chapter's PD law. Three compensator subsystems, one
+per axis, with the antecedents of (4.12) (the printed (4.12) lists x_w_dot twice; the
+first is x_w, as in the Y subsystem):
+
+    X: (x_w, alpha, x_w_dot, alpha_dot, e_x) -> f_x
+    Y: (y_w, beta,  y_w_dot, beta_dot,  e_y) -> f_y
+    R: (R, R_dot, e_R)                       -> f_R
+
+Each subsystem learns online at every sample from its own filtered error r_p, with the
+law chosen (Theorem 4.1, eq. 4.19, weights only; or Theorem 4.2, eq. 4.32, weights,
+centres and widths) and the sign that makes the Lyapunov function (4.22)/(4.33)
+decrease: dW/dt = +K_w r Phi^T (see :mod:`cranectl.fcmac`). The controller never uses
+the plant model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._layout import IA, IB, IR, IX, IY
+from ._base import check_gains, tracking_errors
+from .pid import CHAPTER_KD, CHAPTER_KP
+
+
+@dataclass(frozen=True)
+class InputRanges:
+    """Raw ranges mapped onto [0, 1], where the receptive fields' centres are drawn
+    (the chapter draws centres and widths in (0, 1) without stating the scaling).
+    Defaults suit the chapter's circle of radius 0.5 m on the 1.5 m rail."""
+
+    position: tuple[float, float] = (-0.75, 0.75)  # m, x_w and y_w
+    angle: tuple[float, float] = (-0.05, 0.05)  # rad, alpha and beta
+    velocity: tuple[float, float] = (-0.3, 0.3)  # m/s, x_w_dot, y_w_dot, R_dot
+    angle_rate: tuple[float, float] = (-0.2, 0.2)  # rad/s
+    error: tuple[float, float] = (-0.5, 0.5)  # m, tracking errors
+    line: tuple[float, float] = (0.2, 1.4)  # m, R
+
+    def for_axis(self, axis: str):
+        if axis == "R":
+            rs = (self.line, self.velocity, self.error)
+        else:
+            rs = (self.position, self.angle, self.velocity, self.angle_rate, self.error)
+        return tuple(r[0] for r in rs), tuple(r[1] for r in rs)
+
+
+def subsystem_inputs(x: np.ndarray, e: np.ndarray):
+    """The antecedent vectors of (4.12) for the X, Y and R subsystems."""
+    return (
+        np.array([x[IX], x[IA], x[5 + IX], x[5 + IA], e[0]]),
+        np.array([x[IY], x[IB], x[5 + IY], x[5 + IB], e[1]]),
+        np.array([x[IR], x[5 + IR], e[2]]),
+    )
+
+
+def make_networks(kind: str = "fcmac", law: str = "full", n_rules: int = 20, k_w: float = 10.0,
+                  ranges: InputRanges = InputRanges(), seed: int = 0, **net_options):
+    """The three compensator subsystems: fuzzy CMACs (``kind="fcmac"``) or Albus CMACs
+    (``kind="albus"``), seeded ``seed``, ``seed + 1``, ``seed + 2``."""
+    from ..fcmac import FCMAC, AlbusCMAC, AlbusConfig, FCMACConfig
+
+    nets = []
+    for p, axis in enumerate(("x", "y", "R")):
+        lo, hi = ranges.for_axis(axis)
+        if kind == "fcmac":
+            cfg = FCMACConfig(n_inputs=len(lo), n_outputs=1, n_rules=n_rules, lo=lo, hi=hi,
+                              law=law, k_w=k_w, **net_options)
+            nets.append(FCMAC(cfg, seed=seed + p))
+        elif kind == "albus":
+            cfg = AlbusConfig(n_inputs=len(lo), n_outputs=1, lo=lo, hi=hi, k_w=k_w, **net_options)
+            nets.append(AlbusCMAC(cfg, seed=seed + p))
+        else:
+            raise ValueError(f"unknown compensator network {kind!r}; choose fcmac or albus")
+    return nets
+
+
+class PDFCMAC:
+    """PD with FCMAC compensation (4.14). ``networks`` are three objects with
+    ``__call__(x) -> y (1,)``, ``learn(x, r, dt)``, ``reset()`` and ``norms()``."""
+
+    def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ts: float = 0.01, networks=None,
+                 learn: bool = True, name: str = "pd+fcmac", record: bool = False):
+        g = check_gains("PDFCMAC", kp=kp, kd=kd)
+        self.kp = np.broadcast_to(g["kp"], 3).copy()
+        self.K = np.broadcast_to(g["kd"], 3).copy()
+        if np.any(self.K <= 0):
+            raise ValueError(f"PDFCMAC: K_d must be > 0 on every axis (Lambda = K_d^-1 K_p), "
+                             f"got {tuple(self.K)}")
+        self.Lam = self.kp / self.K
+        self.ts = float(ts)
+        self.nets = list(networks) if networks is not None else make_networks()
+        if len(self.nets) != 3:
+            raise ValueError(f"PDFCMAC needs three networks (X, Y, R), got {len(self.nets)}")
+        self.learning = learn
+        #: also log every weight and normalised firing strength (for the Lyapunov check)
+        self.record = record
+        self.name = name
+        self.log: dict[str, float] = {}
+
+    def reset(self) -> None:
+        for n in self.nets:
+            n.reset()
+        self.log = {}
+
+    def filtered_error(self, x, ref) -> tuple[np.ndarray, np.ndarray]:
+        e, ed = tracking_errors(x, ref)
+        return ed + self.Lam * e, e
+
+    def __call__(self, t, x, ref):
+        r, e = self.filtered_error(x, ref)
+        ins = subsystem_inputs(x, e)
+        f_hat = np.array([float(net(s)[0]) for net, s in zip(self.nets, ins)])
+        u = -self.K * r - f_hat
+        rec = {}
+        if self.record:  # the weights and firing strengths the output was computed with
+            for axis, net in zip(("x", "y", "R"), self.nets):
+                for i, (w, ph) in enumerate(zip(net.params.W[0], net.last_phi)):
+                    rec[f"W_{axis}_{i}"] = w
+                    rec[f"phi_{axis}_{i}"] = ph
+        if self.learning:
+            for p, (net, s) in enumerate(zip(self.nets, ins)):
+                net.learn(s, r[p:p + 1], self.ts)
+        log = {"f_hat_x": f_hat[0], "f_hat_y": f_hat[1], "f_hat_R": f_hat[2],
+               "r_x": r[0], "r_y": r[1], "r_R": r[2]}
+        for axis, net in zip(("x", "y", "R"), self.nets):
+            for k, v in net.norms().items():
+                log[f"norm_{k}_{axis}"] = v
+        log.update(rec)
+        self.log = log
+        return u

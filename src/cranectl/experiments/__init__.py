@@ -1,0 +1,1 @@
+"""Experiments: the chapter's experiment, and the model-side analysis of runs."""

@@ -1,0 +1,132 @@
+"""What needs the plant model to judge a model-free controller, computed from a run's
+log on the simulation side: the true uncertainty f(s) of (4.11)/(4.15), and the
+Lyapunov function V of (4.22).
+
+The true uncertainty. With e = q - q_d, r = e_dot + Lambda e (Lambda zero on the swing
+angles, whose references are zero) and the plant M q_dd + C q_d + G + F = tau_pos + D,
+where tau_pos is the position law's output and D everything else that acts on the
+actuated axes (the anti-swing terms A_2, B_2 and any saturation cut), substituting
+q_dot = r + q_d_dot - Lambda e gives (4.11) for a moving reference:
+
+    M r_dot = tau_pos - C r + f,
+    f = M Lambda e_dot - M q_d_dd - C (q_d_dot - Lambda e) - G - F + D
+
+which reduces to the chapter's f = M Lambda x_dot + C Lambda x~_1 - G - T x_dot - D for
+regulation (q_d_dot = q_d_dd = 0). The printed sign of D in (4.10) contradicts (4.7)
+(F_x = A_1 + A_2 puts the anti-swing force on the plant with a plus sign); the plus
+sign here is the physical one. The compensator estimates the actuated rows
+(x_w, y_w, R) of f.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._layout import ACTUATED, COORD_NAMES, INPUT_NAMES
+
+ACT = list(ACTUATED)
+
+
+def _lambda5(lam3):
+    L = np.zeros(5)
+    L[ACT] = lam3
+    return L
+
+
+def true_uncertainty(model, res, reference, lam) -> np.ndarray:
+    """(N, 3) true f(s) on (x_w, y_w, R) at every sample of ``res``."""
+    L = _lambda5(lam)
+    X = res.states
+    n = len(res)
+    out = np.full((n, 3), np.nan)
+    u = res.inputs
+    if "ctrl.A1" in res:
+        u_pos = np.column_stack([res["ctrl.A1"], res["ctrl.B1"], res["F_R_cmd"]])
+    else:
+        u_pos = np.column_stack([res[n_ + "_cmd"] for n_ in INPUT_NAMES])
+    for k in range(n):
+        q, qd = X[k, :5], X[k, 5:]
+        rs = reference(res.time[k])
+        e = q - rs.q
+        e[[2, 3]] = q[[2, 3]]
+        ed = qd - rs.qd
+        M = model.mass_matrix(q)
+        C = model.coriolis_matrix(q, qd)
+        G = model.gravity(q)
+        F = model.friction(qd)
+        D = np.zeros(5)
+        D[ACT] = u[k] - u_pos[k]
+        f = M @ (L * ed) - M @ rs.qdd - C @ (rs.qd - L * e) - G - F + D
+        out[k] = f[ACT]
+    return out
+
+
+def filtered_error_5(res, reference, lam) -> np.ndarray:
+    """(N, 5) r = e_dot + Lambda e on all coordinates (on the angles r is their rate)."""
+    L = _lambda5(lam)
+    X = res.states
+    out = np.empty((len(res), 5))
+    for k in range(len(res)):
+        rs = reference(res.time[k])
+        e = X[k, :5] - rs.q
+        out[k] = X[k, 5:] - rs.qd + L * e
+    return out
+
+
+def recorded(res, prefix: str, axis: str) -> np.ndarray:
+    """(N, l) matrix of a recorded per-rule channel, e.g. ``W``/``phi`` of axis x."""
+    cols = sorted((k for k in res.channels if k.startswith(f"ctrl.{prefix}_{axis}_")),
+                  key=lambda k: int(k.rsplit("_", 1)[1]))
+    if not cols:
+        raise KeyError(f"run has no recorded {prefix}_{axis}_* channels (use record=True)")
+    return np.column_stack([res[c] for c in cols])
+
+
+def fit_w0(res, f_true) -> list[np.ndarray]:
+    """Least-squares W0 per axis: f_p ~ W0_p phi_p along the run."""
+    out = []
+    for p, axis in enumerate(("x", "y", "R")):
+        Phi = recorded(res, "phi", axis)
+        ok = np.isfinite(f_true[:, p]) & np.all(np.isfinite(Phi), axis=1)
+        w, *_ = np.linalg.lstsq(Phi[ok], f_true[ok, p], rcond=None)
+        out.append(w)
+    return out
+
+
+def lyapunov(model, res, reference, lam, k_w: float, w0=None) -> dict[str, np.ndarray]:
+    """V of (4.22) along the run: r^T M r + sum_p |W_p - W0_p|^2 / k_w.
+
+    ``w0`` defaults to the least-squares fit of the true uncertainty along the run.
+    Returns the two parts, V, and ||r|| (5-vector r, see :func:`filtered_error_5`).
+    """
+    f = true_uncertainty(model, res, reference, lam)
+    if w0 is None:
+        w0 = fit_w0(res, f)
+    r5 = filtered_error_5(res, reference, lam)
+    X = res.states
+    kin = np.array([r5[k] @ model.mass_matrix(X[k, :5]) @ r5[k] for k in range(len(res))])
+    wt = np.zeros(len(res))
+    for p, axis in enumerate(("x", "y", "R")):
+        W = recorded(res, "W", axis)
+        wt += np.sum((W - w0[p]) ** 2, axis=1) / k_w
+    return {"V": kin + wt, "V_r": kin, "V_w": wt, "r_norm": np.linalg.norm(r5, axis=1),
+            "f_true": f, "w0": w0}
+
+
+def compare_estimate(res, f_true, t0: float = 0.0) -> dict[str, dict[str, float]]:
+    """Correlation and RMS gap between f_hat (logged) and the true f per axis, t >= t0."""
+    m = res.time >= t0
+    out = {}
+    for p, axis in enumerate(("x", "y", "R")):
+        fh = res[f"ctrl.f_hat_{axis}"][m]
+        ft = f_true[m, p]
+        ok = np.isfinite(fh) & np.isfinite(ft)
+        fh, ft = fh[ok], ft[ok]
+        corr = float(np.corrcoef(fh, ft)[0, 1]) if fh.std() > 0 and ft.std() > 0 else float("nan")
+        out[axis] = {"corr": corr, "rms_gap": float(np.sqrt(np.mean((fh - ft) ** 2))),
+                     "rms_f": float(np.sqrt(np.mean(ft**2)))}
+    return out
+
+
+__all__ = ["COORD_NAMES", "compare_estimate", "filtered_error_5", "fit_w0", "lyapunov",
+           "recorded", "true_uncertainty"]

@@ -1,0 +1,59 @@
+"""The command line: working defaults, and one-line errors for a user's mistakes."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cranectl.cli import main
+from cranectl.sim import SimResult
+
+
+def run(*args):
+    p = subprocess.run([sys.executable, "-m", "cranectl", *args], capture_output=True, text=True)
+    return p.returncode, p.stdout, p.stderr
+
+
+def test_help_lists_controllers_and_presets():
+    code, out, _ = run("simulate", "--help")
+    assert code == 0
+    for name in ("pd", "pid+antiswing", "chapter", "inteco"):
+        assert name in out
+
+
+def test_simulate_writes_log_figure_and_summary(tmp_path, capsys):
+    code = main(["simulate", "--duration", "3", "--out", str(tmp_path), "--quiet"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "RMS tracking error" in out and "peak swing" in out
+    for f in ("run.npz", "run.csv", "run.json", "run.png", "summary.json"):
+        assert (tmp_path / f).stat().st_size > 0
+    r = SimResult.load(tmp_path / "run.npz")
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["rms_e_x_w"] == pytest.approx(float(np.sqrt(np.mean((r["x_w"] - r["x_w_ref"]) ** 2))))
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--param", "M_c=-1"], "-1"),
+    (["--R-d", "0"], "0.0"),
+    (["--R-d", "-0.5"], "-0.5"),
+    (["--h", "0.02"], "h=0.02"),
+    (["--kp", "nan"], "nan"),
+    (["--kd", "1,2"], "1,2"),
+    (["--preset", "moon"], "moon"),
+    (["--controller", "magic"], "magic"),
+    (["--trajectory", "zigzag"], "zigzag"),
+    (["--out", "/proc/forbidden/x"], "/proc/forbidden/x"),
+    (["--duration", "-1"], "-1"),
+])
+def test_bad_input_one_line_no_traceback(args, needle, tmp_path):
+    extra = [] if "--out" in args else ["--out", str(tmp_path / "o")]
+    code, out, err = run("simulate", "--quiet", "--duration", "1", *extra, *args)
+    assert code == 2
+    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    assert needle in lines[0]
+    assert not (tmp_path / "o" / "run.npz").exists()
