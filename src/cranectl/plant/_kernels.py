@@ -132,7 +132,7 @@ def _numba_kernels():
         import numba
     except ImportError:  # pragma: no cover - numba is a core dependency
         return None
-    return _make(lambda f: numba.njit(cache=True, fastmath=False)(f))
+    return _make(lambda f: numba.njit(cache=False, fastmath=False)(f))
 
 
 _NB = _numba_kernels()
