@@ -65,7 +65,7 @@ class Composite:
 
     def __call__(self, t, x, ref):
         u = np.asarray(self.position(t, x, ref), dtype=float)
-        log = {f"pos.{k}": v for k, v in self.position.log.items()}
+        log = dict(self.position.log)
         log.update(A1=u[0], B1=u[1])
         if self.antiswing is not None:
             u = u + self.antiswing(t, x, ref)

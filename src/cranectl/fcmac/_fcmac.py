@@ -75,9 +75,9 @@ import numpy as np
 
 __all__ = [
     "FCMAC",
+    "S_CLIP",
     "FCMACConfig",
     "FCMACParams",
-    "S_CLIP",
     "forward",
     "gradients",
     "init_params",
@@ -305,7 +305,10 @@ def init_params(config: FCMACConfig, seed: int = 0) -> FCMACParams:
 
 def scale(config: FCMACConfig, x) -> np.ndarray:
     """Raw input(s) ``x`` (``(..., n)``) to scaled ``s = (x - lo) / (hi - lo)``."""
-    return (np.asarray(x, dtype=float) - config._lo) * config._inv_range
+    x = np.asarray(x, dtype=float)
+    if x.shape[-1:] != config._lo.shape:
+        raise ValueError(f"input must have shape (..., {config.n_inputs}), got {x.shape}")
+    return (x - config._lo) * config._inv_range
 
 
 def _layers(params: FCMACParams, s: np.ndarray):
@@ -455,7 +458,7 @@ class FCMAC:
 
     def __init__(self, config: FCMACConfig, seed: int = 0):
         if not isinstance(config, FCMACConfig):
-            raise ValueError(f"config must be an FCMACConfig, got {type(config).__name__}")
+            raise TypeError(f"config must be an FCMACConfig, got {type(config).__name__}")
         self.config = config
         self.seed = seed
         self._params = init_params(config, seed)
@@ -494,7 +497,9 @@ class FCMAC:
         cache, layers = self._cache, None
         if cache is not None and cache[1] is self._params and cache[0] == s.tobytes():
             layers = cache[2]
-        self._params, _, self._last_phi = _update(cfg, self._params, s, r, dt, 1.0, layers)
+        self._params, _, phi = _update(cfg, self._params, s, r, dt, 1.0, layers)
+        phi.flags.writeable = False
+        self._last_phi = phi
         self._cache = None
 
     def reset(self) -> None:
@@ -511,7 +516,7 @@ class FCMAC:
     @params.setter
     def params(self, value: FCMACParams) -> None:
         if not isinstance(value, FCMACParams):
-            raise ValueError(f"params must be an FCMACParams, got {type(value).__name__}")
+            raise TypeError(f"params must be an FCMACParams, got {type(value).__name__}")
         value.check(self.config)
         self._params = value
         self._cache = None

@@ -1,0 +1,401 @@
+"""The chapter's experiment (section 4.6) on the simulated rig, with its ablations,
+metrics and a verdict on each of its claims.
+
+What runs: the circle x_d = 0.5 sin(0.2 t), y_d = 0.5 cos(0.2 t) at a constant line length
+R_d, for ``laps`` laps; the reference then ramps smoothly to rest (``ramp_out`` s) and
+holds (``hold`` s) so the residual swing can be measured. The crane starts at rest with
+the payload hanging still under the circle's start point (0, 0.5 m, R_d). The reference
+begins as printed (a step in reference velocity at t = 0) unless ``ramp_in`` > 0.
+
+Controllers: PD + FCMAC (Theorem 4.2 law) with the PID anti-swing, the main run, against
+PID + anti-swing, and the ablations PD, PD + anti-swing, PD + FCMAC without anti-swing,
+Theorem 4.1 against 4.2, the Albus CMAC in place of the FCMAC, and the anti-swing gains
+scaled (``antiswing_scales``) to vary the coupling for claim 4.
+
+Gain readings (the chapter states no units; model.md section 5 item 4):
+
+- ``faithful``: K_p1, K_d1, K_i1 are the PD/PID gains in newtons (N/m, N s/m, N/(m s)),
+  so Lambda = K_d^-1 K_p = diag(0.0625, 0.0625, 0.1) 1/s.
+- ``lambda``: K_d1 is the gain K on the filtered error [N s/m] and K_p1 is Lambda itself
+  [1/s], as the text's "position feedback gain" in (4.14) -K Lambda e - K e_dot also
+  reads; K_p = K_d1 K_p1 = (400, 400, 10) N/m, and the PID's integral gain likewise
+  K_d1 K_i1 = (20, 20, 1) N/(m s).
+- ``pwm``: the gains act on the rig's PWM in [-1, 1] at ``pwm_full_scale`` N: K_d becomes
+  2720 N s/m. Included only to show, with numbers, that it is unstable at 100 Hz.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..control import CHAPTER_KD, CHAPTER_KI, CHAPTER_KP, PD, PID, AntiSwingPID, Composite
+from ..control.pd_fcmac import PDFCMAC, make_networks
+from ..metrics import residual_swing, summary
+from ..plant import CraneModel, preset
+from ..reference import Circle
+from ..sim import simulate
+
+READINGS = ("faithful", "lambda", "pwm")
+
+
+@dataclass(frozen=True)
+class ChapterSetup:
+    """Everything the experiment depends on; written into the output."""
+
+    preset: str = "chapter"
+    readings: tuple[str, ...] = ("faithful", "lambda")
+    R_d: float = 0.6  # m
+    laps: float = 3.0
+    ramp_in: float = 0.0  # s, 0 = the printed step start
+    ramp_out: float = 10.0  # s
+    hold: float = 15.0  # s at rest after the ramp-out
+    ts: float = 0.01  # s
+    h: float = 1e-3  # s
+    seed: int = 0
+    k_w: float = 10.0
+    n_rules: int = 20
+    antiswing_scales: tuple[float, ...] = (0.25, 1.0, 4.0)
+    pwm_full_scale: float = 34.0  # N
+    residual_after: float = 5.0  # s after the reference stops
+    workers: int = 2
+
+    def __post_init__(self):
+        for r in self.readings:
+            if r not in READINGS:
+                raise ValueError(f"unknown gain reading {r!r}; choose from {', '.join(READINGS)}")
+        for n in ("R_d", "laps", "ts", "h", "k_w"):
+            v = getattr(self, n)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"ChapterSetup.{n} must be > 0, got {v!r}")
+
+    def reference(self) -> Circle:
+        return Circle(radius=0.5, omega=0.2, R_d=self.R_d, ramp_in=self.ramp_in, laps=self.laps,
+                      ramp_out=self.ramp_out)
+
+    @property
+    def duration(self) -> float:
+        return self.reference().t_stop + self.hold
+
+    def last_lap(self) -> tuple[float, float]:
+        """The last full-speed lap: the one that ends where the ramp-out begins."""
+        ref = self.reference()
+        end = ref.t_stop - self.ramp_out
+        return end - ref.period, end
+
+
+def gains(reading: str, setup: ChapterSetup) -> dict[str, np.ndarray]:
+    """Position gains (kp, kd, ki) on (x_w, y_w, R) in N/m, N s/m, N/(m s)."""
+    kp, kd, ki = np.array(CHAPTER_KP), np.array(CHAPTER_KD), np.array(CHAPTER_KI)
+    if reading == "faithful":
+        return dict(kp=kp, kd=kd, ki=ki)
+    if reading == "lambda":
+        return dict(kp=kd * kp, kd=kd, ki=kd * ki)
+    if reading == "pwm":
+        s = setup.pwm_full_scale
+        return dict(kp=s * kp, kd=s * kd, ki=s * ki)
+    raise ValueError(f"unknown gain reading {reading!r}")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    key: str  # unique name of the run
+    label: str
+    position: str  # "pd" | "pid" | "fcmac" | "albus"
+    law: str = "full"
+    antiswing: float | None = 1.0  # scale of the chapter's anti-swing gains; None = off
+    reading: str = "faithful"
+    record: bool = False
+
+
+def run_specs(setup: ChapterSetup) -> list[RunSpec]:
+    specs = []
+    for rd in setup.readings:
+        base = [
+            RunSpec("pd", "PD", "pd", antiswing=None),
+            RunSpec("pd+as", "PD + anti-swing", "pd"),
+            RunSpec("fcmac42", "PD + FCMAC (Thm 4.2), no anti-swing", "fcmac", antiswing=None),
+            RunSpec("fcmac42+as", "PD + FCMAC (Thm 4.2) + anti-swing", "fcmac"),
+            RunSpec("fcmac41+as", "PD + FCMAC (Thm 4.1) + anti-swing", "fcmac", law="weights",
+                    record=True),
+            RunSpec("albus+as", "PD + Albus CMAC + anti-swing", "albus"),
+            RunSpec("pid+as", "PID + anti-swing", "pid"),
+        ]
+        for s in setup.antiswing_scales:
+            if s == 1.0:
+                continue
+            base.append(RunSpec(f"pid+as*{s:g}", f"PID + anti-swing x{s:g}", "pid", antiswing=s))
+            base.append(RunSpec(f"fcmac42+as*{s:g}", f"PD + FCMAC (4.2) + anti-swing x{s:g}",
+                                "fcmac", antiswing=s))
+        specs += [replace(b, reading=rd, key=f"{rd}/{b.key}") for b in base]
+    return specs
+
+
+def build_controller(spec: RunSpec, setup: ChapterSetup, u_max):
+    g = gains(spec.reading, setup)
+    if spec.position == "pd":
+        pos = PD(g["kp"], g["kd"])
+    elif spec.position == "pid":
+        pos = PID(g["kp"], g["kd"], g["ki"], ts=setup.ts, u_max=u_max)
+    elif spec.position in ("fcmac", "albus"):
+        opts = {"memory_size": 4096} if spec.position == "albus" else {"law": spec.law,
+                                                                      "n_rules": setup.n_rules}
+        nets = make_networks(kind=spec.position, k_w=setup.k_w, seed=setup.seed, **opts)
+        pos = PDFCMAC(g["kp"], g["kd"], ts=setup.ts, networks=nets, record=spec.record,
+                      name=f"pd+{spec.position}")
+    else:
+        raise ValueError(f"unknown position controller {spec.position!r}")
+    if spec.antiswing is None:
+        return pos
+    return Composite(pos, AntiSwingPID(ts=setup.ts, scale=spec.antiswing))
+
+
+def run_one(spec: RunSpec, setup: ChapterSetup):
+    params = preset(setup.preset)
+    ctrl = build_controller(spec, setup, params.limits.u_max)
+    res = simulate(CraneModel(params), ctrl, setup.reference(), setup.duration, ts=setup.ts,
+                   h=setup.h, meta={"run": spec.key, "label": spec.label, "seed": setup.seed,
+                                    "reading": spec.reading})
+    return spec, res
+
+
+def _run_one_star(args):
+    return run_one(*args)
+
+
+def run_all(setup: ChapterSetup, progress=None) -> dict[str, tuple]:
+    """Run every spec, in parallel worker processes when ``setup.workers > 1``."""
+    specs = run_specs(setup)
+    out = {}
+    jobs = [(s, setup) for s in specs]
+    if setup.workers > 1:
+        with ProcessPoolExecutor(max_workers=setup.workers) as ex:
+            for i, (spec, res) in enumerate(ex.map(_run_one_star, jobs)):
+                out[spec.key] = (spec, res)
+                if progress:
+                    progress((i + 1) / len(jobs))
+    else:
+        for i, j in enumerate(jobs):
+            spec, res = run_one(*j)
+            out[spec.key] = (spec, res)
+            if progress:
+                progress((i + 1) / len(jobs))
+    return out
+
+
+# ---- metrics ---------------------------------------------------------------------------
+
+
+def settle_time(res, t_end: float, band: float) -> float:
+    """First time after which the planar tracking error stays below ``band`` [m] up to
+    ``t_end``; inf if it never does (or the run stopped early)."""
+    m = res.time < t_end
+    e = np.hypot(res["x_w"] - res["x_w_ref"], res["y_w"] - res["y_w_ref"])[m]
+    if not res.ok or e.size == 0 or e[-1] >= band:
+        return float("inf")
+    above = np.nonzero(e >= band)[0]
+    return 0.0 if above.size == 0 else float(res.time[above[-1] + 1])
+
+
+def run_metrics(res, setup: ChapterSetup) -> dict:
+    ref = setup.reference()
+    t0, t1 = setup.last_lap()
+    whole = summary(res)
+    lap = summary(res, t0, t1)
+    out = {"status": res.status, "t_end": float(res.time[-1])}
+    out.update({f"whole.{k}": v for k, v in whole.items()})
+    out.update({f"lap.{k}": v for k, v in lap.items()})
+    ok_to_end = res.ok
+    out["residual_swing_deg"] = (residual_swing(res, ref.t_stop + setup.residual_after)
+                                 if ok_to_end else float("nan"))
+    out["settle_time_s"] = settle_time(res, ref.t_stop - setup.ramp_out, band=0.02)
+    if not res.ok:  # a diverged run has no last lap to speak of
+        for k in list(out):
+            if k.startswith("lap.") and res.time[-1] < t1:
+                out[k] = float("nan")
+    return out
+
+
+def _ratio(a, b):
+    return a / b if (b and math.isfinite(a) and math.isfinite(b)) else float("nan")
+
+
+# ---- the claims ------------------------------------------------------------------------
+
+CLAIMS = {
+    1: "The anti-swing controller decreases the swing angles a lot.",
+    2: "PD with FCMAC compensates friction, gravity and the anti-swing coupling "
+       "(steady-state error against PD alone).",
+    3: "The improvement is smaller in alpha than in beta.",
+    4: "PID is faster than PD + FCMAC when the anti-swing coupling is small, and worse "
+       "when it is large.",
+}
+
+
+def judge(m: dict, reading: str, setup: ChapterSetup) -> list[dict]:
+    """One verdict per claim from the metrics of one gain reading. Each verdict carries
+    the numbers it follows from and the rule, so that it can be checked."""
+    g = lambda k, key: m[f"{reading}/{k}"][key]  # noqa: E731
+    out = []
+
+    # 1: peak swing with anti-swing over without, for PD + FCMAC (main) and for PD
+    ratios = {}
+    for a in ("alpha", "beta"):
+        ratios[f"fcmac_{a}"] = _ratio(g("fcmac42+as", f"whole.peak_{a}_deg"),
+                                      g("fcmac42", f"whole.peak_{a}_deg"))
+        ratios[f"pd_{a}"] = _ratio(g("pd+as", f"whole.peak_{a}_deg"), g("pd", f"whole.peak_{a}_deg"))
+    worst = max(ratios.values())
+    best = min(ratios.values())
+    v = "holds" if worst <= 1 / 3 else ("partly" if best < 1 else "does not hold")
+    out.append(dict(claim=1, text=CLAIMS[1], verdict=v, values=ratios,
+                    rule="peak swing ratio (anti-swing on / off): holds if every ratio <= 1/3, "
+                         "partly if some ratio < 1, else does not hold",
+                    evidence="peak swing on/off ratios: " + ", ".join(
+                        f"{k} {x:.2f}" for k, x in ratios.items())))
+
+    # 2: last-lap RMS error of PD + FCMAC + AS against PD + AS (same PD gains)
+    r2 = {ax: _ratio(g("fcmac42+as", f"lap.rms_e_{ax}"), g("pd+as", f"lap.rms_e_{ax}"))
+          for ax in ("x_w", "y_w", "R")}
+    fin = [x for x in r2.values() if math.isfinite(x)]
+    if not fin:
+        v = "does not hold"
+    elif all(math.isfinite(x) and x <= 0.2 for x in r2.values()):
+        v = "holds"
+    elif any(x < 1 for x in fin):
+        v = "partly"
+    else:
+        v = "does not hold"
+    if not math.isfinite(g("pd+as", "lap.rms_e_R")) and math.isfinite(g("fcmac42+as", "lap.rms_e_R")):
+        r2["R"] = 0.0  # PD alone lost the load (diverged); the compensator held it
+        if all(x <= 0.2 for x in r2.values()):
+            v = "holds"
+    out.append(dict(claim=2, text=CLAIMS[2], verdict=v, values=r2,
+                    rule="last-lap RMS error ratio (PD+FCMAC+AS / PD+AS) per axis: holds if "
+                         "every ratio <= 1/5, partly if some ratio < 1 (0 where PD+AS diverged "
+                         "and PD+FCMAC+AS did not)",
+                    evidence=", ".join(f"{k} {x:.3f}" for k, x in r2.items())))
+
+    # 3: the anti-swing reduction of peak swing is smaller in alpha than in beta
+    ra, rb = ratios["fcmac_alpha"], ratios["fcmac_beta"]
+    red_a, red_b = 1 - ra, 1 - rb
+    if not (math.isfinite(red_a) and math.isfinite(red_b)):
+        v = "does not hold"
+    elif red_a < red_b and red_b > 0:
+        v = "holds"
+    else:
+        v = "does not hold"
+    out.append(dict(claim=3, text=CLAIMS[3], verdict=v,
+                    values={"reduction_alpha": red_a, "reduction_beta": red_b},
+                    rule="peak-swing reduction by anti-swing (1 - on/off ratio, PD+FCMAC): holds "
+                         "if the alpha reduction is smaller than the beta reduction and beta's is > 0",
+                    evidence=f"reduction alpha {red_a:+.2f}, beta {red_b:+.2f}"))
+
+    # 4: small coupling -> PID settles sooner; large coupling -> PID's last-lap error larger
+    sc = sorted(setup.antiswing_scales)
+    key = lambda base, s: base if s == 1.0 else f"{base}*{s:g}"  # noqa: E731
+    lo, hi = sc[0], sc[-1]
+    t_pid = g(key("pid+as", lo), "settle_time_s")
+    t_fc = g(key("fcmac42+as", lo), "settle_time_s")
+    e_pid = float(np.hypot(g(key("pid+as", hi), "lap.rms_e_x_w"), g(key("pid+as", hi), "lap.rms_e_y_w")))
+    e_fc = float(np.hypot(g(key("fcmac42+as", hi), "lap.rms_e_x_w"),
+                          g(key("fcmac42+as", hi), "lap.rms_e_y_w")))
+    faster = t_pid < t_fc
+    worse = math.isfinite(e_fc) and (not math.isfinite(e_pid) or e_pid > e_fc)
+    v = "holds" if faster and worse else ("partly" if faster or worse else "does not hold")
+    out.append(dict(claim=4, text=CLAIMS[4], verdict=v,
+                    values={"settle_pid_small": t_pid, "settle_fcmac_small": t_fc,
+                            "lap_err_pid_large": e_pid, "lap_err_fcmac_large": e_fc,
+                            "small_scale": lo, "large_scale": hi},
+                    rule="small coupling (anti-swing x{0:g}): PID faster if its planar error "
+                         "settles inside 2 cm sooner; large coupling (x{1:g}): PID worse if its "
+                         "last-lap planar RMS error is larger; holds if both, partly if one".format(lo, hi),
+                    evidence=f"settle (x{lo:g}) PID {t_pid:.1f} s vs FCMAC {t_fc:.1f} s; "
+                             f"last-lap error (x{hi:g}) PID {1e3 * e_pid:.1f} mm vs FCMAC "
+                             f"{1e3 * e_fc:.1f} mm"))
+    return out
+
+
+# ---- the job ---------------------------------------------------------------------------
+
+
+def quick_setup(**kw) -> ChapterSetup:
+    """A short smoke run: one lap, shorter hold, one process."""
+    return ChapterSetup(laps=1.0, ramp_out=5.0, hold=6.0, antiswing_scales=(0.5, 1.0, 2.0),
+                        workers=1, **kw)
+
+
+def versions() -> dict[str, str]:
+    import matplotlib
+    import numba
+    import scipy
+
+    from .. import __version__
+
+    return {"cranectl": __version__, "python": sys.version.split()[0], "numpy": np.__version__,
+            "scipy": scipy.__version__, "numba": numba.__version__,
+            "matplotlib": matplotlib.__version__, "platform": platform.platform()}
+
+
+def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animation: bool = True,
+            progress=None) -> dict:
+    """Run the experiment and write the report into ``out_dir``. The folder is built
+    beside the target and moved into place only when complete."""
+    from ..report import chapter_report
+
+    out_dir = Path(out_dir)
+    if out_dir.exists() and any(out_dir.iterdir()) and not overwrite:
+        raise FileExistsError(f"{out_dir} exists and is not empty; pass --overwrite or choose "
+                              f"another --out")
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    runs = run_all(setup, progress=progress)
+    metrics = {k: run_metrics(res, setup) for k, (_, res) in runs.items()}
+    verdicts = {rd: judge(metrics, rd, setup) for rd in setup.readings}
+    tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.partial-"))
+    try:
+        summary_ = chapter_report.write(tmp, setup, runs, metrics, verdicts, versions(),
+                                        animation=animation, t_runs=time.perf_counter() - t0)
+        if out_dir.exists():
+            trash = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.old-"))
+            os.replace(out_dir, trash / "old")
+            os.replace(tmp, out_dir)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    summary_["wall_time_s"] = time.perf_counter() - t0
+    return summary_
+
+
+def run_cli(a, UserError, prepare_out_dir, progress_bar) -> int:
+    try:
+        setup = (quick_setup if a.quick else ChapterSetup)(preset=a.preset, seed=a.seed)
+        preset(a.preset)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    out = Path(a.out)
+    prepare_out_dir(out.parent if out.parent != Path("") else Path("."))
+    if out.exists() and any(out.iterdir()) and not a.overwrite:
+        raise UserError(f"output folder {str(out)!r} exists and is not empty; pass --overwrite "
+                        f"or choose another --out")
+    s = run_job(setup, out, overwrite=a.overwrite, animation=not a.no_animation,
+                progress=progress_bar("chapter", not a.quiet))
+    print(s["headline"])
+    print(f"wrote {out}/REPORT.md ({s['wall_time_s']:.1f} s)")
+    return 0
+
+
+__all__ = ["CLAIMS", "ChapterSetup", "RunSpec", "gains", "judge", "quick_setup", "run_all",
+           "run_job", "run_metrics", "run_specs"]

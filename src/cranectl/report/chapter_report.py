@@ -1,0 +1,394 @@
+"""The chapter job's output: figures (numbered as in the chapter), the extra figures,
+the animation, the metrics table (Markdown and JSON) and REPORT.md."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from ..experiments import analysis
+from ..plant import CraneModel, preset
+from ..sim.result import atomic_write
+from .figures import _plt, save_figure
+
+MAIN = "fcmac42+as"
+PID = "pid+as"
+
+TABLE_RUNS = ["pd", "pd+as", "fcmac42", "fcmac42+as", "fcmac41+as", "albus+as", "pid+as"]
+
+
+def _fmt(v, scale=1.0, nd=2):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—" if v is None or math.isnan(v) else "inf"
+    return f"{v * scale:.{nd}f}"
+
+
+# ---- figures --------------------------------------------------------------------------
+
+
+def fig_positions(res, path, title):
+    plt = _plt()
+    fig = plt.figure(figsize=(11, 4.5))
+    ax1 = fig.add_subplot(1, 2, 1)
+    for n, c in (("x_w", "C0"), ("y_w", "C1")):
+        ax1.plot(res.time, res[n], c, label=n)
+        ax1.plot(res.time, res[n + "_ref"], c + "--", lw=1, label=n + " reference")
+    ax1.set_xlabel("time [s]")
+    ax1.set_ylabel("position [m]")
+    ax1.legend(fontsize=8)
+    ax1.grid(alpha=0.3)
+    ax2 = fig.add_subplot(1, 2, 2)
+    ax2.plot(res["x_w_ref"], res["y_w_ref"], "k--", lw=1, label="reference")
+    ax2.plot(res["x_w"], res["y_w"], "C3", lw=1.2, label="cart")
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("x_w [m]")
+    ax2.set_ylabel("y_w [m]")
+    ax2.legend(fontsize=8)
+    ax2.grid(alpha=0.3)
+    fig.suptitle(title + ("" if res.ok else f" [{res.status}]"), fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def fig_angles(res, path, title):
+    plt = _plt()
+    fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    ax[0].plot(res.time, np.degrees(res["alpha"]), "C0")
+    ax[0].set_ylabel("alpha [deg]")
+    ax[1].plot(res.time, np.degrees(res["beta"]), "C1")
+    ax[1].set_ylabel("beta [deg]")
+    ax[1].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(title + ("" if res.ok else f" [{res.status}]"), fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def fig_forces(res, path, title):
+    plt = _plt()
+    fig, ax = plt.subplots(3, 1, figsize=(9, 6.5), sharex=True)
+    for a, n in zip(ax, ("F_x", "F_y", "F_R")):
+        a.plot(res.time, res[n], lw=1, label="applied")
+        if "ctrl.f_hat_" + {"F_x": "x", "F_y": "y", "F_R": "R"}[n] in res:
+            a.plot(res.time, -res["ctrl.f_hat_" + {"F_x": "x", "F_y": "y", "F_R": "R"}[n]],
+                   lw=1, label="-f_hat (compensation)")
+        a.set_ylabel(f"{n} [N]")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    ax[-1].set_xlabel("time [s]")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def fig_errors(runs, reading, path):
+    plt = _plt()
+    fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    for key in TABLE_RUNS:
+        spec, res = runs[f"{reading}/{key}"]
+        e = np.hypot(res["x_w"] - res["x_w_ref"], res["y_w"] - res["y_w_ref"])
+        ax[0].semilogy(res.time, np.maximum(e, 1e-6), lw=1, label=spec.label)
+        ax[1].semilogy(res.time, np.maximum(np.abs(res["R"] - res["R_ref"]), 1e-6), lw=1)
+    ax[0].set_ylabel("planar error |(e_x, e_y)| [m]")
+    ax[1].set_ylabel("line error |e_R| [m]")
+    ax[1].set_xlabel("time [s]")
+    ax[0].legend(fontsize=7, ncol=2)
+    for a in ax:
+        a.grid(alpha=0.3, which="both")
+    fig.suptitle(f"Tracking error of every controller ({reading} gain reading)", fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def fig_fhat(res, f_true, path, title):
+    plt = _plt()
+    fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for p, (a, axis) in enumerate(zip(ax, ("x", "y", "R"))):
+        a.plot(res.time, f_true[:, p], "k", lw=1, label="true f(s)")
+        a.plot(res.time, res[f"ctrl.f_hat_{axis}"], "C3", lw=1, label="f_hat")
+        a.set_ylabel(f"f_{axis} [N]")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    ax[-1].set_xlabel("time [s]")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def fig_lyapunov(res, ly, path, title):
+    plt = _plt()
+    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    ax[0].semilogy(res.time, ly["V"], "k", label="V")
+    ax[0].semilogy(res.time, ly["V_r"], "C0", lw=1, label="r^T M r")
+    ax[0].semilogy(res.time, ly["V_w"], "C1", lw=1, label="tr(W~^T K_w^-1 W~)")
+    ax[0].set_ylabel("V [J-like units]")
+    ax[0].legend(fontsize=8)
+    ax[1].plot(res.time, ly["r_norm"], "C2")
+    ax[1].set_ylabel("||r|| [m/s]")
+    ax[1].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(alpha=0.3, which="both")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def animate(res, path, frames=60, title=""):
+    """GIF of the crane from above (X-Y) and from the side (X-Z)."""
+    plt = _plt()
+    from matplotlib.animation import PillowWriter
+
+    model = CraneModel(preset(res.meta.get("preset", "chapter")))
+    idx = np.linspace(0, len(res) - 1, frames).astype(int)
+    X = res.states
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 4.2))
+    a1.plot(res["x_w_ref"], res["y_w_ref"], "k--", lw=0.8)
+    a1.set_xlim(-0.8, 0.8)
+    a1.set_ylim(-0.8, 0.8)
+    a1.set_aspect("equal")
+    a1.set_xlabel("X [m]")
+    a1.set_ylabel("Y [m]")
+    a1.set_title("from above", fontsize=9)
+    a2.set_xlim(-0.8, 0.8)
+    zmax = float(np.max(X[:, 4])) + 0.1
+    a2.set_ylim(-zmax, 0.1)
+    a2.set_aspect("equal")
+    a2.set_xlabel("X [m]")
+    a2.set_ylabel("Z [m]")
+    a2.set_title("from the side", fontsize=9)
+    rail, = a1.plot([], [], "C0", lw=4, alpha=0.5)
+    cart, = a1.plot([], [], "s", color="C0", ms=8)
+    load1, = a1.plot([], [], "o", color="C3", ms=7)
+    trail, = a1.plot([], [], "C3", lw=0.8)
+    line2, = a2.plot([], [], "k", lw=1)
+    cart2, = a2.plot([], [], "s", color="C0", ms=8)
+    load2, = a2.plot([], [], "o", color="C3", ms=8)
+    txt = fig.suptitle("", fontsize=9)
+    writer = PillowWriter(fps=10)
+    pts = np.array([model.payload(X[k])[0] for k in range(len(res))])
+
+    def draw(k):
+        x = X[k]
+        rail.set_data([x[0], x[0]], [-0.75, 0.75])
+        cart.set_data([x[0]], [x[1]])
+        load1.set_data([pts[k, 0]], [pts[k, 1]])
+        lo = max(0, k - 300)
+        trail.set_data(pts[lo:k + 1, 0], pts[lo:k + 1, 1])
+        line2.set_data([x[0], pts[k, 0]], [0.0, pts[k, 2]])
+        cart2.set_data([x[0]], [0.0])
+        load2.set_data([pts[k, 0]], [pts[k, 2]])
+        txt.set_text(f"{title}   t = {res.time[k]:5.1f} s")
+
+    tmp = Path(path).with_name("." + Path(path).name + ".tmp.gif")
+    try:
+        with writer.saving(fig, str(tmp), dpi=70):
+            for k in idx:
+                draw(k)
+                writer.grab_frame()
+        tmp.replace(path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+        plt.close(fig)
+
+
+# ---- tables and the report ------------------------------------------------------------
+
+COLUMNS = [
+    ("lap.rms_e_x_w", "RMS e_x lap [mm]", 1e3),
+    ("lap.rms_e_y_w", "RMS e_y lap [mm]", 1e3),
+    ("lap.rms_e_R", "RMS e_R lap [mm]", 1e3),
+    ("whole.rms_e_x_w", "RMS e_x all [mm]", 1e3),
+    ("whole.rms_e_y_w", "RMS e_y all [mm]", 1e3),
+    ("whole.rms_e_R", "RMS e_R all [mm]", 1e3),
+    ("whole.max_e_x_w", "max e_x [mm]", 1e3),
+    ("whole.max_e_y_w", "max e_y [mm]", 1e3),
+    ("whole.max_e_R", "max e_R [mm]", 1e3),
+    ("whole.peak_alpha_deg", "peak alpha [deg]", 1.0),
+    ("whole.peak_beta_deg", "peak beta [deg]", 1.0),
+    ("whole.rms_alpha_deg", "RMS alpha [deg]", 1.0),
+    ("whole.rms_beta_deg", "RMS beta [deg]", 1.0),
+    ("residual_swing_deg", "residual swing [deg]", 1.0),
+    ("whole.rms_F_x", "RMS F_x [N]", 1.0),
+    ("whole.rms_F_y", "RMS F_y [N]", 1.0),
+    ("whole.rms_F_R", "RMS F_R [N]", 1.0),
+    ("sat", "time at saturation [%]", 100.0),
+]
+
+
+def metrics_table(runs, metrics, reading) -> str:
+    head = "| run | status | " + " | ".join(c[1] for c in COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (len(COLUMNS) + 2)]
+    for key, (spec, res) in runs.items():
+        if not key.startswith(reading + "/"):
+            continue
+        m = metrics[key]
+        cells = []
+        for k, _, sc in COLUMNS:
+            if k == "sat":
+                v = max(m["whole.sat_x"], m["whole.sat_y"], m["whole.sat_R"])
+            else:
+                v = m[k]
+            cells.append(_fmt(v, sc, 1 if sc == 1e3 or sc == 100.0 else 2))
+        st = "ok" if res.ok else f"diverged at {res.time[-1]:.1f} s"
+        lines.append(f"| {spec.label} | {st} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write(out: Path, setup, runs, metrics, verdicts, versions, animation=True, t_runs=0.0):
+    out = Path(out)
+    (out / "runs").mkdir(exist_ok=True)
+    model = CraneModel(preset(setup.preset))
+    ref = setup.reference()
+    sections = []
+    extra = {}
+    for rd in setup.readings:
+        main_spec, main = runs[f"{rd}/{MAIN}"]
+        _, pid = runs[f"{rd}/{PID}"]
+        tag = f" ({rd} gains)"
+        fig_positions(main, out / f"fig4_4_positions_{rd}.png", "Fig. 4.4 Positions, PD + FCMAC" + tag)
+        fig_angles(main, out / f"fig4_5_angles_fcmac_{rd}.png", "Fig. 4.5 Angles, PD + FCMAC" + tag)
+        fig_forces(main, out / f"fig4_6_forces_{rd}.png", "Fig. 4.6 Control inputs, PD + FCMAC" + tag)
+        fig_positions(pid, out / f"fig4_7_pid_positions_{rd}.png", "Fig. 4.7 Positions, PID" + tag)
+        fig_angles(pid, out / f"fig4_8_pid_angles_{rd}.png", "Fig. 4.8 Angles, PID" + tag)
+        fig_errors(runs, rd, out / f"errors_{rd}.png")
+        g = main.meta
+        lam = _lam(setup, rd)
+        f_true = analysis.true_uncertainty(model, main, ref, lam)
+        cmp = analysis.compare_estimate(main, f_true, t0=setup.last_lap()[0])
+        fig_fhat(main, f_true, out / f"fhat_vs_true_{rd}.png",
+                 "f_hat against the true uncertainty f(s)" + tag)
+        _, r41 = runs[f"{rd}/fcmac41+as"]
+        ly = analysis.lyapunov(model, r41, ref, lam, k_w=setup.k_w)
+        fig_lyapunov(r41, ly, out / f"lyapunov_{rd}.png",
+                     "Lyapunov function (4.22) along the Theorem 4.1 run, W0 fitted" + tag)
+        extra[rd] = {"fhat_vs_true_last_lap": cmp,
+                     "lyapunov": {"V0": float(ly["V"][0]), "V_max": float(np.max(ly["V"])),
+                                  "V_end": float(ly["V"][-1])}}
+        del g
+    for key, (spec, res) in runs.items():
+        res.save(out / "runs" / (key.replace("/", "__").replace("*", "x") + ".npz"))
+    gif = None
+    primary = setup.readings[-1]
+    if animation:
+        gif = f"crane_{primary}.gif"
+        animate(runs[f"{primary}/{MAIN}"][1], out / gif, title=f"PD + FCMAC + anti-swing, {primary}")
+
+    doc = {"setup": _setup_dict(setup), "versions": versions, "metrics": metrics,
+           "claims": verdicts, "analysis": extra, "run_time_s": t_runs}
+    atomic_write(out / "metrics.json", lambda fh: json.dump(doc, fh, indent=2, default=_num))
+    tables = {rd: metrics_table(runs, metrics, rd) for rd in setup.readings}
+    atomic_write(out / "metrics.md", lambda fh: fh.write("\n\n".join(
+        f"## {rd} gain reading\n\n{t}\n" for rd, t in tables.items())))
+
+    for rd in setup.readings:
+        sections.append(_section(rd, setup, tables[rd], verdicts[rd], extra[rd]))
+    report = _report(setup, versions, sections, gif, t_runs)
+    atomic_write(out / "REPORT.md", lambda fh: fh.write(report))
+    v = verdicts[primary]
+    headline = "claims (" + primary + " gains): " + "; ".join(
+        f"{c['claim']}: {c['verdict']}" for c in v)
+    return {"headline": headline, "claims": verdicts}
+
+
+def _lam(setup, rd):
+    from ..experiments.chapter import gains
+
+    g = gains(rd, setup)
+    return g["kp"] / g["kd"]
+
+
+def _num(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def _setup_dict(setup):
+    d = asdict(setup)
+    from ..experiments.chapter import gains
+
+    d["gains"] = {rd: {k: v.tolist() for k, v in gains(rd, setup).items()} for rd in READINGS_ALL}
+    d["duration_s"] = setup.duration
+    d["last_lap_s"] = list(setup.last_lap())
+    d["t_stop_s"] = setup.reference().t_stop
+    d["params"] = preset(setup.preset).as_dict()
+    return d
+
+
+READINGS_ALL = ("faithful", "lambda", "pwm")
+
+
+def _section(rd, setup, table, verdicts, extra):
+    lines = [f"## The {rd} gain reading", ""]
+    from ..experiments.chapter import gains
+
+    g = gains(rd, setup)
+    lines.append("Position gains on (x_w, y_w, R): K_p = {} N/m, K_d = {} N s/m, K_i = {} N/(m s) "
+                 "(PID only); Lambda = K_d^-1 K_p = {} 1/s.".format(
+                     _vec(g["kp"]), _vec(g["kd"]), _vec(g["ki"]), _vec(g["kp"] / g["kd"])))
+    lines += ["", "### Claims", "", "| # | claim | verdict | the numbers |", "|---|---|---|---|"]
+    for c in verdicts:
+        lines.append(f"| {c['claim']} | {c['text']} | **{c['verdict']}** | {c['evidence']} |")
+    lines += ["", "Rules: " + " ".join(f"({c['claim']}) {c['rule']}." for c in verdicts), ""]
+    lines += ["### Metrics", "", table, ""]
+    cmp = extra["fhat_vs_true_last_lap"]
+    lines.append("f_hat against the true f(s) over the last lap (main run): " + "; ".join(
+        f"{ax}: correlation {v['corr']:.2f}, RMS gap {v['rms_gap']:.2f} N (RMS f {v['rms_f']:.2f} N)"
+        for ax, v in cmp.items()) + ".")
+    ly = extra["lyapunov"]
+    lines.append(f"Lyapunov function along the Theorem 4.1 run: V(0) = {ly['V0']:.3g}, "
+                 f"max V = {ly['V_max']:.3g}, V(end) = {ly['V_end']:.3g}.")
+    lines += ["", f"![Fig 4.4](fig4_4_positions_{rd}.png)", f"![Fig 4.5](fig4_5_angles_fcmac_{rd}.png)",
+              f"![Fig 4.6](fig4_6_forces_{rd}.png)", f"![Fig 4.7](fig4_7_pid_positions_{rd}.png)",
+              f"![Fig 4.8](fig4_8_pid_angles_{rd}.png)", f"![errors](errors_{rd}.png)",
+              f"![f_hat](fhat_vs_true_{rd}.png)", f"![Lyapunov](lyapunov_{rd}.png)", ""]
+    return "\n".join(lines)
+
+
+def _vec(v):
+    return "(" + ", ".join(f"{x:g}" for x in v) + ")"
+
+
+def _report(setup, versions, sections, gif, t_runs):
+    ref = setup.reference()
+    p = preset(setup.preset)
+    t0, t1 = setup.last_lap()
+    lines = [
+        "# The chapter's experiment, reproduced on the simulated crane",
+        "",
+        "## Setup",
+        "",
+        f"- Crane: preset `{setup.preset}`: rail M_s = {p.M_s} kg, cart M_w = {p.M_w} kg, payload "
+        f"M_c = {p.M_c} kg; friction (Coulomb, viscous) x: ({p.friction.fc_x} N, {p.friction.fv_x} N s/m), "
+        f"y: ({p.friction.fc_y} N, {p.friction.fv_y} N s/m), R: ({p.friction.fc_R} N, {p.friction.fv_R} N s/m), "
+        f"Coulomb smoothed over {p.friction.v_eps} m/s; force limits {p.limits.u_max} N.",
+        f"- Reference: x_d = 0.5 sin(0.2 t), y_d = 0.5 cos(0.2 t), R_d = {setup.R_d} m, "
+        f"{setup.laps:g} laps ({ref.period:.1f} s each), "
+        + ("starting as printed (a step in reference velocity at t = 0)" if setup.ramp_in == 0
+           else f"ramped in over {setup.ramp_in} s")
+        + f"; then a {setup.ramp_out} s smooth ramp to rest at t = {ref.t_stop:.1f} s and a "
+        f"{setup.hold} s hold. Run length {setup.duration:.1f} s. Last lap: {t0:.1f}-{t1:.1f} s.",
+        "- Start: at rest, payload hanging still under (x_w, y_w) = (0, 0.5 m), R = R_d.",
+        f"- Loop: controller every {setup.ts} s on the true state (positions, angles and "
+        f"velocities), forces held, RK4 at h = {setup.h} s.",
+        f"- Anti-swing PID (4.9): k_pa2 = 2.5, k_da2 = 18, k_ia2 = 0.01, k_pb2 = 15, k_db2 = 10, "
+        f"k_ib2 = 0.6 (N/rad, N s/rad, N/(rad s)); scaled by {setup.antiswing_scales} for claim 4.",
+        f"- FCMAC: three subsystems of {setup.n_rules} rules with the antecedents of (4.12), "
+        f"inputs scaled into [0, 1] (ranges in `cranectl.control.pd_fcmac.InputRanges`), centres "
+        f"and widths drawn in (0, 1), K_w = {setup.k_w}; learning-law sign +K_w r Phi^T (derived "
+        f"from (4.22); the printed signs disagree). Seed {setup.seed} (subsystems seed, seed+1, seed+2).",
+        "- Software: " + ", ".join(f"{k} {v}" for k, v in versions.items()) + ".",
+        f"- Time for all runs: {t_runs:.1f} s.",
+        "",
+    ]
+    if gif:
+        lines += [f"![animation]({gif})", ""]
+    return "\n".join(lines + sections)
