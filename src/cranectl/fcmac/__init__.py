@@ -7,7 +7,7 @@ signs derived from the Lyapunov function (4.22) rather than copied (see
 :mod:`cranectl.fcmac._fcmac`). :class:`AlbusCMAC` is the crisp, tiled CMAC baseline.
 """
 
-from ._albus import AlbusCMAC, AlbusConfig, active_cells
+from ._albus import AlbusCMAC, AlbusConfig, AlbusParams, active_cells
 from ._fcmac import (
     FCMAC,
     S_CLIP,
@@ -21,6 +21,6 @@ from ._fcmac import (
 )
 
 __all__ = [
-    "FCMAC", "S_CLIP", "AlbusCMAC", "AlbusConfig", "FCMACConfig", "FCMACParams",
+    "FCMAC", "S_CLIP", "AlbusCMAC", "AlbusConfig", "AlbusParams", "FCMACConfig", "FCMACParams",
     "active_cells", "forward", "gradients", "init_params", "scale", "update",
 ]

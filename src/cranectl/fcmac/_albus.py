@@ -37,7 +37,7 @@ import numpy as np
 
 from ._fcmac import _check_dt, _check_int, _check_positive, _normalise_range
 
-__all__ = ["AlbusCMAC", "AlbusConfig", "active_cells"]
+__all__ = ["AlbusCMAC", "AlbusConfig", "AlbusParams", "active_cells"]
 
 #: Largest unhashed table (cells per output) before hashing is required.
 MAX_UNHASHED = 10_000_000
@@ -152,6 +152,13 @@ def active_cells(config: AlbusConfig, s) -> np.ndarray:
     return (z % np.uint64(config.memory_size)).astype(np.int64)
 
 
+@dataclass(frozen=True, eq=False)
+class AlbusParams:
+    """The Albus CMAC's only parameters: the weight table ``W`` (``n_outputs x n_weights``)."""
+
+    W: np.ndarray
+
+
 class AlbusCMAC:
     """Albus's CMAC with the FCMAC object's interface.
 
@@ -212,9 +219,9 @@ class AlbusCMAC:
         self._last_key = None
 
     @property
-    def params(self) -> np.ndarray:
-        """The weight table ``W`` (``n_outputs x n_weights``)."""
-        return self.W
+    def params(self) -> AlbusParams:
+        """The live weight table as ``params.W`` (``n_outputs x n_weights``), like FCMAC's."""
+        return AlbusParams(self.W)
 
     @property
     def last_active(self) -> np.ndarray:

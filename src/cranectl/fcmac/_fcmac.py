@@ -191,12 +191,16 @@ class FCMACConfig:
     k_w
         ``K_w`` of (4.19)/(4.32), a scalar (``K_w = k_w I``). Default 10, the chapter's.
     k_c, k_b
-        Centre and width gains of (4.32); the chapter gives no values. Default 0.1 each,
-        i.e. ``k_w / 100``: the premise gradients carry the factor ``(w_pi - y_p)`` (in
-        output units, tens of newtons for the crane) and ``1/sigma^2``, ``1/sigma^3``, so
-        with these gains the premises adapt on a slower time scale than the consequent
-        weights; the premises are then a slow refinement and the Euler step of the
-        ``1/sigma^3`` terms stays small.
+        Centre and width gains of (4.32); the chapter gives no values. Default 0.1 each
+        (``k_w / 100``). The premise gradients carry ``(w_pi - y_p)`` and ``1/sigma^2``,
+        ``1/sigma^3``, so the premises' share of the output's adaptation rate,
+        ``k_c |dy/dc|^2 + k_b |dy/dsigma|^2`` against ``k_w |phi|^2``, grows as the square
+        of the spread of the weights. With the defaults, at the chapter's random init and
+        weights of standard deviation 1 (output units), the median ratio is about 0.2 for
+        3 inputs and 0.35 for 5: the weights do most of the learning and the premises
+        refine it. The ratio reaches 1 at weight spreads of about 2 units; for outputs
+        spread over tens of newtons scale ``k_c``, ``k_b`` down by the square of the
+        spread, and for O(1) supervised targets they can go up (the tests use 1).
     sigma_min
         Width floor in scaled units (default 0.05, a twentieth of an input range):
         widths never collapse or change sign, and ``1/sigma^3`` stays bounded.
@@ -204,6 +208,8 @@ class FCMACConfig:
         ``"none"`` (default), ``"sigma"`` (sigma-modification ``dW = dt K_w (r phi' -
         sigma_mod W)``), ``"deadzone"`` (no update of any parameter while ``|r| <
         deadzone``), ``"projection"`` (``W`` rescaled back onto ``|W|_F <= w_max``).
+        Sigma-modification and projection act on ``W`` only; under law ``"full"`` the
+        widths are held up by ``sigma_min`` but the centres have no such guard.
     sigma_mod, deadzone, w_max
         Parameters of the robust modes (defaults 0.01, 0.01, 100); used only by their
         own mode. ``w_max`` is in output units.
@@ -312,7 +318,7 @@ def scale(config: FCMACConfig, x) -> np.ndarray:
 
 
 def _layers(params: FCMACParams, s: np.ndarray):
-    """Forward pass keeping the intermediates: ``(y, phi, u, inv)``, ``u = s - c``, ``inv = 1/sigma``.
+    """Forward pass keeping the intermediates ``(y, phi, u, inv)``, ``inv = 1/sigma``.
 
     One sample ``s`` ``(n,)`` or a batch ``(..., n)``. The clip of departure 7 is applied
     only when some squared distance overflowed (a cheap check), so the common path
@@ -367,7 +373,10 @@ def gradients(params: FCMACParams, s) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
     (the chapter's ``z_i / b_p`` is ``phi_i``).
     """
-    y, phi, u, inv = _layers(params, np.asarray(s, dtype=float))
+    s = np.asarray(s, dtype=float)
+    if s.ndim != 1:
+        raise ValueError(f"gradients takes one input of shape (n,), got {s.shape}")
+    y, phi, u, inv = _layers(params, s)
     g = 2.0 * phi * (params.W - y[:, None])  # (P, L)
     uinv2 = u * inv * inv
     dy_dW = np.broadcast_to(phi, params.W.shape).copy()
@@ -376,7 +385,7 @@ def gradients(params: FCMACParams, s) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return dy_dW, dy_dc, dy_dsigma
 
 
-def _update(config: FCMACConfig, params: FCMACParams, s, r, dt, sign=1.0, layers=None):
+def _update(config: FCMACConfig, params: FCMACParams, s, r, dt, sign, layers=None):
     """:func:`update` without checks, also returning ``(y, phi)`` before the step.
 
     ``layers`` may carry the ``_layers(params, s)`` result already computed for this
