@@ -82,13 +82,15 @@ def recorded(res, prefix: str, axis: str) -> np.ndarray:
     return np.column_stack([res[c] for c in cols])
 
 
-def fit_w0(res, f_true) -> list[np.ndarray]:
-    """Least-squares W0 per axis: f_p ~ W0_p phi_p along the run."""
+def fit_w0(res, f_true, rcond: float = 1e-6) -> list[np.ndarray]:
+    """Least-squares W0 per axis: f_p ~ W0_p phi_p along the run (minimum-norm solution;
+    singular values below ``rcond`` times the largest are dropped, since rules that never
+    fire along the run leave directions of W0 undetermined)."""
     out = []
     for p, axis in enumerate(("x", "y", "R")):
         Phi = recorded(res, "phi", axis)
         ok = np.isfinite(f_true[:, p]) & np.all(np.isfinite(Phi), axis=1)
-        w, *_ = np.linalg.lstsq(Phi[ok], f_true[ok, p], rcond=None)
+        w, *_ = np.linalg.lstsq(Phi[ok], f_true[ok, p], rcond=rcond)
         out.append(w)
     return out
 

@@ -207,7 +207,19 @@ def settle_time(res, t_end: float, band: float) -> float:
     return 0.0 if above.size == 0 else float(res.time[above[-1] + 1])
 
 
-def run_metrics(res, setup: ChapterSetup) -> dict:
+def all_metrics(runs: dict, setup: ChapterSetup) -> dict[str, dict]:
+    """Metrics of every run; ``common.*`` are over the time every run of the same gain
+    reading completed (for comparisons with a run that stopped early)."""
+    out = {}
+    for rd in setup.readings:
+        keys = [k for k in runs if k.startswith(rd + "/")]
+        t_common = min(float(runs[k][1].time[-1]) for k in keys)
+        for k in keys:
+            out[k] = run_metrics(runs[k][1], setup, t_common)
+    return out
+
+
+def run_metrics(res, setup: ChapterSetup, t_common: float | None = None) -> dict:
     ref = setup.reference()
     t0, t1 = setup.last_lap()
     whole = summary(res)
@@ -215,6 +227,9 @@ def run_metrics(res, setup: ChapterSetup) -> dict:
     out = {"status": res.status, "t_end": float(res.time[-1])}
     out.update({f"whole.{k}": v for k, v in whole.items()})
     out.update({f"lap.{k}": v for k, v in lap.items()})
+    if t_common is not None:
+        out["t_common"] = t_common
+        out.update({f"common.{k}": v for k, v in summary(res, 0.0, t_common).items()})
     ok_to_end = res.ok
     out["residual_swing_deg"] = (residual_swing(res, ref.t_stop + setup.residual_after)
                                  if ok_to_end else float("nan"))
@@ -224,6 +239,10 @@ def run_metrics(res, setup: ChapterSetup) -> dict:
             if k.startswith("lap.") and res.time[-1] < t1:
                 out[k] = float("nan")
     return out
+
+
+def runs_ok(m, reading, key) -> bool:
+    return m[f"{reading}/{key}"]["status"] == "ok"
 
 
 def _ratio(a, b):
@@ -263,27 +282,33 @@ def judge(m: dict, reading: str, setup: ChapterSetup) -> list[dict]:
                     evidence="peak swing on/off ratios: " + ", ".join(
                         f"{k} {x:.2f}" for k, x in ratios.items())))
 
-    # 2: last-lap RMS error of PD + FCMAC + AS against PD + AS (same PD gains)
-    r2 = {ax: _ratio(g("fcmac42+as", f"lap.rms_e_{ax}"), g("pd+as", f"lap.rms_e_{ax}"))
-          for ax in ("x_w", "y_w", "R")}
+    # 2: RMS error of PD + FCMAC + AS against PD + AS (same PD gains) over the last lap,
+    # or, where either run stopped early, over the time both ran
+    r2 = {}
+    window = "last lap"
+    a, b = runs_ok(m, reading, "fcmac42+as"), runs_ok(m, reading, "pd+as")
+    for ax in ("x_w", "y_w", "R"):
+        if a and b:
+            r2[ax] = _ratio(g("fcmac42+as", f"lap.rms_e_{ax}"), g("pd+as", f"lap.rms_e_{ax}"))
+        else:
+            window = "common window"
+            r2[ax] = _ratio(g("fcmac42+as", f"common.rms_e_{ax}"), g("pd+as", f"common.rms_e_{ax}"))
     fin = [x for x in r2.values() if math.isfinite(x)]
-    if not fin:
-        v = "does not hold"
-    elif all(math.isfinite(x) and x <= 0.2 for x in r2.values()):
+    if fin and len(fin) == 3 and all(x <= 0.2 for x in fin):
         v = "holds"
     elif any(x < 1 for x in fin):
         v = "partly"
     else:
         v = "does not hold"
-    if not math.isfinite(g("pd+as", "lap.rms_e_R")) and math.isfinite(g("fcmac42+as", "lap.rms_e_R")):
-        r2["R"] = 0.0  # PD alone lost the load (diverged); the compensator held it
-        if all(x <= 0.2 for x in r2.values()):
-            v = "holds"
-    out.append(dict(claim=2, text=CLAIMS[2], verdict=v, values=r2,
-                    rule="last-lap RMS error ratio (PD+FCMAC+AS / PD+AS) per axis: holds if "
-                         "every ratio <= 1/5, partly if some ratio < 1 (0 where PD+AS diverged "
-                         "and PD+FCMAC+AS did not)",
-                    evidence=", ".join(f"{k} {x:.3f}" for k, x in r2.items())))
+    note = ""
+    if a and not b:
+        note = " (PD + anti-swing diverged: " + m[f"{reading}/pd+as"]["status"] + ")"
+    out.append(dict(claim=2, text=CLAIMS[2], verdict=v, values=r2, window=window,
+                    rule="RMS tracking error ratio (PD+FCMAC+AS / PD+AS) per axis over the last "
+                         "lap (over the time both ran if either stopped early): holds if every "
+                         "ratio <= 1/5, partly if some ratio < 1, else does not hold",
+                    evidence=f"{window}: " + ", ".join(f"{k} {x:.3f}" for k, x in r2.items())
+                    + note))
 
     # 3: the anti-swing reduction of peak swing is smaller in alpha than in beta
     ra, rb = ratios["fcmac_alpha"], ratios["fcmac_beta"]
@@ -359,7 +384,7 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     runs = run_all(setup, progress=progress)
-    metrics = {k: run_metrics(res, setup) for k, (_, res) in runs.items()}
+    metrics = all_metrics(runs, setup)
     verdicts = {rd: judge(metrics, rd, setup) for rd in setup.readings}
     tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.partial-"))
     try:
@@ -398,4 +423,4 @@ def run_cli(a, UserError, prepare_out_dir, progress_bar) -> int:
 
 
 __all__ = ["CLAIMS", "ChapterSetup", "RunSpec", "gains", "judge", "quick_setup", "run_all",
-           "run_job", "run_metrics", "run_specs"]
+           "run_job", "run_metrics", "run_specs", "all_metrics"]
