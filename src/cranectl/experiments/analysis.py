@@ -82,16 +82,20 @@ def recorded(res, prefix: str, axis: str) -> np.ndarray:
     return np.column_stack([res[c] for c in cols])
 
 
-def fit_w0(res, f_true, rcond: float = 1e-6) -> list[np.ndarray]:
-    """Least-squares W0 per axis: f_p ~ W0_p phi_p along the run (minimum-norm solution;
-    singular values below ``rcond`` times the largest are dropped, since rules that never
-    fire along the run leave directions of W0 undetermined)."""
+def fit_w0(res, f_true, ridge: float = 1e-3) -> list[np.ndarray]:
+    """W0 per axis fitted to the true uncertainty along the run, f_p ~ W0_p phi_p, by
+    regularised least squares: minimise |Phi w - f|^2 + lam |w|^2 with
+    lam = ridge * tr(Phi^T Phi) / l. Rules that barely fire along the run leave plain
+    least squares ill-posed (weights of 1e4 N and more on rules that never act); the
+    Lyapunov argument holds for any fixed W0, and a small ridge picks a sensible one."""
     out = []
     for p, axis in enumerate(("x", "y", "R")):
         Phi = recorded(res, "phi", axis)
         ok = np.isfinite(f_true[:, p]) & np.all(np.isfinite(Phi), axis=1)
-        w, *_ = np.linalg.lstsq(Phi[ok], f_true[ok, p], rcond=rcond)
-        out.append(w)
+        A, f = Phi[ok], f_true[ok, p]
+        G = A.T @ A
+        lam = ridge * np.trace(G) / G.shape[0]
+        out.append(np.linalg.solve(G + lam * np.eye(G.shape[0]), A.T @ f))
     return out
 
 
@@ -132,3 +136,43 @@ def compare_estimate(res, f_true, t0: float = 0.0) -> dict[str, dict[str, float]
 
 __all__ = ["COORD_NAMES", "compare_estimate", "filtered_error_5", "fit_w0", "lyapunov",
            "recorded", "true_uncertainty"]
+
+
+def swing_modes(model, kp, kd, antiswing_kp=(0.0, 0.0), antiswing_kd=(0.0, 0.0), R_d=0.6,
+                eps=1e-6) -> dict[str, complex]:
+    """The alpha and beta swing modes of the plant closed with position PD (kp, kd on
+    x_w, y_w, R) and the anti-swing PD part of (4.9), linearised at the hanging
+    equilibrium with Coulomb friction left out (it does not linearise at zero speed) and
+    the integral terms left out (their gains are small). Returns, for each angle, the
+    eigenvalue (Im > 0) whose eigenvector moves that angle most: a negative real part
+    is damped, a positive one grows."""
+    p = model.params
+    fr = p.friction
+    lin = type(model)(p.replace(friction=type(fr)(
+        fc_x=0.0, fc_y=0.0, fc_R=0.0, fv_x=fr.fv_x, fv_y=fr.fv_y, fv_R=fr.fv_R,
+        v_eps=fr.v_eps)))
+    kp, kd = np.asarray(kp, float), np.asarray(kd, float)
+    akp, akd = np.asarray(antiswing_kp, float), np.asarray(antiswing_kd, float)
+    q_ref = np.array([0.0, 0.0, R_d])
+    hold = np.array([0.0, 0.0, -p.M_c * p.g])
+
+    def f(x):
+        u = -kp * (x[ACT] - q_ref) - kd * x[[5, 6, 9]] + hold
+        u[0] += akp[0] * x[2] + akd[0] * x[7]
+        u[1] += akp[1] * x[3] + akd[1] * x[8]
+        return lin.derivative(0.0, x, u)
+
+    x0 = np.zeros(10)
+    x0[4] = R_d
+    J = np.empty((10, 10))
+    for i in range(10):
+        d = np.zeros(10)
+        d[i] = eps
+        J[:, i] = (f(x0 + d) - f(x0 - d)) / (2 * eps)
+    w, v = np.linalg.eig(J)
+    up = np.nonzero(w.imag > 1e-6)[0]
+    out = {}
+    for name, i in (("alpha", 2), ("beta", 3)):
+        k = up[np.argmax(np.abs(v[i, up]) / np.linalg.norm(v[:, up], axis=0))]
+        out[name] = complex(w[k])
+    return out

@@ -30,8 +30,20 @@ def _fmt(v, scale=1.0, nd=2):
 # ---- figures --------------------------------------------------------------------------
 
 
+def _thin(res, n_max=2500):
+    """Every k-th sample, so a line has at most ~n_max points (figures only)."""
+    k = max(1, int(np.ceil(len(res) / n_max)))
+    if k == 1:
+        return res
+    from ..sim.result import SimResult
+
+    return SimResult(res.time[::k], {n: v[::k] for n, v in res.channels.items()}, res.units,
+                     res.meta, res.status)
+
+
 def fig_positions(res, path, title):
     plt = _plt()
+    res = _thin(res)
     fig = plt.figure(figsize=(11, 4.5))
     ax1 = fig.add_subplot(1, 2, 1)
     for n, c in (("x_w", "C0"), ("y_w", "C1")):
@@ -56,6 +68,7 @@ def fig_positions(res, path, title):
 
 def fig_angles(res, path, title):
     plt = _plt()
+    res = _thin(res)
     fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     ax[0].plot(res.time, np.degrees(res["alpha"]), "C0")
     ax[0].set_ylabel("alpha [deg]")
@@ -71,6 +84,7 @@ def fig_angles(res, path, title):
 
 def fig_forces(res, path, title):
     plt = _plt()
+    res = _thin(res)
     fig, ax = plt.subplots(3, 1, figsize=(9, 6.5), sharex=True)
     for a, n in zip(ax, ("F_x", "F_y", "F_R")):
         a.plot(res.time, res[n], lw=1, label="applied")
@@ -91,6 +105,7 @@ def fig_errors(runs, reading, path):
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     for key in TABLE_RUNS:
         spec, res = runs[f"{reading}/{key}"]
+        res = _thin(res)
         e = np.hypot(res["x_w"] - res["x_w_ref"], res["y_w"] - res["y_w_ref"])
         ax[0].semilogy(res.time, np.maximum(e, 1e-6), lw=1, label=spec.label)
         ax[1].semilogy(res.time, np.maximum(np.abs(res["R"] - res["R_ref"]), 1e-6), lw=1)
@@ -107,6 +122,8 @@ def fig_errors(runs, reading, path):
 
 def fig_fhat(res, f_true, path, title):
     plt = _plt()
+    k = max(1, int(np.ceil(len(res) / 2500)))
+    res, f_true = _thin(res), f_true[::k]
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for p, (a, axis) in enumerate(zip(ax, ("x", "y", "R"))):
         a.plot(res.time, f_true[:, p], "k", lw=1, label="true f(s)")
@@ -122,6 +139,8 @@ def fig_fhat(res, f_true, path, title):
 
 def fig_lyapunov(res, ly, path, title):
     plt = _plt()
+    k = max(1, int(np.ceil(len(res) / 2500)))
+    res, ly = _thin(res), {n: v[::k] for n, v in ly.items() if n in ("V", "V_r", "V_w", "r_norm")}
     fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     ax[0].semilogy(res.time, ly["V"], "k", label="V")
     ax[0].semilogy(res.time, ly["V_r"], "C0", lw=1, label="r^T M r")
@@ -138,7 +157,7 @@ def fig_lyapunov(res, ly, path, title):
     save_figure(fig, path)
 
 
-def animate(res, path, frames=60, title=""):
+def animate(res, path, frames=48, title=""):
     """GIF of the crane from above (X-Y) and from the side (X-Z)."""
     plt = _plt()
     from matplotlib.animation import PillowWriter
@@ -146,7 +165,7 @@ def animate(res, path, frames=60, title=""):
     model = CraneModel(preset(res.meta.get("preset", "chapter")))
     idx = np.linspace(0, len(res) - 1, frames).astype(int)
     X = res.states
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 4.2))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(8, 3.8))
     a1.plot(res["x_w_ref"], res["y_w_ref"], "k--", lw=0.8)
     a1.set_xlim(-0.8, 0.8)
     a1.set_ylim(-0.8, 0.8)
@@ -186,7 +205,7 @@ def animate(res, path, frames=60, title=""):
 
     tmp = Path(path).with_name("." + Path(path).name + ".tmp.gif")
     try:
-        with writer.saving(fig, str(tmp), dpi=70):
+        with writer.saving(fig, str(tmp), dpi=60):
             for k in idx:
                 draw(k)
                 writer.grab_frame()

@@ -102,7 +102,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     REF = np.empty((N + 1, 10))
     U = np.zeros((N + 1, 3))
     UC = np.zeros((N + 1, 3))
-    logs: dict[str, list] = {}
+    rows: list[dict] = []  # the controller's log of every sample
     status = "ok"
     wall0 = _time.perf_counter()
     k = 0
@@ -120,11 +120,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
             break
         u = np.clip(u_cmd, -u_max, u_max) if saturate else u_cmd
         UC[k], U[k] = u_cmd, u
-        for name, v in controller.log.items():
-            logs.setdefault(name, [np.nan] * k).append(float(v))
-        for lst in logs.values():  # a channel missing this step stays NaN
-            if len(lst) < k + 1:
-                lst.append(np.nan)
+        rows.append(dict(controller.log))  # a copy: a controller may reuse its dict
         x = model.step(x, u, h, n_sub)
         if not np.all(np.isfinite(x)):
             status = f"diverged: non-finite state at t={t + ts:.3f} s"
@@ -154,10 +150,15 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         ch[name + "_cmd"] = UC[:n, i]
         ch["sat_" + name[2:]] = (np.abs(UC[:n, i]) > u_max[i]).astype(float) if saturate \
             else np.zeros(n)
-    for name, lst in logs.items():
+    names: dict[str, None] = {}
+    for row in rows:  # union of the names, in first-seen order
+        for name in row:
+            names.setdefault(name)
+    nan = float("nan")
+    for name in names:  # a channel missing at a sample is NaN there
         arr = np.full(n, np.nan)
-        m = min(len(lst), n)
-        arr[:m] = lst[:m]
+        m = min(len(rows), n)
+        arr[:m] = [row.get(name, nan) for row in rows[:m]]
         if m == n - 1 and m >= 1:  # the last sample holds the last computed value
             arr[m] = arr[m - 1]
         ch["ctrl." + name] = arr
