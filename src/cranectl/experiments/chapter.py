@@ -69,6 +69,7 @@ class ChapterSetup:
     pwm_full_scale: float = 34.0  # N
     residual_after: float = 5.0  # s after the reference stops
     workers: int = 2
+    frames: int = 48  # animation frames
 
     def __post_init__(self):
         for r in self.readings:
@@ -350,13 +351,70 @@ def judge(m: dict, reading: str, setup: ChapterSetup) -> list[dict]:
     return out
 
 
+# ---- the gain readings, checked -------------------------------------------------------
+
+
+def reading_checks(setup: ChapterSetup) -> dict:
+    """Per reading: the sampled velocity loop's pole of each axis, for m v_dot = -f_v v - K_d v_k
+    with the force held between samples (exact ZOH: a - (K_d / f_v)(1 - a), a = exp(-ts f_v / m))
+    and the smallest inertia the axis can show (rail M_s + M_w, cart M_w, line M_c); a pole
+    outside the unit circle is unstable at the sample time. Also a short PD run (saturation
+    keeps an unstable loop bounded, so the time at saturation is reported) and the linear
+    swing modes with and without the anti-swing PID."""
+    from .analysis import swing_modes
+
+    p = preset(setup.preset)
+    model = CraneModel(p)
+    m_min = np.array([p.M_s + p.M_w, p.M_w, p.M_c])
+    fv = p.friction.viscous
+    out = {}
+    for rd in READINGS:
+        g = gains(rd, setup)
+        a = np.exp(-setup.ts * fv / m_min)
+        pole = np.abs(a - g["kd"] / fv * (1 - a))
+        res = simulate(model, PD(g["kp"], g["kd"]), setup.reference(), 10.0, ts=setup.ts,
+                       h=setup.h)
+        akp = np.array([2.5, 15.0])
+        akd = np.array([18.0, 10.0])
+        off = swing_modes(model, g["kp"], g["kd"], R_d=setup.R_d)
+        on = swing_modes(model, g["kp"], g["kd"], akp, akd, R_d=setup.R_d)
+        sat = float(np.mean(np.maximum.reduce([res["sat_x"], res["sat_y"], res["sat_R"]])))
+        out[rd] = {"velocity_pole": pole.tolist(), "pd_10s_status": res.status,
+                   "pd_10s_saturated": sat,
+                   "swing_off": {k: [v.real, v.imag] for k, v in off.items()},
+                   "swing_on": {k: [v.real, v.imag] for k, v in on.items()}}
+    return out
+
+
+def targets(m: dict, reading: str) -> list[dict]:
+    """The issue's targets for one reading, measured."""
+    g = lambda k, key: m[f"{reading}/{k}"][key]  # noqa: E731
+    out = []
+    for ax in ("x_w", "y_w", "R"):
+        fc, pd, pid = (g(k, f"lap.rms_e_{ax}") for k in ("fcmac42+as", "pd", "pid+as"))
+        ratio = _ratio(fc, pd)
+        met = math.isfinite(fc) and (not math.isfinite(pd) or ratio <= 0.2) and (
+            not math.isfinite(pid) or fc <= pid)
+        out.append({"target": f"last-lap RMS e_{ax}: PD+FCMAC+AS <= PD/5 and <= PID+AS",
+                    "values": {"fcmac": fc, "pd": pd, "pid": pid, "ratio_to_pd": ratio},
+                    "met": bool(met)})
+    for a in ("alpha", "beta"):
+        r = _ratio(g("fcmac42+as", f"whole.peak_{a}_deg"), g("fcmac42", f"whole.peak_{a}_deg"))
+        out.append({"target": f"peak {a} with anti-swing <= 1/3 of without (PD+FCMAC)",
+                    "values": {"ratio": r}, "met": bool(math.isfinite(r) and r <= 1 / 3)})
+    rs = g("fcmac42+as", "residual_swing_deg")
+    out.append({"target": "residual swing 5 s after the reference stops < 0.5 deg (PD+FCMAC+AS)",
+                "values": {"residual_deg": rs}, "met": bool(math.isfinite(rs) and rs < 0.5)})
+    return out
+
+
 # ---- the job ---------------------------------------------------------------------------
 
 
 def quick_setup(**kw) -> ChapterSetup:
     """A short smoke run: one lap, shorter hold, one process."""
-    return ChapterSetup(laps=1.0, ramp_out=5.0, hold=6.0, antiswing_scales=(0.5, 1.0, 2.0),
-                        workers=1, **kw)
+    return ChapterSetup(laps=0.25, ramp_out=3.0, hold=6.0, antiswing_scales=(0.5, 1.0, 2.0),
+                        workers=1, frames=8, **kw)
 
 
 def versions() -> dict[str, str]:
@@ -386,10 +444,13 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
     runs = run_all(setup, progress=progress)
     metrics = all_metrics(runs, setup)
     verdicts = {rd: judge(metrics, rd, setup) for rd in setup.readings}
+    checks = reading_checks(setup)
+    goals = {rd: targets(metrics, rd) for rd in setup.readings}
     tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.partial-"))
     try:
         summary_ = chapter_report.write(tmp, setup, runs, metrics, verdicts, versions(),
-                                        animation=animation, t_runs=time.perf_counter() - t0)
+                                        animation=animation, t_runs=time.perf_counter() - t0,
+                                        checks=checks, goals=goals)
         if out_dir.exists():
             trash = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.old-"))
             os.replace(out_dir, trash / "old")

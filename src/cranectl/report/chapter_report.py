@@ -259,7 +259,8 @@ def metrics_table(runs, metrics, reading) -> str:
     return "\n".join(lines)
 
 
-def write(out: Path, setup, runs, metrics, verdicts, versions, animation=True, t_runs=0.0):
+def write(out: Path, setup, runs, metrics, verdicts, versions, animation=True, t_runs=0.0,
+          checks=None, goals=None):
     out = Path(out)
     (out / "runs").mkdir(exist_ok=True)
     model = CraneModel(preset(setup.preset))
@@ -296,17 +297,22 @@ def write(out: Path, setup, runs, metrics, verdicts, versions, animation=True, t
     primary = setup.readings[-1]
     if animation:
         gif = f"crane_{primary}.gif"
-        animate(runs[f"{primary}/{MAIN}"][1], out / gif, title=f"PD + FCMAC + anti-swing, {primary}")
+        animate(runs[f"{primary}/{MAIN}"][1], out / gif, frames=setup.frames,
+                title=f"PD + FCMAC + anti-swing, {primary}")
 
     doc = {"setup": _setup_dict(setup), "versions": versions, "metrics": metrics,
-           "claims": verdicts, "analysis": extra, "run_time_s": t_runs}
+           "claims": verdicts, "targets": goals or {}, "reading_checks": checks or {},
+           "analysis": extra, "run_time_s": t_runs}
     atomic_write(out / "metrics.json", lambda fh: json.dump(doc, fh, indent=2, default=_num))
     tables = {rd: metrics_table(runs, metrics, rd) for rd in setup.readings}
     atomic_write(out / "metrics.md", lambda fh: fh.write("\n\n".join(
         f"## {rd} gain reading\n\n{t}\n" for rd, t in tables.items())))
 
+    if checks:
+        sections.append(_readings_section(setup, checks))
     for rd in setup.readings:
-        sections.append(_section(rd, setup, tables[rd], verdicts[rd], extra[rd]))
+        sections.append(_section(rd, setup, tables[rd], verdicts[rd], extra[rd],
+                                 (goals or {}).get(rd, [])))
     report = _report(setup, versions, sections, gif, t_runs)
     atomic_write(out / "REPORT.md", lambda fh: fh.write(report))
     v = verdicts[primary]
@@ -345,7 +351,42 @@ def _setup_dict(setup):
 READINGS_ALL = ("faithful", "lambda", "pwm")
 
 
-def _section(rd, setup, table, verdicts, extra):
+def _readings_section(setup, checks):
+    from ..experiments.chapter import gains
+
+    lines = ["## The units of the gains", "",
+             "The chapter prints its gains without units. Three readings, each checked:", "",
+             "| reading | K_p [N/m] | K_d [N s/m] | |velocity-loop pole| at ts (x, y, R) | PD for 10 s "
+             "| alpha mode, anti-swing off / on [1/s] | beta mode, off / on [1/s] |",
+             "|---|---|---|---|---|---|---|"]
+    for rd, c in checks.items():
+        g = gains(rd, setup)
+        so, sn = c["swing_off"], c["swing_on"]
+        lines.append(f"| {rd} | {_vec(g['kp'])} | {_vec(g['kd'])} | "
+                     + ", ".join(f"{v:.2f}" for v in c["velocity_pole"])
+                     + f" | {c['pd_10s_status']}, {100 * c['pd_10s_saturated']:.0f} % of the "
+                     f"time at saturation | {so['alpha'][0]:+.3f} / {sn['alpha'][0]:+.3f} "
+                     f"| {so['beta'][0]:+.3f} / {sn['beta'][0]:+.3f} |")
+    lines += ["",
+              "A velocity-loop pole above 1 means the derivative gain alone makes the sampled "
+              "loop unstable (the force held between samples against the smallest inertia each "
+              "axis can show: rail M_s + M_w, cart M_w, line M_c; viscous friction included). "
+              "Saturation keeps such a loop bounded: it chatters between the force limits. The swing modes are the real parts of the linearised closed loop's "
+              "alpha and beta eigenvalues (position PD plus the anti-swing PD part of (4.9), "
+              "Coulomb friction left out): negative is damped, positive grows.",
+              "",
+              "- `faithful` is stable, but its position gains are far too weak for the rig's "
+              "friction: the tracking error is tens of centimetres and PD alone lets the line "
+              "run out under the load.",
+              "- `lambda` gives a working position loop, in which the compensator's effect can "
+              "be measured; behind this stiff loop the chapter's anti-swing gains turn the "
+              "alpha mode unstable (its real part above), which the runs show as a growing swing.",
+              "- `pwm` is unstable at the 100 Hz sample time, as its velocity-loop poles say; "
+              "only the force limits keep it bounded. It is not run further.", ""]
+    return "\n".join(lines)
+
+
+def _section(rd, setup, table, verdicts, extra, goals=()):
     lines = [f"## The {rd} gain reading", ""]
     from ..experiments.chapter import gains
 
@@ -357,6 +398,12 @@ def _section(rd, setup, table, verdicts, extra):
     for c in verdicts:
         lines.append(f"| {c['claim']} | {c['text']} | **{c['verdict']}** | {c['evidence']} |")
     lines += ["", "Rules: " + " ".join(f"({c['claim']}) {c['rule']}." for c in verdicts), ""]
+    if goals:
+        lines += ["### Targets", "", "| target | measured | met |", "|---|---|---|"]
+        for t in goals:
+            vals = ", ".join(f"{k} {_fmt(v, 1.0, 4)}" for k, v in t["values"].items())
+            lines.append(f"| {t['target']} | {vals} | {'yes' if t['met'] else 'no'} |")
+        lines.append("")
     lines += ["### Metrics", "", table, ""]
     cmp = extra["fhat_vs_true_last_lap"]
     lines.append("f_hat against the true f(s) over the last lap (main run): " + "; ".join(

@@ -1,0 +1,133 @@
+"""The main job, end to end in its quick form, and the honesty of its verdicts."""
+
+import json
+import math
+
+import pytest
+
+from cranectl.cli import main
+from cranectl.experiments import chapter
+
+VERDICTS = {"holds", "partly", "does not hold"}
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("job") / "chapter"
+    code = main(["chapter", "--quick", "--out", str(out), "--quiet"])
+    assert code == 0
+    return out
+
+
+def test_quick_run_writes_the_report(quick):
+    names = {p.name for p in quick.iterdir()}
+    for rd in ("faithful", "lambda"):
+        for f in ("fig4_4_positions", "fig4_5_angles_fcmac", "fig4_6_forces", "fig4_7_pid_positions",
+                  "fig4_8_pid_angles", "errors", "fhat_vs_true", "lyapunov"):
+            assert f"{f}_{rd}.png" in names
+    assert {"REPORT.md", "metrics.md", "metrics.json", "crane_lambda.gif", "runs"} <= names
+    for p in quick.glob("*.png"):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (quick / "crane_lambda.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    doc = json.loads((quick / "metrics.json").read_text())
+    assert doc["setup"]["seed"] == 0 and "numpy" in doc["versions"]
+    report = (quick / "REPORT.md").read_text()
+    for rd, claims in doc["claims"].items():
+        assert [c["claim"] for c in claims] == [1, 2, 3, 4]
+        for c in claims:
+            assert c["verdict"] in VERDICTS
+            assert f"**{c['verdict']}**" in report
+    assert "fig4_4_positions_lambda.png" in report
+    assert not [p for p in quick.parent.iterdir() if p.name.startswith(".")]
+
+
+def _fin(x):
+    return x is not None and isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def test_verdicts_follow_from_the_numbers(quick):
+    """Re-derive every verdict from the numbers in metrics.json by the stated rules."""
+    doc = json.loads((quick / "metrics.json").read_text())
+    for rd, claims in doc["claims"].items():
+        c1, c2, c3, c4 = claims
+        r = [v for v in c1["values"].values() if _fin(v)]
+        want = "holds" if r and max(r) <= 1 / 3 else ("partly" if any(x < 1 for x in r) else
+                                                      "does not hold")
+        assert c1["verdict"] == want
+        r = [v for v in c2["values"].values() if _fin(v)]
+        want = ("holds" if len(r) == 3 and all(x <= 0.2 for x in r) else
+                "partly" if any(x < 1 for x in r) else "does not hold")
+        assert c2["verdict"] == want
+        # the claim-2 ratios are the ratios of the table's numbers
+        m = doc["metrics"]
+        if c2["window"] == "last lap":
+            for ax, v in c2["values"].items():
+                a, b = m[f"{rd}/fcmac42+as"][f"lap.rms_e_{ax}"], m[f"{rd}/pd+as"][f"lap.rms_e_{ax}"]
+                assert v == pytest.approx(a / b)
+        ra, rb = c3["values"]["reduction_alpha"], c3["values"]["reduction_beta"]
+        assert c3["verdict"] == ("holds" if _fin(ra) and _fin(rb) and ra < rb and rb > 0
+                                 else "does not hold")
+        v = c4["values"]
+        faster = v["settle_pid_small"] < v["settle_fcmac_small"]
+        worse = _fin(v["lap_err_fcmac_large"]) and (not _fin(v["lap_err_pid_large"]) or
+                                                    v["lap_err_pid_large"] > v["lap_err_fcmac_large"])
+        assert c4["verdict"] == ("holds" if faster and worse else
+                                 "partly" if faster or worse else "does not hold")
+
+
+def test_judge_is_not_constant():
+    """The rules give different verdicts for different numbers (they can fail)."""
+    setup = chapter.quick_setup()
+    base = {"status": "ok", "settle_time_s": 1.0, "residual_swing_deg": 0.1}
+    for k in ("peak_alpha_deg", "peak_beta_deg"):
+        base[f"whole.{k}"] = 1.0
+    for ax in ("x_w", "y_w", "R"):
+        base[f"lap.rms_e_{ax}"] = 1.0
+        base[f"common.rms_e_{ax}"] = 1.0
+    keys = ["pd", "pd+as", "fcmac42", "fcmac42+as", "fcmac41+as", "albus+as", "pid+as",
+            "pid+as*0.5", "fcmac42+as*0.5", "pid+as*2", "fcmac42+as*2"]
+    m = {f"lambda/{k}": dict(base) for k in keys}
+    same = [c["verdict"] for c in chapter.judge(m, "lambda", setup)]
+    assert same == ["does not hold"] * 4
+    for k in ("pd+as", "fcmac42+as"):
+        m[f"lambda/{k}"].update({"whole.peak_alpha_deg": 0.2, "whole.peak_beta_deg": 0.1})
+    for ax in ("x_w", "y_w", "R"):
+        m[f"lambda/fcmac42+as"][f"lap.rms_e_{ax}"] = 0.1
+    m["lambda/pid+as*0.5"]["settle_time_s"] = 0.5
+    m["lambda/pid+as*2"]["lap.rms_e_x_w"] = 3.0
+    got = [c["verdict"] for c in chapter.judge(m, "lambda", setup)]
+    assert got == ["holds", "holds", "holds", "holds"]  # alpha reduced 0.8 < beta 0.9
+
+
+def test_existing_folder_needs_overwrite(quick, capsys):
+    code = main(["chapter", "--quick", "--out", str(quick), "--quiet"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--overwrite" in err and str(quick) in err and len(err.strip().splitlines()) == 1
+
+
+def test_interrupted_run_leaves_no_half_written_report(tmp_path, monkeypatch):
+    from cranectl.report import chapter_report
+
+    out = tmp_path / "chapter"
+    out.mkdir()
+    (out / "REPORT.md").write_text("the old report")
+
+    def fail(tmp, *a, **k):
+        (tmp / "REPORT.md").write_text("half")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(chapter_report, "write", fail)
+    monkeypatch.setattr(chapter, "run_all", lambda setup, progress=None: _tiny_runs(setup))
+    monkeypatch.setattr(chapter, "all_metrics", lambda runs, setup: {})
+    monkeypatch.setattr(chapter, "judge", lambda m, rd, setup: [])
+    monkeypatch.setattr(chapter, "reading_checks", lambda setup: {})
+    monkeypatch.setattr(chapter, "targets", lambda m, rd: [])
+    with pytest.raises(KeyboardInterrupt):
+        chapter.run_job(chapter.quick_setup(), out, overwrite=True)
+    assert (out / "REPORT.md").read_text() == "the old report"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["chapter"]
+
+
+def _tiny_runs(setup):
+    return {}
