@@ -50,9 +50,10 @@ def test_verdicts_follow_from_the_numbers(quick):
     doc = json.loads((quick / "metrics.json").read_text())
     for rd, claims in doc["claims"].items():
         c1, c2, c3, c4 = claims
-        r = [v for v in c1["values"].values() if _fin(v)]
-        want = "holds" if r and max(r) <= 1 / 3 else ("partly" if any(x < 1 for x in r) else
-                                                      "does not hold")
+        r = list(c1["values"].values())
+        ok = all(_fin(x) for x in r)
+        want = ("holds" if ok and max(r) <= 1 / 3 else
+                "partly" if ok and max(r) < 1 and min(r) <= 2 / 3 else "does not hold")
         assert c1["verdict"] == want
         r = [v for v in c2["values"].values() if _fin(v)]
         want = ("holds" if len(r) == 3 and all(x <= 0.2 for x in r) else

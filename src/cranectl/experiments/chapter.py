@@ -274,12 +274,16 @@ def judge(m: dict, reading: str, setup: ChapterSetup) -> list[dict]:
         ratios[f"fcmac_{a}"] = _ratio(g("fcmac42+as", f"whole.peak_{a}_deg"),
                                       g("fcmac42", f"whole.peak_{a}_deg"))
         ratios[f"pd_{a}"] = _ratio(g("pd+as", f"whole.peak_{a}_deg"), g("pd", f"whole.peak_{a}_deg"))
-    worst = max(ratios.values())
-    best = min(ratios.values())
-    v = "holds" if worst <= 1 / 3 else ("partly" if best < 1 else "does not hold")
+    fin = [x for x in ratios.values() if math.isfinite(x)]
+    if len(fin) == len(ratios) and max(fin) <= 1 / 3:
+        v = "holds"
+    elif len(fin) == len(ratios) and max(fin) < 1 and min(fin) <= 2 / 3:
+        v = "partly"
+    else:
+        v = "does not hold"
     out.append(dict(claim=1, text=CLAIMS[1], verdict=v, values=ratios,
                     rule="peak swing ratio (anti-swing on / off): holds if every ratio <= 1/3, "
-                         "partly if some ratio < 1, else does not hold",
+                         "partly if every ratio < 1 and some <= 2/3, else does not hold",
                     evidence="peak swing on/off ratios: " + ", ".join(
                         f"{k} {x:.2f}" for k, x in ratios.items())))
 
@@ -303,7 +307,7 @@ def judge(m: dict, reading: str, setup: ChapterSetup) -> list[dict]:
         v = "does not hold"
     note = ""
     if a and not b:
-        note = " (PD + anti-swing diverged: " + m[f"{reading}/pd+as"]["status"] + ")"
+        note = " (PD + anti-swing " + m[f"{reading}/pd+as"]["status"] + ")"
     out.append(dict(claim=2, text=CLAIMS[2], verdict=v, values=r2, window=window,
                     rule="RMS tracking error ratio (PD+FCMAC+AS / PD+AS) per axis over the last "
                          "lap (over the time both ran if either stopped early): holds if every "
@@ -390,12 +394,14 @@ def targets(m: dict, reading: str) -> list[dict]:
     """The issue's targets for one reading, measured."""
     g = lambda k, key: m[f"{reading}/{k}"][key]  # noqa: E731
     out = []
+    keys = ("fcmac42+as", "pd", "pid+as")
+    win = "lap" if all(runs_ok(m, reading, k) for k in keys) else "common"
     for ax in ("x_w", "y_w", "R"):
-        fc, pd, pid = (g(k, f"lap.rms_e_{ax}") for k in ("fcmac42+as", "pd", "pid+as"))
+        fc, pd, pid = (g(k, f"{win}.rms_e_{ax}") for k in keys)
         ratio = _ratio(fc, pd)
-        met = math.isfinite(fc) and (not math.isfinite(pd) or ratio <= 0.2) and (
-            not math.isfinite(pid) or fc <= pid)
-        out.append({"target": f"last-lap RMS e_{ax}: PD+FCMAC+AS <= PD/5 and <= PID+AS",
+        met = all(math.isfinite(v) for v in (fc, pd, pid)) and ratio <= 0.2 and fc <= pid
+        out.append({"target": f"RMS e_{ax} over the {'last lap' if win == 'lap' else 'time all three ran'}"
+                              f": PD+FCMAC+AS <= PD/5 and <= PID+AS",
                     "values": {"fcmac": fc, "pd": pd, "pid": pid, "ratio_to_pd": ratio},
                     "met": bool(met)})
     for a in ("alpha", "beta"):
