@@ -101,14 +101,21 @@ def cmd_simulate(a) -> int:
     check_steps(a.ts, a.h)
     if not (math.isfinite(a.duration) and a.duration > 0):
         raise UserError(f"--duration must be a positive number of seconds, got {a.duration!r}")
-    gains = dict(kp=_floats(a.kp, 3, "--kp"), kd=_floats(a.kd, 3, "--kd"),
-                 ki=_floats(a.ki, 3, "--ki"))
+    from .control import chapter_gains
+
+    base = chapter_gains(a.gains)
+    gains = {}
+    for name in ("kp", "kd", "ki"):
+        text = getattr(a, name)
+        gains[name] = (_floats(text, 3, "--" + name) if text is not None
+                       else tuple(float(v) for v in base[name]))
     ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed, **gains)
     ref = TRAJECTORIES[a.trajectory](a.R_d)
     out = prepare_out_dir(Path(a.out))
     res = simulate(CraneModel(params), ctrl, ref, a.duration, ts=a.ts, h=a.h,
                    progress=_progress_bar("simulate", not a.quiet),
-                   meta={"trajectory": a.trajectory, "R_d": a.R_d, "seed": a.seed})
+                   meta={"trajectory": a.trajectory, "R_d": a.R_d, "seed": a.seed,
+                         "gains": {k: list(v) for k, v in gains.items()}})
     res.save(out / "run.npz")
     res.save(out / "run.csv")
     res.plot(out / "run.png")
@@ -154,10 +161,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, default=60.0, help="seconds (default %(default)s)")
     s.add_argument("--ts", type=float, default=0.01, help="controller sample time [s]")
     s.add_argument("--h", type=float, default=1e-3, help="integration step [s], divides ts")
-    s.add_argument("--R-d", dest="R_d", type=float, default=0.8, help="line length [m]")
-    s.add_argument("--kp", default="5,5,1", help="K_p on x_w,y_w,R [N/m]")
-    s.add_argument("--kd", default="80,80,10", help="K_d on x_w,y_w,R [N s/m]")
-    s.add_argument("--ki", default="0.25,0.25,0.1", help="K_i on x_w,y_w,R [N/(m s)] (PID)")
+    s.add_argument("--R-d", dest="R_d", type=float, default=0.6, help="line length [m]")
+    s.add_argument("--gains", default="lambda",
+                   help="reading of the chapter's gains: faithful (K_p=5,5,1 N/m), lambda "
+                        "(K_p = K_d1 K_p1 = 400,400,10 N/m) or pwm; default %(default)s")
+    s.add_argument("--kp", default=None, help="K_p on x_w,y_w,R [N/m] (overrides --gains)")
+    s.add_argument("--kd", default=None, help="K_d on x_w,y_w,R [N s/m] (overrides --gains)")
+    s.add_argument("--ki", default=None, help="K_i on x_w,y_w,R [N/(m s)], PID only")
     s.add_argument("--param", action="append", metavar="NAME=VALUE",
                    help="override a crane parameter: M_s, M_w, M_c [kg], g [m/s^2]")
     s.add_argument("--seed", type=int, default=0)

@@ -157,7 +157,7 @@ class PointToPoint:
 
 
 TRAJECTORIES = {
-    "circle": lambda R_d=0.8: Circle(R_d=R_d),
-    "circle-smooth": lambda R_d=0.8: Circle(R_d=R_d, ramp_in=5.0, laps=3, ramp_out=10.0),
-    "p2p": lambda R_d=0.8: PointToPoint(start=(0.0, 0.0, R_d), goal=(0.4, 0.3, R_d - 0.2)),
+    "circle": lambda R_d=0.6: Circle(R_d=R_d),
+    "circle-smooth": lambda R_d=0.6: Circle(R_d=R_d, ramp_in=5.0, laps=3, ramp_out=10.0),
+    "p2p": lambda R_d=0.6: PointToPoint(start=(0.0, 0.0, R_d), goal=(0.4, 0.3, R_d - 0.2)),
 }

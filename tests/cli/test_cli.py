@@ -19,7 +19,7 @@ def run(*args):
 def test_help_lists_controllers_and_presets():
     code, out, _ = run("simulate", "--help")
     assert code == 0
-    for name in ("pd", "pid+antiswing", "chapter", "inteco"):
+    for name in ("pd", "pid+antiswing", "pd+fcmac+antiswing", "pd+albus+antiswing", "chapter", "inteco"):
         assert name in out
 
 
@@ -47,6 +47,7 @@ def test_simulate_writes_log_figure_and_summary(tmp_path, capsys):
     (["--trajectory", "zigzag"], "zigzag"),
     (["--out", "/proc/forbidden/x"], "/proc/forbidden/x"),
     (["--duration", "-1"], "-1"),
+    (["--gains", "foo"], "foo"),
 ])
 def test_bad_input_one_line_no_traceback(args, needle, tmp_path):
     extra = [] if "--out" in args else ["--out", str(tmp_path / "o")]

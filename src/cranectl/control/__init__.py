@@ -4,9 +4,9 @@ PD with FCMAC compensation (4.14), velocity estimation and baselines."""
 from ._base import Controller
 from .antiswing import CHAPTER_ANTISWING, AntiSwingPID, Composite
 from .estimator import VelocityEstimator, WithVelocityEstimate
-from .pid import CHAPTER_KD, CHAPTER_KI, CHAPTER_KP, PD, PID
+from .pid import CHAPTER_KD, CHAPTER_KI, CHAPTER_KP, GAIN_READINGS, PD, PID, chapter_gains
 
 __all__ = [
     "CHAPTER_ANTISWING", "CHAPTER_KD", "CHAPTER_KI", "CHAPTER_KP", "PD", "PID",
-    "AntiSwingPID", "Composite", "Controller", "VelocityEstimator", "WithVelocityEstimate",
+    "GAIN_READINGS", "chapter_gains", "AntiSwingPID", "Composite", "Controller", "VelocityEstimator", "WithVelocityEstimate",
 ]

@@ -16,6 +16,28 @@ CHAPTER_KP = (5.0, 5.0, 1.0)  # N/m
 CHAPTER_KD = (80.0, 80.0, 10.0)  # N s/m
 CHAPTER_KI = (0.25, 0.25, 0.1)  # N/(m s)
 
+#: The readings of the chapter's unitless gains (see :func:`chapter_gains`).
+GAIN_READINGS = ("faithful", "lambda", "pwm")
+
+
+def chapter_gains(reading: str = "faithful", pwm_full_scale: float = 34.0) -> dict[str, np.ndarray]:
+    """The chapter's position gains K_p1, K_d1, K_i1 as (kp, kd, ki) on (x_w, y_w, R) in
+    N/m, N s/m and N/(m s), under one reading of their units:
+
+    - ``faithful``: they are the PD/PID gains in newtons; Lambda = K_d^-1 K_p.
+    - ``lambda``: K_d1 is the gain K on the filtered error and K_p1 is Lambda itself
+      [1/s], as (4.14) -K Lambda e - K e_dot also reads: K_p = K_d1 K_p1, K_i = K_d1 K_i1.
+    - ``pwm``: they act on the rig's PWM in [-1, 1] at ``pwm_full_scale`` newtons.
+    """
+    kp, kd, ki = np.array(CHAPTER_KP), np.array(CHAPTER_KD), np.array(CHAPTER_KI)
+    if reading == "faithful":
+        return {"kp": kp, "kd": kd, "ki": ki}
+    if reading == "lambda":
+        return {"kp": kd * kp, "kd": kd, "ki": kd * ki}
+    if reading == "pwm":
+        return {"kp": pwm_full_scale * kp, "kd": pwm_full_scale * kd, "ki": pwm_full_scale * ki}
+    raise ValueError(f"unknown gain reading {reading!r}; choose one of {', '.join(GAIN_READINGS)}")
+
 
 class PD:
     """``u = -K_p e - K_d e_dot`` on (x_w, y_w, R)."""

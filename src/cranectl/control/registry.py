@@ -23,11 +23,29 @@ def _with_as(build):
     return f
 
 
+def _fcmac(kind, law):
+    def f(ts, u_max, kp, kd, ki, seed):
+        from .pd_fcmac import PDFCMAC, make_networks
+
+        opts = {"memory_size": 4096} if kind == "albus" else {"law": law}
+        return PDFCMAC(kp, kd, ts=ts, networks=make_networks(kind=kind, seed=seed, **opts),
+                       name=f"pd+{kind}" + ("41" if law == "weights" else ""))
+
+    return f
+
+
 BUILDERS: dict[str, tuple[Callable, str]] = {
     "pd": (_pd, "position PD (4.14 without compensation)"),
     "pd+antiswing": (_with_as(_pd), "PD with the anti-swing PID (4.7), (4.9)"),
     "pid": (_pid, "position PID with anti-windup"),
     "pid+antiswing": (_with_as(_pid), "PID with the anti-swing PID: the chapter's comparison"),
+    "pd+fcmac": (_fcmac("fcmac", "full"), "PD with FCMAC compensation (4.14), Theorem 4.2 law"),
+    "pd+fcmac+antiswing": (_with_as(_fcmac("fcmac", "full")),
+                           "the chapter's controller: PD + FCMAC (4.2) + anti-swing PID"),
+    "pd+fcmac41+antiswing": (_with_as(_fcmac("fcmac", "weights")),
+                             "PD + FCMAC with the Theorem 4.1 law (weights only) + anti-swing"),
+    "pd+albus+antiswing": (_with_as(_fcmac("albus", "full")),
+                           "PD + Albus CMAC compensation + anti-swing"),
 }
 
 

@@ -39,14 +39,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control import CHAPTER_KD, CHAPTER_KI, CHAPTER_KP, PD, PID, AntiSwingPID, Composite
+from ..control import GAIN_READINGS, PD, PID, AntiSwingPID, Composite, chapter_gains
 from ..control.pd_fcmac import PDFCMAC, make_networks
 from ..metrics import residual_swing, summary
 from ..plant import CraneModel, preset
 from ..reference import Circle
 from ..sim import simulate
 
-READINGS = ("faithful", "lambda", "pwm")
+READINGS = GAIN_READINGS
 
 
 @dataclass(frozen=True)
@@ -97,15 +97,7 @@ class ChapterSetup:
 
 def gains(reading: str, setup: ChapterSetup) -> dict[str, np.ndarray]:
     """Position gains (kp, kd, ki) on (x_w, y_w, R) in N/m, N s/m, N/(m s)."""
-    kp, kd, ki = np.array(CHAPTER_KP), np.array(CHAPTER_KD), np.array(CHAPTER_KI)
-    if reading == "faithful":
-        return dict(kp=kp, kd=kd, ki=ki)
-    if reading == "lambda":
-        return dict(kp=kd * kp, kd=kd, ki=kd * ki)
-    if reading == "pwm":
-        s = setup.pwm_full_scale
-        return dict(kp=s * kp, kd=s * kd, ki=s * ki)
-    raise ValueError(f"unknown gain reading {reading!r}")
+    return chapter_gains(reading, setup.pwm_full_scale)
 
 
 @dataclass(frozen=True)

@@ -138,18 +138,22 @@ def fig_fhat(res, f_true, path, title):
 
 
 def fig_lyapunov(res, ly, path, title):
+    """V = r^T M r + tr(W~^T K_w^-1 W~): the weight term's level is set by the fitted W0
+    alone, so its change is what the figure shows beside r^T M r and ||r||."""
     plt = _plt()
     k = max(1, int(np.ceil(len(res) / 2500)))
     res, ly = _thin(res), {n: v[::k] for n, v in ly.items() if n in ("V", "V_r", "V_w", "r_norm")}
-    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    ax[0].semilogy(res.time, ly["V"], "k", label="V")
-    ax[0].semilogy(res.time, ly["V_r"], "C0", lw=1, label="r^T M r")
-    ax[0].semilogy(res.time, ly["V_w"], "C1", lw=1, label="tr(W~^T K_w^-1 W~)")
-    ax[0].set_ylabel("V [J-like units]")
+    fig, ax = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    ax[0].plot(res.time, ly["V"] - ly["V"][0], "k", label="V(t) - V(0)")
+    ax[0].plot(res.time, ly["V_w"] - ly["V_w"][0], "C1", lw=1,
+               label="tr(W~^T K_w^-1 W~) - its start")
+    ax[0].set_ylabel("change of V [J]")
     ax[0].legend(fontsize=8)
-    ax[1].plot(res.time, ly["r_norm"], "C2")
-    ax[1].set_ylabel("||r|| [m/s]")
-    ax[1].set_xlabel("time [s]")
+    ax[1].semilogy(res.time, ly["V_r"], "C0", lw=1)
+    ax[1].set_ylabel("r^T M r [J]")
+    ax[2].plot(res.time, ly["r_norm"], "C2")
+    ax[2].set_ylabel("||r|| [m/s, rad/s]")
+    ax[2].set_xlabel("time [s]")
     for a in ax:
         a.grid(alpha=0.3, which="both")
     fig.suptitle(title, fontsize=10)
@@ -205,7 +209,7 @@ def animate(res, path, frames=48, title=""):
 
     tmp = Path(path).with_name("." + Path(path).name + ".tmp.gif")
     try:
-        with writer.saving(fig, str(tmp), dpi=60):
+        with writer.saving(fig, str(tmp), dpi=80):
             for k in idx:
                 draw(k)
                 writer.grab_frame()
@@ -287,9 +291,13 @@ def write(out: Path, setup, runs, metrics, verdicts, versions, animation=True, t
         ly = analysis.lyapunov(model, r41, ref, lam, k_w=setup.k_w)
         fig_lyapunov(r41, ly, out / f"lyapunov_{rd}.png",
                      "Lyapunov function (4.22) along the Theorem 4.1 run, W0 fitted" + tag)
+        dV = np.diff(ly["V"])
+        big = ly["r_norm"][:-1] > np.quantile(ly["r_norm"], 0.8)
         extra[rd] = {"fhat_vs_true_last_lap": cmp,
                      "lyapunov": {"V0": float(ly["V"][0]), "V_max": float(np.max(ly["V"])),
-                                  "V_end": float(ly["V"][-1])}}
+                                  "V_end": float(ly["V"][-1]),
+                                  "frac_decreasing_when_r_large": float(np.mean(dV[big] < 0)),
+                                  "status": r41.status}}
         del g
     for key, (spec, res) in runs.items():
         res.save(out / "runs" / (key.replace("/", "__").replace("*", "x") + ".npz"))
@@ -348,7 +356,7 @@ def _setup_dict(setup):
     return d
 
 
-READINGS_ALL = ("faithful", "lambda", "pwm")
+from ..control import GAIN_READINGS as READINGS_ALL  # noqa: E402
 
 
 def _readings_section(setup, checks):
@@ -410,8 +418,12 @@ def _section(rd, setup, table, verdicts, extra, goals=()):
         f"{ax}: correlation {v['corr']:.2f}, RMS gap {v['rms_gap']:.2f} N (RMS f {v['rms_f']:.2f} N)"
         for ax, v in cmp.items()) + ".")
     ly = extra["lyapunov"]
-    lines.append(f"Lyapunov function along the Theorem 4.1 run: V(0) = {ly['V0']:.3g}, "
-                 f"max V = {ly['V_max']:.3g}, V(end) = {ly['V_end']:.3g}.")
+    lines.append(f"Lyapunov function (4.22) along the Theorem 4.1 run ({ly['status']}), with W0 "
+                 f"fitted to the true f(s) by ridge-regularised least squares: V(0) = "
+                 f"{ly['V0']:.6g}, max V = {ly['V_max']:.6g}, V(end) = {ly['V_end']:.6g}; V fell "
+                 f"at {100 * ly['frac_decreasing_when_r_large']:.0f} % of the samples where ||r|| "
+                 f"was in its top fifth. (r here is the chapter's 5-vector, whose angle entries "
+                 f"are the swing rates: a growing swing raises it.)")
     lines += ["", f"![Fig 4.4](fig4_4_positions_{rd}.png)", f"![Fig 4.5](fig4_5_angles_fcmac_{rd}.png)",
               f"![Fig 4.6](fig4_6_forces_{rd}.png)", f"![Fig 4.7](fig4_7_pid_positions_{rd}.png)",
               f"![Fig 4.8](fig4_8_pid_angles_{rd}.png)", f"![errors](errors_{rd}.png)",
