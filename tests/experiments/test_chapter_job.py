@@ -69,7 +69,9 @@ def test_verdicts_follow_from_the_numbers(quick):
         assert c3["verdict"] == ("holds" if _fin(ra) and _fin(rb) and ra < rb and rb > 0
                                  else "does not hold")
         v = c4["values"]
-        faster = v["settle_pid_small"] < v["settle_fcmac_small"]
+        faster = _fin(v["first_lap_err_pid_small"]) and (
+            not _fin(v["first_lap_err_fcmac_small"])
+            or v["first_lap_err_pid_small"] < v["first_lap_err_fcmac_small"])
         worse = _fin(v["lap_err_fcmac_large"]) and (not _fin(v["lap_err_pid_large"]) or
                                                     v["lap_err_pid_large"] > v["lap_err_fcmac_large"])
         assert c4["verdict"] == ("holds" if faster and worse else
@@ -85,6 +87,7 @@ def test_judge_is_not_constant():
     for ax in ("x_w", "y_w", "R"):
         base[f"lap.rms_e_{ax}"] = 1.0
         base[f"common.rms_e_{ax}"] = 1.0
+        base[f"first.rms_e_{ax}"] = 1.0
     keys = ["pd", "pd+as", "fcmac42", "fcmac42+as", "fcmac41+as", "albus+as", "pid+as",
             "pid+as*0.5", "fcmac42+as*0.5", "pid+as*2", "fcmac42+as*2"]
     m = {f"lambda/{k}": dict(base) for k in keys}
@@ -94,7 +97,7 @@ def test_judge_is_not_constant():
         m[f"lambda/{k}"].update({"whole.peak_alpha_deg": 0.2, "whole.peak_beta_deg": 0.1})
     for ax in ("x_w", "y_w", "R"):
         m[f"lambda/fcmac42+as"][f"lap.rms_e_{ax}"] = 0.1
-    m["lambda/pid+as*0.5"]["settle_time_s"] = 0.5
+    m["lambda/pid+as*0.5"]["first.rms_e_x_w"] = 0.5
     m["lambda/pid+as*2"]["lap.rms_e_x_w"] = 3.0
     got = [c["verdict"] for c in chapter.judge(m, "lambda", setup)]
     assert got == ["holds", "holds", "holds", "holds"]  # alpha reduced 0.8 < beta 0.9

@@ -220,6 +220,8 @@ def run_metrics(res, setup: ChapterSetup, t_common: float | None = None) -> dict
     out = {"status": res.status, "t_end": float(res.time[-1])}
     out.update({f"whole.{k}": v for k, v in whole.items()})
     out.update({f"lap.{k}": v for k, v in lap.items()})
+    first = summary(res, 0.0, ref.period)
+    out.update({f"first.{k}": v for k, v in first.items()})
     if t_common is not None:
         out["t_common"] = t_common
         out.update({f"common.{k}": v for k, v in summary(res, 0.0, t_common).items()})
@@ -322,28 +324,32 @@ def judge(m: dict, reading: str, setup: ChapterSetup) -> list[dict]:
                          "if the alpha reduction is smaller than the beta reduction and beta's is > 0",
                     evidence=f"reduction alpha {red_a:+.2f}, beta {red_b:+.2f}"))
 
-    # 4: small coupling -> PID settles sooner; large coupling -> PID's last-lap error larger
+    # 4: small coupling -> PID faster (smaller error over the first lap, while the
+    # compensator is still learning); large coupling -> PID worse over the last lap
     sc = sorted(setup.antiswing_scales)
     key = lambda base, s: base if s == 1.0 else f"{base}*{s:g}"  # noqa: E731
     lo, hi = sc[0], sc[-1]
-    t_pid = g(key("pid+as", lo), "settle_time_s")
-    t_fc = g(key("fcmac42+as", lo), "settle_time_s")
-    e_pid = float(np.hypot(g(key("pid+as", hi), "lap.rms_e_x_w"), g(key("pid+as", hi), "lap.rms_e_y_w")))
-    e_fc = float(np.hypot(g(key("fcmac42+as", hi), "lap.rms_e_x_w"),
-                          g(key("fcmac42+as", hi), "lap.rms_e_y_w")))
-    faster = t_pid < t_fc
+
+    def planar(k, win):
+        return float(np.hypot(g(k, f"{win}.rms_e_x_w"), g(k, f"{win}.rms_e_y_w")))
+
+    f_pid, f_fc = planar(key("pid+as", lo), "first"), planar(key("fcmac42+as", lo), "first")
+    e_pid, e_fc = planar(key("pid+as", hi), "lap"), planar(key("fcmac42+as", hi), "lap")
+    faster = math.isfinite(f_pid) and (not math.isfinite(f_fc) or f_pid < f_fc)
     worse = math.isfinite(e_fc) and (not math.isfinite(e_pid) or e_pid > e_fc)
     v = "holds" if faster and worse else ("partly" if faster or worse else "does not hold")
     out.append(dict(claim=4, text=CLAIMS[4], verdict=v,
-                    values={"settle_pid_small": t_pid, "settle_fcmac_small": t_fc,
+                    values={"first_lap_err_pid_small": f_pid, "first_lap_err_fcmac_small": f_fc,
                             "lap_err_pid_large": e_pid, "lap_err_fcmac_large": e_fc,
+                            "settle_pid_small": g(key("pid+as", lo), "settle_time_s"),
+                            "settle_fcmac_small": g(key("fcmac42+as", lo), "settle_time_s"),
                             "small_scale": lo, "large_scale": hi},
-                    rule="small coupling (anti-swing x{0:g}): PID faster if its planar error "
-                         "settles inside 2 cm sooner; large coupling (x{1:g}): PID worse if its "
-                         "last-lap planar RMS error is larger; holds if both, partly if one".format(lo, hi),
-                    evidence=f"settle (x{lo:g}) PID {t_pid:.1f} s vs FCMAC {t_fc:.1f} s; "
-                             f"last-lap error (x{hi:g}) PID {1e3 * e_pid:.1f} mm vs FCMAC "
-                             f"{1e3 * e_fc:.1f} mm"))
+                    rule=f"small coupling (anti-swing x{lo:g}): PID faster if its planar RMS error "
+                         f"over the first lap is smaller; large coupling (x{hi:g}): PID worse if "
+                         f"its last-lap planar RMS error is larger; holds if both, partly if one",
+                    evidence=f"first lap (x{lo:g}) PID {1e3 * f_pid:.1f} mm vs FCMAC "
+                             f"{1e3 * f_fc:.1f} mm; last lap (x{hi:g}) PID {1e3 * e_pid:.1f} mm vs "
+                             f"FCMAC {1e3 * e_fc:.1f} mm"))
     return out
 
 
