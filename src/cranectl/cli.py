@@ -19,6 +19,10 @@ from dataclasses import replace
 from pathlib import Path
 
 
+#: Controllers designed on the plant model (built by the experiments side).
+MODEL_BASED = {"lqr+i": "LQR with integral action, designed on the linearised crane"}
+
+
 class UserError(Exception):
     """A mistake in what the user asked for."""
 
@@ -109,7 +113,13 @@ def cmd_simulate(a) -> int:
         text = getattr(a, name)
         gains[name] = (_floats(text, 3, "--" + name) if text is not None
                        else tuple(float(v) for v in base[name]))
-    ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed, **gains)
+    if a.controller in MODEL_BASED:
+        from .experiments.chapter import ChapterSetup, lqi_baseline
+
+        ctrl = lqi_baseline(ChapterSetup(preset=a.preset, R_d=a.R_d, ts=a.ts), params=params)
+    else:
+        ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
+                              **gains)
     ref = TRAJECTORIES[a.trajectory](a.R_d)
     out = prepare_out_dir(Path(a.out))
     res = simulate(CraneModel(params), ctrl, ref, a.duration, ts=a.ts, h=a.h,
@@ -144,11 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
     from .plant import PRESETS
     from .reference import TRAJECTORIES
 
-    ctrl_help = "; ".join(f"{n}: {d}" for n, (_, d) in registry.BUILDERS.items())
+    docs = {n: d for n, (_, d) in registry.BUILDERS.items()} | MODEL_BASED
+    names = list(docs)
+    ctrl_help = "; ".join(f"{n}: {d}" for n, d in docs.items())
     p = argparse.ArgumentParser(
         prog="cranectl",
         description="Adaptive anti-swing control of 3D overhead cranes.",
-        epilog=f"presets: {', '.join(PRESETS)}.  controllers: {', '.join(registry.names())}.",
+        epilog=f"presets: {', '.join(PRESETS)}.  controllers: {', '.join(names)}.",
     )
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -156,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description=f"Closed-loop simulation. Controllers: {ctrl_help}.")
     s.add_argument("--preset", default="chapter", help=f"crane parameters: {', '.join(PRESETS)}")
     s.add_argument("--controller", default="pid+antiswing",
-                   help=f"one of: {', '.join(registry.names())} (default %(default)s)")
+                   help=f"one of: {', '.join(names)} (default %(default)s)")
     s.add_argument("--trajectory", default="circle", help=f"one of: {', '.join(TRAJECTORIES)}")
     s.add_argument("--duration", type=float, default=60.0, help="seconds (default %(default)s)")
     s.add_argument("--ts", type=float, default=0.01, help="controller sample time [s]")

@@ -19,7 +19,8 @@ def run(*args):
 def test_help_lists_controllers_and_presets():
     code, out, _ = run("simulate", "--help")
     assert code == 0
-    for name in ("pd", "pid+antiswing", "pd+fcmac+antiswing", "pd+albus+antiswing", "chapter", "inteco"):
+    for name in ("pd", "pid+antiswing", "pd+fcmac+antiswing", "pd+albus+antiswing", "lqr+i",
+                 "chapter", "inteco"):
         assert name in out
 
 

@@ -123,6 +123,8 @@ def run_specs(setup: ChapterSetup) -> list[RunSpec]:
                     record=True),
             RunSpec("albus+as", "PD + Albus CMAC + anti-swing", "albus"),
             RunSpec("pid+as", "PID + anti-swing", "pid"),
+            RunSpec("lqr+i", "LQR with integral action (model-based baseline)", "lqr",
+                    antiswing=None),
         ]
         for s in setup.antiswing_scales:
             if s == 1.0:
@@ -140,6 +142,8 @@ def build_controller(spec: RunSpec, setup: ChapterSetup, u_max):
         pos = PD(g["kp"], g["kd"])
     elif spec.position == "pid":
         pos = PID(g["kp"], g["kd"], g["ki"], ts=setup.ts, u_max=u_max)
+    elif spec.position == "lqr":
+        return lqi_baseline(setup)
     elif spec.position in ("fcmac", "albus"):
         opts = {"memory_size": 4096} if spec.position == "albus" else {"law": spec.law,
                                                                       "n_rules": setup.n_rules}
@@ -151,6 +155,32 @@ def build_controller(spec: RunSpec, setup: ChapterSetup, u_max):
     if spec.antiswing is None:
         return pos
     return Composite(pos, AntiSwingPID(ts=setup.ts, scale=spec.antiswing))
+
+
+#: LQR weights of the baseline: Q = diag(1/dx^2) for the states' tolerable deviations,
+#: R = diag(1/dF^2), Q_i for the integrals of the position errors [m s].
+LQI_TOLERANCES = {"state": (0.01, 0.01, 0.02, 0.02, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1),
+                  "force": (10.0, 10.0, 10.0), "integral": (0.02, 0.02, 0.02)}
+
+
+def lqi_baseline(setup: ChapterSetup, params=None):
+    """LQR with integral action designed on the crane linearised at the hanging payload,
+    R = R_d, viscous friction only (Coulomb's sign has no linearisation at rest). It is
+    the model-based alternative: it knows M_s, M_w, M_c, g and the viscous coefficients."""
+    from ..control.lqr import LQI, lqi_gains
+
+    p = params if params is not None else preset(setup.preset)
+    fr = p.friction
+    lin = CraneModel(p.replace(friction=type(fr)(fc_x=0.0, fc_y=0.0, fc_R=0.0, fv_x=fr.fv_x,
+                                                 fv_y=fr.fv_y, fv_R=fr.fv_R, v_eps=fr.v_eps)))
+    x0 = np.zeros(10)
+    x0[4] = setup.R_d
+    u0 = lin.hanging_force()
+    A, B = lin.linearize(x0, u0)
+    tol = LQI_TOLERANCES
+    K = lqi_gains(A, B, setup.ts, 1 / np.square(tol["state"]), 1 / np.square(tol["force"]),
+                  1 / np.square(tol["integral"]))
+    return LQI(K, u0, ts=setup.ts, u_max=p.limits.u_max)
 
 
 def run_one(spec: RunSpec, setup: ChapterSetup):

@@ -81,6 +81,24 @@ class CraneModel:
         """Advance by n fixed RK4 steps of size h with u = [F_x, F_y, F_R] held."""
         return self._k.rk4_hold(np.asarray(x, float), _u3(u), self._p, self._fr, float(h), int(n))
 
+    def linearize(self, x0, u0, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) of x_dot = f(x, u) about (x0, u0) by central differences. Coulomb
+        friction's smoothed sign is included as it is (steep at zero speed); pass a model
+        without it (``params.replace(friction=...)``) for the linear viscous plant."""
+        x0 = np.asarray(x0, float)
+        u0 = np.asarray(u0, float)
+        A = np.empty((NX, NX))
+        B = np.empty((NX, 3))
+        for i in range(NX):
+            d = np.zeros(NX)
+            d[i] = eps
+            A[:, i] = (self.derivative(0.0, x0 + d, u0) - self.derivative(0.0, x0 - d, u0)) / (2 * eps)
+        for i in range(3):
+            d = np.zeros(3)
+            d[i] = eps
+            B[:, i] = (self.derivative(0.0, x0, u0 + d) - self.derivative(0.0, x0, u0 - d)) / (2 * eps)
+        return A, B
+
     def hanging_force(self) -> np.ndarray:
         """Forces that hold the payload at rest: [0, 0, -M_c g]."""
         return np.array([0.0, 0.0, -self.params.M_c * self.params.g])

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..experiments import analysis
+from ..experiments.chapter import LQI_TOLERANCES
 from ..plant import CraneModel, preset
 from ..sim.result import atomic_write
 from .figures import _plt, save_figure
@@ -18,7 +19,7 @@ from .figures import _plt, save_figure
 MAIN = "fcmac42+as"
 PID = "pid+as"
 
-TABLE_RUNS = ["pd", "pd+as", "fcmac42", "fcmac42+as", "fcmac41+as", "albus+as", "pid+as"]
+TABLE_RUNS = ["pd", "pd+as", "fcmac42", "fcmac42+as", "fcmac41+as", "albus+as", "pid+as", "lqr+i"]
 
 
 def _fmt(v, scale=1.0, nd=2):
@@ -463,6 +464,11 @@ def _report(setup, versions, sections, gif, t_runs):
         f"inputs scaled into [0, 1] (ranges in `cranectl.control.pd_fcmac.InputRanges`), centres "
         f"and widths drawn in (0, 1), K_w = {setup.k_w}; learning-law sign +K_w r Phi^T (derived "
         f"from (4.22); the printed signs disagree). Seed {setup.seed} (subsystems seed, seed+1, seed+2).",
+        "- Model-based baseline: LQR with integral action on x_w, y_w, R, designed (discrete, "
+        "ZOH at ts) on the crane linearised at the hanging payload with viscous friction only; "
+        "Q and R from tolerable deviations "
+        + ", ".join(f"{k} {v}" for k, v in LQI_TOLERANCES.items())
+        + " (m, rad, m/s, rad/s, N, m s). It knows the plant; the chapter's controllers do not.",
         "- Software: " + ", ".join(f"{k} {v}" for k, v in versions.items()) + ".",
         f"- Time for all runs: {t_runs:.1f} s.",
         "",

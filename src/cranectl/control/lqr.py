@@ -1,0 +1,89 @@
+"""Linear-quadratic state feedback with integral action: the model-based baseline a
+control engineer would try before an adaptive compensator.
+
+The design takes a linear model (A, B) handed to it (from
+:meth:`cranectl.plant.CraneModel.linearize` on the experiment side: this module, like
+every controller, does not import the plant), augments it with the integrals of the
+position errors of (x_w, y_w, R), discretises it with a zero-order hold at the sample
+time and solves the discrete LQR with python-control::
+
+    u = u_0 - K_x (x - x_d) - K_i int (q_act - q_act,d) dt
+
+with x_d = [q_d, q_d_dot] (angle references zero) and u_0 the force at the design point.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._layout import ACTUATED, NX
+
+
+def _control():
+    try:
+        import control
+    except ImportError:  # pragma: no cover - exercised only without the dependency
+        raise ImportError("the LQR baseline needs python-control: pip install control") from None
+    return control
+
+
+def lqi_gains(A, B, ts: float, q_diag, r_diag, qi_diag) -> np.ndarray:
+    """Discrete LQR gains [K_x | K_i] (3 x 13) for the plant augmented with the integrals
+    of the actuated position errors; weights are the diagonals of Q (10), R (3), Q_i (3)."""
+    from scipy.linalg import expm
+
+    ctl = _control()
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    na = NX + 3
+    Aa = np.zeros((na, na))
+    Aa[:NX, :NX] = A
+    for k, i in enumerate(ACTUATED):
+        Aa[NX + k, i] = 1.0
+    Ba = np.zeros((na, 3))
+    Ba[:NX] = B
+    # exact ZOH discretisation of the augmented system
+    M = np.zeros((na + 3, na + 3))
+    M[:na, :na] = Aa * ts
+    M[:na, na:] = Ba * ts
+    E = expm(M)
+    Ad, Bd = E[:na, :na], E[:na, na:]
+    Q = np.diag(np.concatenate([np.asarray(q_diag, float), np.asarray(qi_diag, float)]))
+    R = np.diag(np.asarray(r_diag, float))
+    K, _, _ = ctl.dlqr(Ad, Bd, Q, R)
+    return np.asarray(K)
+
+
+class LQI:
+    """State feedback with integral action; ``gains`` from :func:`lqi_gains`."""
+
+    name = "lqr+i"
+
+    def __init__(self, gains, u0=(0.0, 0.0, 0.0), ts: float = 0.01, u_max=None):
+        K = np.asarray(gains, float)
+        if K.shape != (3, NX + 3) or not np.all(np.isfinite(K)):
+            raise ValueError(f"LQI gains must be a finite 3 x {NX + 3} matrix, got shape {K.shape}")
+        self.Kx, self.Ki = K[:, :NX], K[:, NX:]
+        self.u0 = np.asarray(u0, float)
+        if self.u0.shape != (3,) or not np.all(np.isfinite(self.u0)):
+            raise ValueError(f"LQI: u0 must be three finite forces, got {u0!r}")
+        self.ts = float(ts)
+        self.u_max = None if u_max is None else np.broadcast_to(np.asarray(u_max, float), 3)
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = np.zeros(3)
+        self.log = {}
+
+    def __call__(self, t, x, ref):
+        xd = np.concatenate([ref.q, ref.qd])
+        e = x - xd
+        u = self.u0 - self.Kx @ e - self.Ki @ self.integral
+        ea = e[list(ACTUATED)]
+        grow = np.ones(3, dtype=bool)
+        if self.u_max is not None:  # clamping anti-windup, as in PID
+            beyond = np.abs(u) > self.u_max
+            grow = ~(beyond & (np.sign(-self.Ki @ ea) == np.sign(u)))
+        self.integral = self.integral + np.where(grow, ea * self.ts, 0.0)
+        self.log = {"int_x": self.integral[0], "int_y": self.integral[1], "int_R": self.integral[2]}
+        return u
