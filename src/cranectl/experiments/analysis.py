@@ -147,10 +147,7 @@ def swing_modes(model, kp, kd, antiswing_kp=(0.0, 0.0), antiswing_kd=(0.0, 0.0),
     eigenvalue (Im > 0) whose eigenvector moves that angle most: a negative real part
     is damped, a positive one grows."""
     p = model.params
-    fr = p.friction
-    lin = type(model)(p.replace(friction=type(fr)(
-        fc_x=0.0, fc_y=0.0, fc_R=0.0, fv_x=fr.fv_x, fv_y=fr.fv_y, fv_R=fr.fv_R,
-        v_eps=fr.v_eps)))
+    lin = type(model)(p.viscous_only())
     kp, kd = np.asarray(kp, float), np.asarray(kd, float)
     akp, akd = np.asarray(antiswing_kp, float), np.asarray(antiswing_kd, float)
     q_ref = np.array([0.0, 0.0, R_d])

@@ -170,9 +170,7 @@ def lqi_baseline(setup: ChapterSetup, params=None):
     from ..control.lqr import LQI, lqi_gains
 
     p = params if params is not None else preset(setup.preset)
-    fr = p.friction
-    lin = CraneModel(p.replace(friction=type(fr)(fc_x=0.0, fc_y=0.0, fc_R=0.0, fv_x=fr.fv_x,
-                                                 fv_y=fr.fv_y, fv_R=fr.fv_R, v_eps=fr.v_eps)))
+    lin = CraneModel(p.viscous_only())
     x0 = np.zeros(10)
     x0[4] = setup.R_d
     u0 = lin.hanging_force()

@@ -120,6 +120,12 @@ class CraneParams:
     def without_friction(self) -> "CraneParams":
         return replace(self, friction=Friction.off())
 
+    def viscous_only(self) -> "CraneParams":
+        """The same crane with Coulomb friction removed (for linearisation: its smoothed
+        sign has no useful linear part at rest)."""
+        f = self.friction
+        return replace(self, friction=replace(f, fc_x=0.0, fc_y=0.0, fc_R=0.0))
+
     def replace(self, **changes) -> "CraneParams":
         return replace(self, **changes)
 

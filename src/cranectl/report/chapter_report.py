@@ -31,6 +31,14 @@ def _fmt(v, scale=1.0, nd=2):
 # ---- figures --------------------------------------------------------------------------
 
 
+def _finish(fig, path, title, res=None):
+    if res is not None and not res.ok:
+        title += f" [{res.status}]"
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
 def _thin(res, n_max=2500):
     """Every k-th sample, so a line has at most ~n_max points (figures only)."""
     k = max(1, int(np.ceil(len(res) / n_max)))
@@ -62,9 +70,7 @@ def fig_positions(res, path, title):
     ax2.set_ylabel("y_w [m]")
     ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
-    fig.suptitle(title + ("" if res.ok else f" [{res.status}]"), fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path)
+    _finish(fig, path, title, res)
 
 
 def fig_angles(res, path, title):
@@ -78,9 +84,7 @@ def fig_angles(res, path, title):
     ax[1].set_xlabel("time [s]")
     for a in ax:
         a.grid(alpha=0.3)
-    fig.suptitle(title + ("" if res.ok else f" [{res.status}]"), fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path)
+    _finish(fig, path, title, res)
 
 
 def fig_forces(res, path, title):
@@ -96,9 +100,7 @@ def fig_forces(res, path, title):
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     ax[-1].set_xlabel("time [s]")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path)
+    _finish(fig, path, title)
 
 
 def fig_errors(runs, reading, path):
@@ -116,9 +118,7 @@ def fig_errors(runs, reading, path):
     ax[0].legend(fontsize=7, ncol=2)
     for a in ax:
         a.grid(alpha=0.3, which="both")
-    fig.suptitle(f"Tracking error of every controller ({reading} gain reading)", fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path)
+    _finish(fig, path, f"Tracking error of every controller ({reading} gain reading)")
 
 
 def fig_fhat(res, f_true, path, title):
@@ -133,9 +133,7 @@ def fig_fhat(res, f_true, path, title):
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     ax[-1].set_xlabel("time [s]")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path)
+    _finish(fig, path, title)
 
 
 def fig_lyapunov(res, ly, path, title):
@@ -157,9 +155,7 @@ def fig_lyapunov(res, ly, path, title):
     ax[2].set_xlabel("time [s]")
     for a in ax:
         a.grid(alpha=0.3, which="both")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path)
+    _finish(fig, path, title)
 
 
 def animate(res, path, frames=48, title=""):
