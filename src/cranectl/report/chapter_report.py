@@ -226,9 +226,12 @@ COLUMNS = [
     ("whole.rms_e_x_w", "RMS e_x all [mm]", 1e3),
     ("whole.rms_e_y_w", "RMS e_y all [mm]", 1e3),
     ("whole.rms_e_R", "RMS e_R all [mm]", 1e3),
-    ("whole.max_e_x_w", "max e_x [mm]", 1e3),
-    ("whole.max_e_y_w", "max e_y [mm]", 1e3),
-    ("whole.max_e_R", "max e_R [mm]", 1e3),
+    ("lap.max_e_x_w", "max e_x lap [mm]", 1e3),
+    ("lap.max_e_y_w", "max e_y lap [mm]", 1e3),
+    ("lap.max_e_R", "max e_R lap [mm]", 1e3),
+    ("whole.max_e_x_w", "max e_x all [mm]", 1e3),
+    ("whole.max_e_y_w", "max e_y all [mm]", 1e3),
+    ("whole.max_e_R", "max e_R all [mm]", 1e3),
     ("whole.peak_alpha_deg", "peak alpha [deg]", 1.0),
     ("whole.peak_beta_deg", "peak beta [deg]", 1.0),
     ("whole.rms_alpha_deg", "RMS alpha [deg]", 1.0),
@@ -237,7 +240,7 @@ COLUMNS = [
     ("whole.rms_F_x", "RMS F_x [N]", 1.0),
     ("whole.rms_F_y", "RMS F_y [N]", 1.0),
     ("whole.rms_F_R", "RMS F_R [N]", 1.0),
-    ("sat", "time at saturation [%]", 100.0),
+    ("sat", "time at saturation, worst axis [%]", 100.0),
 ]
 
 
