@@ -116,7 +116,7 @@ def cmd_simulate(a) -> int:
     if a.controller in MODEL_BASED:
         from .experiments.chapter import ChapterSetup, lqi_baseline
 
-        ctrl = lqi_baseline(ChapterSetup(preset=a.preset, R_d=a.R_d, ts=a.ts), params=params)
+        ctrl = lqi_baseline(ChapterSetup(preset=a.preset, line=a.R_d, ts=a.ts), params=params)
     else:
         ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
                               **gains)
@@ -145,8 +145,24 @@ def cmd_simulate(a) -> int:
 
 def cmd_chapter(a) -> int:
     from .experiments import chapter
+    from .plant import preset
 
-    return chapter.run_cli(a, UserError, prepare_out_dir, _progress_bar)
+    try:
+        preset(a.preset)
+        setup = (chapter.quick_setup if a.quick else chapter.ChapterSetup)(preset=a.preset,
+                                                                            seed=a.seed)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    out = Path(a.out)
+    prepare_out_dir(out.parent)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not a.overwrite:
+        raise UserError(f"output folder {str(out)!r} exists and is not empty; pass --overwrite "
+                        f"or choose another --out")
+    s = chapter.run_job(setup, out, overwrite=a.overwrite, animation=not a.no_animation,
+                        progress=_progress_bar("chapter", not a.quiet))
+    print(s["headline"])
+    print(f"wrote {out}/REPORT.md ({s['wall_time_s']:.1f} s)")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:

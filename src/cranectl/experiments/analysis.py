@@ -128,6 +128,9 @@ def compare_estimate(res, f_true, t0: float = 0.0) -> dict[str, dict[str, float]
         ft = f_true[m, p]
         ok = np.isfinite(fh) & np.isfinite(ft)
         fh, ft = fh[ok], ft[ok]
+        if fh.size < 2:
+            out[axis] = {"corr": float("nan"), "rms_gap": float("nan"), "rms_f": float("nan")}
+            continue
         corr = float(np.corrcoef(fh, ft)[0, 1]) if fh.std() > 0 and ft.std() > 0 else float("nan")
         out[axis] = {"corr": corr, "rms_gap": float(np.sqrt(np.mean((fh - ft) ** 2))),
                      "rms_f": float(np.sqrt(np.mean(ft**2)))}

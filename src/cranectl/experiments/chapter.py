@@ -55,7 +55,7 @@ class ChapterSetup:
 
     preset: str = "chapter"
     readings: tuple[str, ...] = ("faithful", "lambda")
-    R_d: float = 0.6  # m
+    line: float | None = None  # m, R_d; None = 0.6 m or the middle of a shorter line travel
     laps: float = 3.0
     ramp_in: float = 0.0  # s, 0 = the printed step start
     ramp_out: float = 10.0  # s
@@ -75,14 +75,34 @@ class ChapterSetup:
         for r in self.readings:
             if r not in READINGS:
                 raise ValueError(f"unknown gain reading {r!r}; choose from {', '.join(READINGS)}")
-        for n in ("R_d", "laps", "ts", "h", "k_w"):
+        if self.line is not None and not (math.isfinite(self.line) and self.line > 0):
+            raise ValueError(f"ChapterSetup.line must be > 0, got {self.line!r}")
+        for n in ("laps", "ts", "h", "k_w"):
             v = getattr(self, n)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ChapterSetup.{n} must be > 0, got {v!r}")
 
+    @property
+    def R_d(self) -> float:
+        """The constant line length of the experiment [m] (the chapter does not give it)."""
+        if self.line is not None:
+            return self.line
+        lo, hi = preset(self.preset).limits.R
+        return min(0.6, (lo + hi) / 2)
+
+    @property
+    def radius(self) -> float:
+        """The chapter's 0.5 m, or less where the preset's travel cannot hold it (the
+        circle is kept within 90 % of the shorter half-travel)."""
+        lim = preset(self.preset).limits
+        half = min(lim.x[1] - lim.x[0], lim.y[1] - lim.y[0]) / 2
+        return min(0.5, 0.9 * half)
+
     def reference(self) -> Circle:
-        return Circle(radius=0.5, omega=0.2, R_d=self.R_d, ramp_in=self.ramp_in, laps=self.laps,
-                      ramp_out=self.ramp_out)
+        lim = preset(self.preset).limits
+        center = ((lim.x[0] + lim.x[1]) / 2, (lim.y[0] + lim.y[1]) / 2)
+        return Circle(radius=self.radius, omega=0.2, R_d=self.R_d, center=center,
+                      ramp_in=self.ramp_in, laps=self.laps, ramp_out=self.ramp_out)
 
     @property
     def duration(self) -> float:
@@ -495,24 +515,6 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
         raise
     summary_["wall_time_s"] = time.perf_counter() - t0
     return summary_
-
-
-def run_cli(a, UserError, prepare_out_dir, progress_bar) -> int:
-    try:
-        setup = (quick_setup if a.quick else ChapterSetup)(preset=a.preset, seed=a.seed)
-        preset(a.preset)
-    except ValueError as e:
-        raise UserError(str(e)) from None
-    out = Path(a.out)
-    prepare_out_dir(out.parent if out.parent != Path("") else Path("."))
-    if out.exists() and any(out.iterdir()) and not a.overwrite:
-        raise UserError(f"output folder {str(out)!r} exists and is not empty; pass --overwrite "
-                        f"or choose another --out")
-    s = run_job(setup, out, overwrite=a.overwrite, animation=not a.no_animation,
-                progress=progress_bar("chapter", not a.quiet))
-    print(s["headline"])
-    print(f"wrote {out}/REPORT.md ({s['wall_time_s']:.1f} s)")
-    return 0
 
 
 __all__ = ["CLAIMS", "ChapterSetup", "RunSpec", "gains", "judge", "quick_setup", "run_all",

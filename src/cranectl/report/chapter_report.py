@@ -350,6 +350,8 @@ def _setup_dict(setup):
 
     d["gains"] = {rd: {k: v.tolist() for k, v in gains(rd, setup).items()} for rd in READINGS_ALL}
     d["duration_s"] = setup.duration
+    d["radius_m"] = setup.radius
+    d["R_d_m"] = setup.R_d
     d["last_lap_s"] = list(setup.last_lap())
     d["t_stop_s"] = setup.reference().t_stop
     d["params"] = preset(setup.preset).as_dict()
@@ -448,13 +450,17 @@ def _report(setup, versions, sections, gif, t_runs):
         f"M_c = {p.M_c} kg; friction (Coulomb, viscous) x: ({p.friction.fc_x} N, {p.friction.fv_x} N s/m), "
         f"y: ({p.friction.fc_y} N, {p.friction.fv_y} N s/m), R: ({p.friction.fc_R} N, {p.friction.fv_R} N s/m), "
         f"Coulomb smoothed over {p.friction.v_eps} m/s; force limits {p.limits.u_max} N.",
-        f"- Reference: x_d = 0.5 sin(0.2 t), y_d = 0.5 cos(0.2 t), R_d = {setup.R_d} m, "
+        f"- Reference: x_d = {setup.radius:g} sin(0.2 t), y_d = {setup.radius:g} cos(0.2 t)"
+        + ("" if setup.radius == 0.5 else " (the chapter's 0.5 m radius reduced to fit the "
+           "preset's travel)")
+        + f", R_d = {setup.R_d} m, "
         f"{setup.laps:g} laps ({ref.period:.1f} s each), "
         + ("starting as printed (a step in reference velocity at t = 0)" if setup.ramp_in == 0
            else f"ramped in over {setup.ramp_in} s")
         + f"; then a {setup.ramp_out} s smooth ramp to rest at t = {ref.t_stop:.1f} s and a "
         f"{setup.hold} s hold. Run length {setup.duration:.1f} s. Last lap: {t0:.1f}-{t1:.1f} s.",
-        "- Start: at rest, payload hanging still under (x_w, y_w) = (0, 0.5 m), R = R_d.",
+        f"- Start: at rest, payload hanging still under the circle's start point "
+        f"(x_w, y_w) = {tuple(round(float(v), 3) for v in ref(0.0).q[:2])} m, R = R_d.",
         f"- Loop: controller every {setup.ts} s on the true state (positions, angles and "
         f"velocities), forces held, RK4 at h = {setup.h} s.",
         f"- Anti-swing PID (4.9): k_pa2 = 2.5, k_da2 = 18, k_ia2 = 0.01, k_pb2 = 15, k_db2 = 10, "
