@@ -93,11 +93,21 @@ def main(argv=None):
                     n.learn(s, r, 0.01)
         return f
 
+    import cranectl.fcmac._fcmac as fc_mod
+
+    kernels, fc_mod._KERNELS = fc_mod._KERNELS, None  # the NumPy reference path
+    try:
+        t_numpy = timeit(step(make_networks(law="full")), a.repeat)
+    finally:
+        fc_mod._KERNELS = kernels
     t_full = timeit(step(nets), a.repeat)
-    rows += [("compensator, 1000 samples x 3 subsystems", "FCMAC law 4.2 (baseline)", t_full, t_full),
-             ("", "FCMAC law 4.1", timeit(step(make_networks(law="weights")), a.repeat), t_full),
+    rows += [("compensator, 1000 samples x 3 subsystems", "FCMAC law 4.2, NumPy (baseline)",
+              t_numpy, t_numpy),
+             ("", "FCMAC law 4.2, Numba single-sample kernels", t_full, t_numpy),
+             ("", "FCMAC law 4.1, Numba", timeit(step(make_networks(law="weights")), a.repeat),
+              t_numpy),
              ("", "Albus CMAC, 4096 hashed weights",
-              timeit(step(make_networks(kind="albus", memory_size=4096)), a.repeat), t_full)]
+              timeit(step(make_networks(kind="albus", memory_size=4096)), a.repeat), t_numpy)]
 
     w = max(len(r[1]) for r in rows)
     print(f"{'block':42s} {'case':{w}s} {'time [ms]':>10s} {'x baseline':>10s}")

@@ -451,6 +451,9 @@ def update(
 
 # ---------------------------------------------------------------------------- object
 
+from ._kernels import KERNELS as _KERNELS  # noqa: E402
+from ._kernels import ROBUST_CODES as _ROBUST_CODES  # noqa: E402
+
 
 class FCMAC:
     """A fuzzy CMAC owning its config and parameters: ``y = net(x)``, ``net.learn(x, r, dt)``.
@@ -477,6 +480,15 @@ class FCMAC:
     def __call__(self, x_raw) -> np.ndarray:
         """Output ``y`` (``(n_outputs,)``) at raw input ``x_raw``; remembers ``phi``."""
         s = scale(self.config, x_raw)
+        if s.ndim == 1 and _KERNELS is not None:  # compiled single-sample path
+            p = self._params
+            y = np.empty(self.config.n_outputs)
+            phi = np.empty(self.config.n_rules)
+            if _KERNELS[0](p.W, p.c, p.sigma, s, y, phi):
+                phi.flags.writeable = False
+                self._cache = (s.tobytes(), p, (y, phi))
+                self._last_phi = phi
+                return y.copy()
         layers = _layers(self._params, s)
         y, phi = layers[0], layers[1]
         phi.flags.writeable = False
@@ -506,10 +518,40 @@ class FCMAC:
         cache, layers = self._cache, None
         if cache is not None and cache[1] is self._params and cache[0] == s.tobytes():
             layers = cache[2]
+        if _KERNELS is not None:
+            phi = self._learn_compiled(s, r, dt, layers)
+            if phi is not None:
+                phi.flags.writeable = False
+                self._last_phi = phi
+                self._cache = None
+                return
+            layers = None
+        elif layers is not None and len(layers) == 2:
+            layers = None
         self._params, _, phi = _update(cfg, self._params, s, r, dt, 1.0, layers)
         phi.flags.writeable = False
         self._last_phi = phi
         self._cache = None
+
+    def _learn_compiled(self, s, r, dt, layers):
+        """The compiled step; returns the phi it used, or None to fall back to NumPy (the
+        overflow guard of departure 7, or a cached NumPy forward pass)."""
+        cfg, p = self.config, self._params
+        if layers is not None and len(layers) == 2:
+            y, phi = layers
+        else:
+            y = np.empty(cfg.n_outputs)
+            phi = np.empty(cfg.n_rules)
+            if not _KERNELS[0](p.W, p.c, p.sigma, s, y, phi):
+                return None
+        if cfg.robust == "deadzone" and math.sqrt(float(r @ r)) < cfg.deadzone:
+            return phi
+        W, c, sg = np.empty_like(p.W), np.empty_like(p.c), np.empty_like(p.sigma)
+        _KERNELS[1](p.W, p.c, p.sigma, s, r, float(dt), y, phi, cfg.k_w, cfg.k_c, cfg.k_b,
+                    cfg.sigma_min, cfg.law == "full", _ROBUST_CODES[cfg.robust], cfg.sigma_mod,
+                    cfg.deadzone, cfg.w_max, W, c, sg)
+        self._params = FCMACParams(W, c, sg)
+        return phi
 
     def reset(self) -> None:
         """Back to the seeded initial parameters."""
@@ -538,11 +580,8 @@ class FCMAC:
     def norms(self) -> dict[str, float]:
         """Frobenius norms of ``W``, ``c`` and ``sigma``."""
         p = self._params
-        return {
-            "W": float(np.linalg.norm(p.W)),
-            "c": float(np.linalg.norm(p.c)),
-            "sigma": float(np.linalg.norm(p.sigma)),
-        }
+        return {k: math.sqrt(float(a.ravel() @ a.ravel()))
+                for k, a in (("W", p.W), ("c", p.c), ("sigma", p.sigma))}
 
     def __repr__(self) -> str:
         c = self.config

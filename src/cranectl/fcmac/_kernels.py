@@ -1,0 +1,108 @@
+"""Compiled single-sample forward pass and learning step of the fuzzy CMAC.
+
+The same arithmetic as :func:`cranectl.fcmac._fcmac._layers` and ``_update`` (the NumPy
+reference, which stays the definition), written as loops for Numba: the control loop
+evaluates three small networks every sample, where NumPy's per-call overhead dominates.
+``tests/fcmac/test_fcmac_kernels.py`` checks the two agree to round-off. Without Numba
+(or with ``CRANECTL_NO_NUMBA`` set) ``KERNELS`` is None and the NumPy path is used.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+ROBUST_CODES = {"none": 0, "sigma": 1, "deadzone": 2, "projection": 3}
+
+
+def _forward(W, c, sigma, s, y, phi):
+    """y = W phi at scaled input s; returns False if every squared distance overflowed
+    (the caller then takes the guarded NumPy path)."""
+    L, n = c.shape
+    m = -math.inf
+    for i in range(L):
+        acc = 0.0
+        for j in range(n):
+            d = (s[j] - c[i, j]) / sigma[i, j]
+            acc += d * d
+        phi[i] = -acc
+        if phi[i] > m:
+            m = phi[i]
+    if not math.isfinite(m):
+        return False
+    tot = 0.0
+    for i in range(L):
+        phi[i] = math.exp(phi[i] - m)
+        tot += phi[i]
+    inv = 1.0 / tot
+    for i in range(L):
+        phi[i] *= inv
+    P = W.shape[0]
+    for p in range(P):
+        acc = 0.0
+        for i in range(L):
+            acc += W[p, i] * phi[i]
+        y[p] = acc
+    return True
+
+
+def _update(W, c, sigma, s, r, dt, y, phi, k_w, k_c, k_b, sigma_min, full, robust,
+            sigma_mod, deadzone, w_max, W_new, c_new, sigma_new):
+    """One explicit-Euler step of the learning law (sign +), from y, phi at (W, c, sigma).
+    The dead zone (robust code 2) is decided by the caller, which keeps the parameters
+    object itself when inside it."""
+    P, L = W.shape
+    n = c.shape[1]
+    for p in range(P):
+        g = dt * k_w * r[p]
+        for i in range(L):
+            W_new[p, i] = W[p, i] + g * phi[i]
+            if robust == 1:
+                W_new[p, i] -= dt * k_w * sigma_mod * W[p, i]
+    if full:
+        for i in range(L):
+            rg = 0.0
+            for p in range(P):
+                rg += r[p] * (W[p, i] - y[p])
+            rg *= phi[i] * 2.0 * dt
+            for j in range(n):
+                inv = 1.0 / sigma[i, j]
+                u = s[j] - c[i, j]
+                t = u * inv * inv * rg
+                c_new[i, j] = c[i, j] + k_c * t
+                sg = sigma[i, j] + k_b * t * u * inv
+                sigma_new[i, j] = sg if sg > sigma_min else sigma_min
+    else:
+        c_new[:, :] = c
+        sigma_new[:, :] = sigma
+    if robust == 3:
+        nw = 0.0
+        for p in range(P):
+            for i in range(L):
+                nw += W_new[p, i] * W_new[p, i]
+        nw = math.sqrt(nw)
+        if nw > w_max:
+            f = w_max / nw
+            for p in range(P):
+                for i in range(L):
+                    W_new[p, i] *= f
+
+
+def _build():
+    if os.environ.get("CRANECTL_NO_NUMBA"):
+        return None
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return None
+    jit = numba.njit(cache=True)
+    return jit(_forward), jit(_update)
+
+
+_K = _build()
+#: (forward, update) compiled, or None.
+KERNELS = _K
+
+__all__ = ["KERNELS", "ROBUST_CODES", "np"]
