@@ -10,9 +10,8 @@ evaluates three small networks every sample, where NumPy's per-call overhead dom
 from __future__ import annotations
 
 import math
-import os
 
-import numpy as np
+from .._compile import njit
 
 ROBUST_CODES = {"none": 0, "sigma": 1, "deadzone": 2, "projection": 3}
 
@@ -90,19 +89,8 @@ def _update(W, c, sigma, s, r, dt, y, phi, k_w, k_c, k_b, sigma_min, full, robus
                     W_new[p, i] *= f
 
 
-def _build():
-    if os.environ.get("CRANECTL_NO_NUMBA"):
-        return None
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a core dependency
-        return None
-    jit = numba.njit(cache=True)
-    return jit(_forward), jit(_update)
-
-
-_K = _build()
+_jit = njit(cache=True)
 #: (forward, update) compiled, or None.
-KERNELS = _K
+KERNELS = (_jit(_forward), _jit(_update)) if _jit is not None else None
 
-__all__ = ["KERNELS", "ROBUST_CODES", "np"]
+__all__ = ["KERNELS", "ROBUST_CODES"]

@@ -7,11 +7,11 @@ that the two paths can be checked against each other.
 from __future__ import annotations
 
 import math
-import os
 from types import SimpleNamespace
 
 import numpy as np
 
+from .._compile import njit
 from . import _generated as gen
 
 
@@ -125,17 +125,10 @@ def _make(jit):
 PY_KERNELS = _make(lambda f: f)
 
 
-def _numba_kernels():
-    if os.environ.get("CRANECTL_NO_NUMBA"):
-        return None
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a core dependency
-        return None
-    return _make(lambda f: numba.njit(cache=False, fastmath=False)(f))
-
-
-_NB = _numba_kernels()
+# No on-disk cache: these closures capture compiled functions, whose cache key changes in
+# every process, so caching would only grow the cache folder.
+_jit = njit(cache=False)
+_NB = _make(_jit) if _jit is not None else None
 #: The kernels the package uses: compiled when Numba is available.
 KERNELS = _NB if _NB is not None else PY_KERNELS
 COMPILED = _NB is not None
