@@ -460,6 +460,38 @@ def targets(m: dict, reading: str) -> list[dict]:
     return out
 
 
+# ---- the model-side analysis of the main runs ------------------------------------------
+
+
+def analyse(runs: dict, setup: ChapterSetup) -> dict:
+    """Per reading: the true uncertainty f(s) along the main run and how well f_hat
+    tracks it over the last lap; the Lyapunov function (4.22) along the Theorem 4.1 run."""
+    from . import analysis
+
+    model = CraneModel(preset(setup.preset))
+    ref = setup.reference()
+    out = {}
+    for rd in setup.readings:
+        g = gains(rd, setup)
+        lam = g["kp"] / g["kd"]
+        main = runs[f"{rd}/fcmac42+as"][1]
+        f_true = analysis.true_uncertainty(model, main, ref, lam)
+        r41 = runs[f"{rd}/fcmac41+as"][1]
+        ly = analysis.lyapunov(model, r41, ref, lam, k_w=setup.k_w)
+        dV = np.diff(ly["V"])
+        big = ly["r_norm"][:-1] > np.quantile(ly["r_norm"], 0.8)
+        out[rd] = {
+            "f_true": f_true,
+            "fhat_vs_true_last_lap": analysis.compare_estimate(main, f_true, t0=setup.last_lap()[0]),
+            "lyapunov_series": ly,
+            "lyapunov": {"V0": float(ly["V"][0]), "V_max": float(np.max(ly["V"])),
+                         "V_end": float(ly["V"][-1]),
+                         "frac_decreasing_when_r_large": float(np.mean(dV[big] < 0)),
+                         "status": r41.status},
+        }
+    return out
+
+
 # ---- the job ---------------------------------------------------------------------------
 
 
@@ -498,9 +530,10 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
     verdicts = {rd: judge(metrics, rd, setup) for rd in setup.readings}
     checks = reading_checks(setup)
     goals = {rd: targets(metrics, rd) for rd in setup.readings}
+    analysed = analyse(runs, setup)
     tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.partial-"))
     try:
-        summary_ = chapter_report.write(tmp, setup, runs, metrics, verdicts, versions(),
+        summary_ = chapter_report.write(tmp, setup, runs, metrics, verdicts, versions(), analysed,
                                         animation=animation, t_runs=time.perf_counter() - t0,
                                         checks=checks, goals=goals)
         if out_dir.exists():

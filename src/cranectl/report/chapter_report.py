@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiments import analysis
 from ..experiments.chapter import LQI_TOLERANCES
 from ..plant import CraneModel, preset
 from ..sim.result import atomic_write
@@ -263,16 +262,14 @@ def metrics_table(runs, metrics, reading) -> str:
     return "\n".join(lines)
 
 
-def write(out: Path, setup, runs, metrics, verdicts, versions, animation=True, t_runs=0.0,
-          checks=None, goals=None):
+def write(out: Path, setup, runs, metrics, verdicts, versions, analysed, animation=True,
+          t_runs=0.0, checks=None, goals=None):
     out = Path(out)
     (out / "runs").mkdir(exist_ok=True)
-    model = CraneModel(preset(setup.preset))
-    ref = setup.reference()
     sections = []
     extra = {}
     for rd in setup.readings:
-        main_spec, main = runs[f"{rd}/{MAIN}"]
+        _, main = runs[f"{rd}/{MAIN}"]
         _, pid = runs[f"{rd}/{PID}"]
         tag = f" ({rd} gains)"
         fig_positions(main, out / f"fig4_4_positions_{rd}.png", "Fig. 4.4 Positions, PD + FCMAC" + tag)
@@ -281,24 +278,13 @@ def write(out: Path, setup, runs, metrics, verdicts, versions, animation=True, t
         fig_positions(pid, out / f"fig4_7_pid_positions_{rd}.png", "Fig. 4.7 Positions, PID" + tag)
         fig_angles(pid, out / f"fig4_8_pid_angles_{rd}.png", "Fig. 4.8 Angles, PID" + tag)
         fig_errors(runs, rd, out / f"errors_{rd}.png")
-        g = main.meta
-        lam = _lam(setup, rd)
-        f_true = analysis.true_uncertainty(model, main, ref, lam)
-        cmp = analysis.compare_estimate(main, f_true, t0=setup.last_lap()[0])
-        fig_fhat(main, f_true, out / f"fhat_vs_true_{rd}.png",
+        a = analysed[rd]
+        fig_fhat(main, a["f_true"], out / f"fhat_vs_true_{rd}.png",
                  "f_hat against the true uncertainty f(s)" + tag)
-        _, r41 = runs[f"{rd}/fcmac41+as"]
-        ly = analysis.lyapunov(model, r41, ref, lam, k_w=setup.k_w)
-        fig_lyapunov(r41, ly, out / f"lyapunov_{rd}.png",
+        fig_lyapunov(runs[f"{rd}/fcmac41+as"][1], a["lyapunov_series"], out / f"lyapunov_{rd}.png",
                      "Lyapunov function (4.22) along the Theorem 4.1 run, W0 fitted" + tag)
-        dV = np.diff(ly["V"])
-        big = ly["r_norm"][:-1] > np.quantile(ly["r_norm"], 0.8)
-        extra[rd] = {"fhat_vs_true_last_lap": cmp,
-                     "lyapunov": {"V0": float(ly["V"][0]), "V_max": float(np.max(ly["V"])),
-                                  "V_end": float(ly["V"][-1]),
-                                  "frac_decreasing_when_r_large": float(np.mean(dV[big] < 0)),
-                                  "status": r41.status}}
-        del g
+        extra[rd] = {"fhat_vs_true_last_lap": a["fhat_vs_true_last_lap"],
+                     "lyapunov": a["lyapunov"]}
     for key, (spec, res) in runs.items():
         res.save(out / "runs" / (key.replace("/", "__").replace("*", "x") + ".npz"))
     gif = None
@@ -327,13 +313,6 @@ def write(out: Path, setup, runs, metrics, verdicts, versions, animation=True, t
     headline = "claims (" + primary + " gains): " + "; ".join(
         f"{c['claim']}: {c['verdict']}" for c in v)
     return {"headline": headline, "claims": verdicts}
-
-
-def _lam(setup, rd):
-    from ..experiments.chapter import gains
-
-    g = gains(rd, setup)
-    return g["kp"] / g["kd"]
 
 
 def _num(o):
