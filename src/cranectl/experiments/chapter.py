@@ -525,17 +525,22 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
                               f"another --out")
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    runs = run_all(setup, progress=progress)
+    # progress: the runs take the first 60 %, the analysis and the report the rest
+    step = (lambda lo, hi: (lambda f: progress(lo + (hi - lo) * f))) if progress else (
+        lambda lo, hi: None)
+    runs = run_all(setup, progress=step(0.0, 0.6))
     metrics = all_metrics(runs, setup)
     verdicts = {rd: judge(metrics, rd, setup) for rd in setup.readings}
     checks = reading_checks(setup)
     goals = {rd: targets(metrics, rd) for rd in setup.readings}
     analysed = analyse(runs, setup)
+    if progress:
+        progress(0.7)
     tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.partial-"))
     try:
         summary_ = chapter_report.write(tmp, setup, runs, metrics, verdicts, versions(), analysed,
                                         animation=animation, t_runs=time.perf_counter() - t0,
-                                        checks=checks, goals=goals)
+                                        checks=checks, goals=goals, progress=step(0.7, 1.0))
         if out_dir.exists():
             trash = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.old-"))
             os.replace(out_dir, trash / "old")

@@ -263,7 +263,7 @@ def metrics_table(runs, metrics, reading) -> str:
 
 
 def write(out: Path, setup, runs, metrics, verdicts, versions, analysed, animation=True,
-          t_runs=0.0, checks=None, goals=None):
+          t_runs=0.0, checks=None, goals=None, progress=None):
     out = Path(out)
     (out / "runs").mkdir(exist_ok=True)
     sections = []
@@ -285,6 +285,8 @@ def write(out: Path, setup, runs, metrics, verdicts, versions, analysed, animati
                      "Lyapunov function (4.22) along the Theorem 4.1 run, W0 fitted" + tag)
         extra[rd] = {"fhat_vs_true_last_lap": a["fhat_vs_true_last_lap"],
                      "lyapunov": a["lyapunov"]}
+        if progress:
+            progress(0.6 * (setup.readings.index(rd) + 1) / len(setup.readings))
     for key, (spec, res) in runs.items():
         res.save(out / "runs" / (key.replace("/", "__").replace("*", "x") + ".npz"))
     gif = None
@@ -293,6 +295,8 @@ def write(out: Path, setup, runs, metrics, verdicts, versions, analysed, animati
         gif = f"crane_{primary}.gif"
         animate(runs[f"{primary}/{MAIN}"][1], out / gif, frames=setup.frames,
                 title=f"PD + FCMAC + anti-swing, {primary}")
+    if progress:
+        progress(0.9)
 
     doc = {"setup": _setup_dict(setup), "versions": versions, "metrics": metrics,
            "claims": verdicts, "targets": goals or {}, "reading_checks": checks or {},
@@ -309,6 +313,8 @@ def write(out: Path, setup, runs, metrics, verdicts, versions, analysed, animati
                                  (goals or {}).get(rd, [])))
     report = _report(setup, versions, sections, gif, t_runs)
     atomic_write(out / "REPORT.md", lambda fh: fh.write(report))
+    if progress:
+        progress(1.0)
     v = verdicts[primary]
     headline = "claims (" + primary + " gains): " + "; ".join(
         f"{c['claim']}: {c['verdict']}" for c in v)
