@@ -39,6 +39,14 @@ def test_quick_run_writes_the_report(quick):
             assert f"**{c['verdict']}**" in report
     assert "fig4_4_positions_lambda.png" in report
     assert not [p for p in quick.parent.iterdir() if p.name.startswith(".")]
+    import os
+    import stat
+
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(quick.stat().st_mode) == 0o777 & ~umask
+    assert stat.S_IMODE((quick / "REPORT.md").stat().st_mode) == 0o666 & ~umask
+    assert stat.S_IMODE((quick / "crane_lambda.gif").stat().st_mode) == 0o666 & ~umask
 
 
 def _fin(x):

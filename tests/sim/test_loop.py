@@ -130,6 +130,12 @@ def test_result_roundtrip(tmp_path, ext):
     assert back.meta["controller"] == r.meta["controller"]
     assert back.status == r.status
     assert not [f for f in tmp_path.iterdir() if f.name.startswith(".")]  # no temp files left
+    import os
+    import stat
+
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask  # not the temp file's 0600
 
 
 def test_result_mat_export(tmp_path):

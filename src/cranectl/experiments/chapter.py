@@ -45,6 +45,7 @@ from ..metrics import residual_swing, summary
 from ..plant import CraneModel, preset
 from ..reference import Circle
 from ..sim import simulate
+from ..sim.result import default_mode
 
 READINGS = GAIN_READINGS
 
@@ -538,6 +539,7 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
         progress(0.7)
     tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.partial-"))
     try:
+        os.chmod(tmp, default_mode(directory=True))
         summary_ = chapter_report.write(tmp, setup, runs, metrics, verdicts, versions(), analysed,
                                         animation=animation, t_runs=time.perf_counter() - t0,
                                         checks=checks, goals=goals, progress=step(0.7, 1.0))

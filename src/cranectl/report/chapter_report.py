@@ -12,7 +12,7 @@ import numpy as np
 
 from ..experiments.chapter import LQI_TOLERANCES
 from ..plant import CraneModel, preset
-from ..sim.result import atomic_write
+from ..sim.result import atomic_write, default_mode
 from .figures import _plt, save_figure
 
 MAIN = "fcmac42+as"
@@ -209,6 +209,7 @@ def animate(res, path, frames=48, title=""):
             for k in idx:
                 draw(k)
                 writer.grab_frame()
+        tmp.chmod(default_mode())
         tmp.replace(path)
     finally:
         if tmp.exists():
