@@ -9,21 +9,12 @@ from cranectl.fcmac import (
     AlbusCMAC,
     AlbusConfig,
     FCMACConfig,
-    FCMACParams,
     forward,
     gradients,
     update,
 )
 
-
-def random_params(config, rng, w_scale=1.0, sigma_lo=0.3):
-    P, L, n = config.n_outputs, config.n_rules, config.n_inputs
-    return FCMACParams(
-        W=rng.normal(0.0, w_scale, (P, L)),
-        c=rng.uniform(0.0, 1.0, (L, n)),
-        sigma=rng.uniform(sigma_lo, 1.0, (L, n)),
-    )
-
+from ._support import random_params
 
 # ------------------------------------------------------------------ Lyapunov identity
 
@@ -72,7 +63,7 @@ def identity_holds(residuals, first):
 def test_weights_law_cancels_the_lyapunov_cross_term(seed):
     rng = np.random.default_rng(seed)
     cfg = FCMACConfig(5, n_outputs=3, law="weights", k_w=10.0)
-    p = random_params(cfg, rng)
+    p = random_params(cfg, rng, sigma_lo=0.3)
     W0 = rng.normal(0.0, 1.0, p.W.shape)
     s, r = rng.uniform(0, 1, 5), rng.normal(0, 1, 3)
     res, first = lyapunov_residuals(cfg, p, s, r, W0, sign=+1.0)
@@ -91,7 +82,7 @@ def test_weights_law_cancels_the_lyapunov_cross_term(seed):
 def test_full_law_cancels_the_lyapunov_cross_terms(seed):
     rng = np.random.default_rng(100 + seed)
     cfg = FCMACConfig(3, n_outputs=2, n_rules=8, law="full", k_w=10.0, k_c=0.5, k_b=0.5)
-    p = random_params(cfg, rng, w_scale=2.0)
+    p = random_params(cfg, rng, w_scale=2.0, sigma_lo=0.3)
     W0 = rng.normal(0.0, 1.0, p.W.shape)
     c0 = p.c + rng.normal(0.0, 0.1, p.c.shape)
     b0 = p.sigma + rng.normal(0.0, 0.1, p.sigma.shape)
@@ -111,7 +102,7 @@ def test_full_law_output_change_is_the_gradient_flow(seed):
     """y(after) - y(before) = dt r (k_w |phi|^2 + k_c |dy/dc|^2 + k_b |dy/dsigma|^2) + O(dt^2)."""
     rng = np.random.default_rng(200 + seed)
     cfg = FCMACConfig(5, n_outputs=1, law="full", k_w=10.0, k_c=0.3, k_b=0.2)
-    p = random_params(cfg, rng, w_scale=2.0)
+    p = random_params(cfg, rng, w_scale=2.0, sigma_lo=0.3)
     s, r = rng.uniform(0, 1, 5), rng.normal(0, 1, 1)
     y0, phi = forward(p, s)
     _, dy_dc, dy_ds = gradients(p, s)
@@ -134,7 +125,7 @@ def test_full_law_output_change_is_the_gradient_flow(seed):
 def test_weights_law_output_change_is_exact():
     rng = np.random.default_rng(3)
     cfg = FCMACConfig(5, n_outputs=2, law="weights")
-    p = random_params(cfg, rng)
+    p = random_params(cfg, rng, sigma_lo=0.3)
     s, r, dt = rng.uniform(0, 1, 5), rng.normal(0, 1, 2), 0.01
     y0, phi = forward(p, s)
     y1, _ = forward(update(cfg, p, s, r, dt), s)
@@ -145,7 +136,7 @@ def test_weights_law_output_change_is_exact():
 def test_update_is_pure_and_premises_follow_the_law(law):
     rng = np.random.default_rng(4)
     cfg = FCMACConfig(5, law=law)
-    p = random_params(cfg, rng)
+    p = random_params(cfg, rng, sigma_lo=0.3)
     copy = p.copy()
     new = update(cfg, p, rng.uniform(0, 1, 5), [0.7], 0.01)
     for name in ("W", "c", "sigma"):

@@ -49,14 +49,6 @@ BUILDERS: dict[str, tuple[Callable, str]] = {
 }
 
 
-def register(name: str, build: Callable, doc: str) -> None:
-    BUILDERS[name] = (build, doc)
-
-
-def names() -> list[str]:
-    return list(BUILDERS)
-
-
 def build(name: str, ts: float = 0.01, u_max=None, kp=CHAPTER_KP, kd=CHAPTER_KD,
           ki=CHAPTER_KI, seed: int = 0):
     """Build the named controller with position gains (kp, kd, ki) on (x_w, y_w, R)."""

@@ -90,11 +90,10 @@ def fig_forces(res, path, title):
     plt = _plt()
     res = _thin(res)
     fig, ax = plt.subplots(3, 1, figsize=(9, 6.5), sharex=True)
-    for a, n in zip(ax, ("F_x", "F_y", "F_R")):
+    for a, n, axis in zip(ax, ("F_x", "F_y", "F_R"), ("x", "y", "R")):
         a.plot(res.time, res[n], lw=1, label="applied")
-        if "ctrl.f_hat_" + {"F_x": "x", "F_y": "y", "F_R": "R"}[n] in res:
-            a.plot(res.time, -res["ctrl.f_hat_" + {"F_x": "x", "F_y": "y", "F_R": "R"}[n]],
-                   lw=1, label="-f_hat (compensation)")
+        if f"ctrl.f_hat_{axis}" in res:
+            a.plot(res.time, -res[f"ctrl.f_hat_{axis}"], lw=1, label="-f_hat (compensation)")
         a.set_ylabel(f"{n} [N]")
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
