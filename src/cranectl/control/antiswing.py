@@ -11,9 +11,11 @@ and damping from positive gains). The lift-line force does not take part (4.7).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .._layout import IA, IB
+from .._layout import IA, IB, IR, IX, IY
 from ._base import check_gains
 
 #: The chapter's anti-swing gains (section 4.6), on (alpha, beta): N/rad, N s/rad, N/(rad s).
@@ -70,5 +72,246 @@ class Composite:
         if self.antiswing is not None:
             u = u + self.antiswing(t, x, ref)
             log.update(self.antiswing.log)
+        self.log = log
+        return u
+
+
+# ---------------------------------------------------------------------------------------
+# The redesigned anti-swing law (not the chapter's): a swing damper behind the position loop
+
+
+#: The gravity constant the damper's gain rule uses [m/s^2]. A physical constant, not a
+#: plant parameter: the damper stays model-free (no masses, friction or inertia).
+G0 = 9.81
+
+#: Compositions of the damper with the position loop.
+COMPOSITIONS = ("reference", "force")
+
+
+def damper_rate_gain(zeta: np.ndarray, R: float, R_dot: float, r_min: float = 0.05) -> np.ndarray:
+    """Gain ``c`` [m/s per rad] of the reference shift ``delta_dot = c theta`` that gives the
+    linearised swing the damping ratio ``zeta`` at line length ``R`` (see
+    :class:`SwingDamper`): ``c = 2 zeta sqrt(g R) - 2 R_dot``, floored at zero."""
+    R = max(float(R), r_min)
+    return np.maximum(2.0 * zeta * np.sqrt(G0 * R) - 2.0 * float(R_dot), 0.0)
+
+
+class SwingDamper:
+    """A model-free swing damper behind a stiff position loop: the redesigned anti-swing
+    law, a named option beside the chapter's (4.9), which it does not replace.
+
+    It measures the swing angles, their rates and the line length only. Two
+    compositions with the position loop, chosen by ``composition``:
+
+    - ``"reference"`` (default): the damper shifts the position loop's reference on
+      (x_w, y_w) by ``delta``, with ``delta_dot = c theta - delta / t_return``; the
+      position loop (PD, PID, PD + FCMAC) then tracks ``x_d + delta``. A compensator
+      behind it learns a tracking task and cannot learn to cancel the damping.
+    - ``"force"``: the additive force of (4.7), ``A_2 = P theta + D theta_dot`` with the
+      *signed* gains ``P = K_d c``, ``D = -K_p c / omega^2`` (see below).
+
+    Derivation
+    ----------
+    The linearised swing in the X-Z plane (model.md section 3, exact to first order) is
+
+        R alpha_dd + 2 R_dot alpha_dot + g alpha = -x_w_dd,
+
+    and the same in beta with y_w. The chapter's (4.6)-(4.9) take ``x_w_dd = F_x / M`` as
+    if no position loop were closed; with a stiff one, the rail follows its reference, so
+    the force ``F_x`` is not the input that moves the swing: the reference is. Let the
+    position loop track ``x_ref = x_d + delta`` closely, ``x_w_dd ~ x_d_dd + delta_dd``.
+
+    *Lean.* Under a reference acceleration ``a = x_d_dd`` the pendulum's equilibrium
+    is ``alpha_eq = -a / g`` (it lags). That part of the angle is not swing and must not
+    be fed back, or the damper fights the manoeuvre: the damper acts on
+    ``theta = alpha + x_d_dd / g`` (and ``theta_beta = beta + y_d_dd / g``). For a
+    slowly varying ``a`` (``a_dd << g omega^2 theta``), ``g alpha + a = g theta`` and
+    ``alpha_dd ~ theta_dd``.
+
+    *Damping.* With ``delta_dot = c theta`` (no return term), ``delta_dd = c theta_dot``
+    and the swing becomes
+
+        R theta_dd + (2 R_dot + c) theta_dot + g theta = 0,
+
+    a damped oscillator with ``omega = sqrt(g / R)``. A damping ratio ``zeta`` needs
+    ``(2 R_dot + c) / R = 2 zeta omega``, that is
+
+        c = 2 zeta sqrt(g R) - 2 R_dot      [m/s per rad]
+
+    re-scheduled at every sample from the measured ``R`` and ``R_dot`` (the ``-2 R_dot``
+    term cancels the pumping of a hoist: winding up, ``R_dot < 0``, undamps the swing).
+    ``c`` is floored at zero. The sign is positive: the rail moves towards the payload.
+
+    *Return.* Damping a swing of amplitude ``A`` leaves the reference shifted by about
+    ``c A / omega = 2 zeta R A``; the return term ``-delta / t_return`` brings it back to
+    the manoeuvre's reference over ``t_return`` s. It changes the damping by a relative
+    ``O(1 / (omega t_return))``; ``t_return = inf`` switches it off.
+
+    *Additive force.* A PD position loop turns the shift into the force
+    ``K_d delta_dot + K_p delta = K_d c theta + K_p c int theta``. At the swing frequency
+    ``int theta = -theta_dot / omega^2``, so the same damping as an additive force is
+    ``A_2 = K_d c theta - (K_p c / omega^2) theta_dot``: a **positive** angle gain and a
+    **negative** rate gain, the form of the LQR's swing terms. The chapter's (4.9)
+    forbids the negative gain, and its positive rate gain undamps the swing behind a
+    stiff loop. This composition needs the position loop's ``kp``, ``kd`` on (x_w, y_w)
+    (controller parameters, not plant parameters). Fixed signed gains ``p_gain``,
+    ``d_gain`` [N/rad, N s/rad] may be given instead of the rule.
+
+    Limits of the rule: the position loop is not infinitely stiff (its own bandwidth and
+    the friction it has not compensated lag the shift), so the damping achieved differs
+    from ``zeta``; the tests measure by how much. ``theta_dot`` is taken as
+    ``alpha_dot`` (the reference jerk is not in the reference sample).
+    """
+
+    name = "damper"
+
+    def __init__(self, zeta=(0.7, 0.7), composition: str = "reference", lean: bool = True,
+                 t_return: float = 10.0, kp=(400.0, 400.0), kd=(80.0, 80.0), p_gain=None,
+                 d_gain=None, max_shift: float = math.inf, ts: float = 0.01):
+        z = np.broadcast_to(np.asarray(zeta, dtype=float), 2).copy()
+        if not np.all(np.isfinite(z)) or np.any(z < 0):
+            raise ValueError(f"SwingDamper: zeta must be two finite numbers >= 0, got {zeta!r}")
+        if composition not in COMPOSITIONS:
+            raise ValueError(f"SwingDamper: composition must be one of {COMPOSITIONS}, "
+                             f"got {composition!r}")
+        if not (isinstance(t_return, (int, float)) and t_return > 0 and not math.isnan(t_return)):
+            raise ValueError(f"SwingDamper: t_return must be > 0 seconds (inf: no return), "
+                             f"got {t_return!r}")
+        if not (isinstance(max_shift, (int, float)) and max_shift > 0 and not math.isnan(max_shift)):
+            raise ValueError(f"SwingDamper: max_shift must be > 0 m (inf: none), got {max_shift!r}")
+        g = check_gains("SwingDamper", kp=kp, kd=kd)
+        self.zeta = z
+        self.composition = composition
+        self.lean = bool(lean)
+        self.t_return = float(t_return)
+        self.max_shift = float(max_shift)
+        self.kp = np.broadcast_to(g["kp"], 2).copy()
+        self.kd = np.broadcast_to(g["kd"], 2).copy()
+        if (p_gain is None) != (d_gain is None):
+            raise ValueError("SwingDamper: give both p_gain and d_gain, or neither")
+        self.fixed = None
+        if p_gain is not None:
+            pg = np.broadcast_to(np.asarray(p_gain, dtype=float), 2).copy()
+            dg = np.broadcast_to(np.asarray(d_gain, dtype=float), 2).copy()
+            if not (np.all(np.isfinite(pg)) and np.all(np.isfinite(dg))):
+                raise ValueError(f"SwingDamper: p_gain, d_gain must be finite, got "
+                                 f"{p_gain!r}, {d_gain!r}")
+            if composition != "force":
+                raise ValueError("SwingDamper: fixed p_gain/d_gain need composition='force'")
+            self.fixed = (pg, dg)
+        self.ts = float(ts)
+        self.learning = False  # nothing adapts
+        self.reset()
+
+    def reset(self) -> None:
+        self.shift = np.zeros(2)  # delta on (x_w, y_w) [m]
+        self.log = {}
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {"shift": self.shift.copy()}
+
+    def load_state_dict(self, d) -> None:
+        a = np.asarray(d.get("shift", None), dtype=float) if "shift" in d else None
+        if a is None or a.shape != (2,):
+            raise ValueError("SwingDamper.load_state_dict: key 'shift' missing or not shape (2,)")
+        self.shift = a.copy()
+
+    def swing(self, x, ref) -> tuple[np.ndarray, np.ndarray]:
+        """``theta`` (angle less the lean the reference acceleration explains) and its rate."""
+        ang = np.array([x[IA], x[IB]])
+        if self.lean:
+            ang = ang + np.array([ref.qdd[IX], ref.qdd[IY]]) / G0
+        return ang, np.array([x[5 + IA], x[5 + IB]])
+
+    def rate_gain(self, x) -> np.ndarray:
+        return damper_rate_gain(self.zeta, x[IR], x[5 + IR])
+
+    def __call__(self, t, x, ref):
+        """Force mode: ``[A_2, B_2, 0]``. Reference mode: zero force (use
+        :meth:`shift_reference` through :class:`DampedComposite`)."""
+        th, thd = self.swing(x, ref)
+        if self.composition == "force":
+            if self.fixed is not None:
+                P, D = self.fixed
+            else:
+                c = self.rate_gain(x)
+                w2 = G0 / max(float(x[IR]), 0.05)
+                P, D = self.kd * c, -self.kp * c / w2
+            f = P * th + D * thd
+            self.log = {"A2": f[0], "B2": f[1], "theta_a": th[0], "theta_b": th[1]}
+            return np.array([f[0], f[1], 0.0])
+        return np.zeros(3)
+
+    def shift_reference(self, x, ref):
+        """The shifted reference sample (reference mode) and advance ``delta`` by one sample."""
+        th, thd = self.swing(x, ref)
+        c = self.rate_gain(x)
+        rate = c * th - self.shift / self.t_return
+        q, qd, qdd = ref.q.copy(), ref.qd.copy(), ref.qdd.copy()
+        q[IX] += self.shift[0]
+        q[IY] += self.shift[1]
+        qd[IX] += rate[0]
+        qd[IY] += rate[1]
+        qdd[IX] += c[0] * thd[0]
+        qdd[IY] += c[1] * thd[1]
+        self.log = {"shift_x": self.shift[0], "shift_y": self.shift[1],
+                    "theta_a": th[0], "theta_b": th[1], "c_a": c[0], "c_b": c[1]}
+        self.shift = np.clip(self.shift + rate * self.ts, -self.max_shift, self.max_shift)
+        return type(ref)(q, qd, qdd)
+
+
+class DampedComposite:
+    """A position controller with the :class:`SwingDamper`, in either composition:
+    through the reference (the position loop tracks ``x_d + delta``) or as the additive
+    force of (4.7). ``name`` says which."""
+
+    def __init__(self, position, damper: SwingDamper):
+        if not isinstance(damper, SwingDamper):
+            raise TypeError(f"DampedComposite needs a SwingDamper, got {type(damper).__name__}")
+        self.position = position
+        self.damper = damper
+        self.name = position.name + "+damper" + ("" if damper.composition == "reference"
+                                                 else "-force")
+        self.ts = getattr(position, "ts", damper.ts)
+        self.log: dict[str, float] = {}
+
+    @property
+    def learning(self) -> bool:
+        return bool(getattr(self.position, "learning", False))
+
+    @learning.setter
+    def learning(self, value: bool) -> None:
+        if hasattr(self.position, "learning"):
+            self.position.learning = bool(value)
+
+    def reset(self) -> None:
+        self.position.reset()
+        self.damper.reset()
+        self.log = {}
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        out = {f"damper.{k}": v for k, v in self.damper.state_dict().items()}
+        if hasattr(self.position, "state_dict"):
+            out.update({f"position.{k}": v for k, v in self.position.state_dict().items()})
+        return out
+
+    def load_state_dict(self, d) -> None:
+        self.damper.load_state_dict({k[7:]: v for k, v in d.items() if k.startswith("damper.")})
+        if hasattr(self.position, "load_state_dict"):
+            self.position.load_state_dict({k[9:]: v for k, v in d.items()
+                                           if k.startswith("position.")})
+
+    def __call__(self, t, x, ref):
+        if self.damper.composition == "reference":
+            ref_p = self.damper.shift_reference(x, ref)
+            u = np.asarray(self.position(t, x, ref_p), dtype=float)
+            log = dict(self.position.log)
+            log.update(self.damper.log)
+        else:
+            u = np.asarray(self.position(t, x, ref), dtype=float)
+            log = dict(self.position.log)
+            log.update(A1=u[0], B1=u[1])
+            u = u + self.damper(t, x, ref)
+            log.update(self.damper.log)
         self.log = log
         return u

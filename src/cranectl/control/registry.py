@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from .antiswing import AntiSwingPID, Composite
+from .antiswing import AntiSwingPID, Composite, DampedComposite, SwingDamper
 from .pid import CHAPTER_KD, CHAPTER_KI, CHAPTER_KP, PD, PID
 
 
@@ -19,6 +19,14 @@ def _pid(ts, u_max, kp, kd, ki, seed):
 def _with_as(build):
     def f(ts, u_max, kp, kd, ki, seed):
         return Composite(build(ts, u_max, kp, kd, ki, seed), AntiSwingPID(ts=ts))
+
+    return f
+
+
+def _with_damper(build):
+    def f(ts, u_max, kp, kd, ki, seed):
+        return DampedComposite(build(ts, u_max, kp, kd, ki, seed),
+                               SwingDamper(kp=tuple(kp)[:2], kd=tuple(kd)[:2], ts=ts))
 
     return f
 
@@ -46,6 +54,9 @@ BUILDERS: dict[str, tuple[Callable, str]] = {
                              "PD + FCMAC with the Theorem 4.1 law (weights only) + anti-swing"),
     "pd+albus+antiswing": (_with_as(_fcmac("albus", "full")),
                            "PD + Albus CMAC compensation + anti-swing"),
+    "pd+damper": (_with_damper(_pd), "PD with the redesigned swing damper (reference shift)"),
+    "pd+fcmac+damper": (_with_damper(_fcmac("fcmac", "full")),
+                        "PD + FCMAC (4.2) with the redesigned swing damper (reference shift)"),
 }
 
 
