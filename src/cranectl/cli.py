@@ -19,10 +19,6 @@ from dataclasses import replace
 from pathlib import Path
 
 
-#: Controllers designed on the plant model (built by the experiments side).
-MODEL_BASED = {"lqr+i": "LQR with integral action, designed on the linearised crane"}
-
-
 class UserError(Exception):
     """A mistake in what the user asked for."""
 
@@ -113,13 +109,8 @@ def cmd_simulate(a) -> int:
         text = getattr(a, name)
         gains[name] = (_floats(text, 3, "--" + name) if text is not None
                        else tuple(float(v) for v in base[name]))
-    if a.controller in MODEL_BASED:
-        from .experiments.chapter import ChapterSetup, lqi_baseline
-
-        ctrl = lqi_baseline(ChapterSetup(preset=a.preset, line=a.R_d, ts=a.ts), params=params)
-    else:
-        ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
-                              **gains)
+    ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
+                          model=CraneModel(params), R_d=a.R_d, **gains)
     ref = TRAJECTORIES[a.trajectory](a.R_d)
     out = prepare_out_dir(Path(a.out))
     res = simulate(CraneModel(params), ctrl, ref, a.duration, ts=a.ts, h=a.h,
@@ -130,7 +121,7 @@ def cmd_simulate(a) -> int:
     res.save(out / "run.csv")
     res.plot(out / "run.png")
     s = summary(res)
-    from .sim.result import atomic_write
+    from ._io import atomic_write
 
     atomic_write(out / "summary.json", lambda fh: json.dump(
         {"status": res.status, **s, "wall_time_s": res.meta["wall_time_s"]}, fh, indent=2))
@@ -166,11 +157,12 @@ def cmd_chapter(a) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .control import registry
+    from .control import chapter_gains, registry
     from .plant import PRESETS
     from .reference import TRAJECTORIES
 
-    docs = {n: d for n, (_, d) in registry.BUILDERS.items()} | MODEL_BASED
+    docs = registry.describe()
+    gtext = {rd: ",".join(f"{v:g}" for v in chapter_gains(rd)["kp"]) for rd in ("faithful", "lambda")}
     names = list(docs)
     ctrl_help = "; ".join(f"{n}: {d}" for n, d in docs.items())
     p = argparse.ArgumentParser(
@@ -191,8 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--h", type=float, default=1e-3, help="integration step [s], divides ts")
     s.add_argument("--R-d", dest="R_d", type=float, default=0.6, help="line length [m]")
     s.add_argument("--gains", default="lambda",
-                   help="reading of the chapter's gains: faithful (K_p=5,5,1 N/m), lambda "
-                        "(K_p = K_d1 K_p1 = 400,400,10 N/m) or pwm; default %(default)s")
+                   help=f"reading of the chapter's gains: faithful (K_p={gtext['faithful']} N/m), "
+                        f"lambda (K_p = K_d1 K_p1 = {gtext['lambda']} N/m) or pwm; "
+                        "default %(default)s")
     s.add_argument("--kp", default=None, help="K_p on x_w,y_w,R [N/m] (overrides --gains)")
     s.add_argument("--kd", default=None, help="K_d on x_w,y_w,R [N s/m] (overrides --gains)")
     s.add_argument("--ki", default=None, help="K_i on x_w,y_w,R [N/(m s)], PID only")

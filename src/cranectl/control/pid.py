@@ -16,11 +16,14 @@ CHAPTER_KP = (5.0, 5.0, 1.0)  # N/m
 CHAPTER_KD = (80.0, 80.0, 10.0)  # N s/m
 CHAPTER_KI = (0.25, 0.25, 0.1)  # N/(m s)
 
+#: Force at full PWM on the rig [N], for the ``pwm`` reading of the gains.
+PWM_FULL_SCALE = 34.0
+
 #: The readings of the chapter's unitless gains (see :func:`chapter_gains`).
 GAIN_READINGS = ("faithful", "lambda", "pwm")
 
 
-def chapter_gains(reading: str = "faithful", pwm_full_scale: float = 34.0) -> dict[str, np.ndarray]:
+def chapter_gains(reading: str = "faithful", pwm_full_scale: float = PWM_FULL_SCALE) -> dict[str, np.ndarray]:
     """The chapter's position gains K_p1, K_d1, K_i1 as (kp, kd, ki) on (x_w, y_w, R) in
     N/m, N s/m and N/(m s), under one reading of their units:
 

@@ -1,70 +1,171 @@
-"""Controllers by name, as the CLI and the experiments build them."""
+"""The one registry of named controllers, as the CLI and the experiments build them.
+
+Each entry is a builder taking the common keyword options (sample time, force limits,
+position gains, seed, the anti-swing scale, the compensator's size and learning gain)
+and a one-line description. A model-based entry (``needs_model``) is designed on a
+plant model that the caller passes in (``model=``, a :class:`cranectl.plant.CraneModel`);
+the controllers themselves never import the plant.
+
+New controllers add an entry with :func:`register`.
+
+>>> from cranectl.control import registry
+>>> c = registry.build("pid+antiswing", ts=0.01)
+>>> c.name
+'pid+antiswing'
+>>> registry.build("magic")
+Traceback (most recent call last):
+...
+ValueError: unknown controller 'magic'; choose one of pd, pd+antiswing, pid, pid+antiswing, pd+fcmac, pd+fcmac+antiswing, pd+fcmac41+antiswing, pd+albus+antiswing, pd+damper, pd+fcmac+damper, lqr+i
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from .antiswing import AntiSwingPID, Composite, DampedComposite, SwingDamper
 from .pid import CHAPTER_KD, CHAPTER_KI, CHAPTER_KP, PD, PID
 
 
-def _pd(ts, u_max, kp, kd, ki, seed):
-    return PD(kp, kd)
+@dataclass(frozen=True)
+class Entry:
+    """A named controller: ``builder(**options)`` and what it is."""
+
+    builder: Callable
+    doc: str
+    needs_model: bool = False
 
 
-def _pid(ts, u_max, kp, kd, ki, seed):
-    return PID(kp, kd, ki, ts=ts, u_max=u_max)
+#: name -> Entry, in the order the CLI lists them.
+REGISTRY: dict[str, Entry] = {}
 
 
-def _with_as(build):
-    def f(ts, u_max, kp, kd, ki, seed):
-        return Composite(build(ts, u_max, kp, kd, ki, seed), AntiSwingPID(ts=ts))
+def register(name: str, builder: Callable, doc: str, needs_model: bool = False) -> None:
+    """Add a named controller; ``builder`` takes the keyword options of :func:`build`."""
+    if name in REGISTRY:
+        raise ValueError(f"controller {name!r} is already registered")
+    REGISTRY[name] = Entry(builder, doc, needs_model)
 
-    return f
+
+def _pd(o):
+    return PD(o["kp"], o["kd"])
 
 
-def _with_damper(build):
-    def f(ts, u_max, kp, kd, ki, seed):
-        return DampedComposite(build(ts, u_max, kp, kd, ki, seed),
-                               SwingDamper(kp=tuple(kp)[:2], kd=tuple(kd)[:2], ts=ts))
-
-    return f
+def _pid(o):
+    return PID(o["kp"], o["kd"], o["ki"], ts=o["ts"], u_max=o["u_max"])
 
 
 def _fcmac(kind, law):
-    def f(ts, u_max, kp, kd, ki, seed):
+    def f(o):
         from .pd_fcmac import PDFCMAC, make_networks
 
-        opts = {"memory_size": 4096} if kind == "albus" else {"law": law}
-        return PDFCMAC(kp, kd, ts=ts, networks=make_networks(kind=kind, seed=seed, **opts),
+        opts = {"memory_size": 4096} if kind == "albus" else {"law": law,
+                                                             "n_rules": o["n_rules"]}
+        nets = make_networks(kind=kind, k_w=o["k_w"], seed=o["seed"], **opts)
+        return PDFCMAC(o["kp"], o["kd"], ts=o["ts"], networks=nets, record=o["record"],
                        name=f"pd+{kind}" + ("41" if law == "weights" else ""))
 
     return f
 
 
-BUILDERS: dict[str, tuple[Callable, str]] = {
-    "pd": (_pd, "position PD (4.14 without compensation)"),
-    "pd+antiswing": (_with_as(_pd), "PD with the anti-swing PID (4.7), (4.9)"),
-    "pid": (_pid, "position PID with anti-windup"),
-    "pid+antiswing": (_with_as(_pid), "PID with the anti-swing PID: the chapter's comparison"),
-    "pd+fcmac": (_fcmac("fcmac", "full"), "PD with FCMAC compensation (4.14), Theorem 4.2 law"),
-    "pd+fcmac+antiswing": (_with_as(_fcmac("fcmac", "full")),
-                           "the chapter's controller: PD + FCMAC (4.2) + anti-swing PID"),
-    "pd+fcmac41+antiswing": (_with_as(_fcmac("fcmac", "weights")),
-                             "PD + FCMAC with the Theorem 4.1 law (weights only) + anti-swing"),
-    "pd+albus+antiswing": (_with_as(_fcmac("albus", "full")),
-                           "PD + Albus CMAC compensation + anti-swing"),
-    "pd+damper": (_with_damper(_pd), "PD with the redesigned swing damper (reference shift)"),
-    "pd+fcmac+damper": (_with_damper(_fcmac("fcmac", "full")),
-                        "PD + FCMAC (4.2) with the redesigned swing damper (reference shift)"),
-}
+def _with_as(position):
+    def f(o):
+        return Composite(position(o), AntiSwingPID(ts=o["ts"], scale=o["antiswing_scale"]))
+
+    return f
+
+
+def _with_damper(position):
+    def f(o):
+        return DampedComposite(position(o), SwingDamper(kp=tuple(o["kp"])[:2],
+                                                        kd=tuple(o["kd"])[:2], ts=o["ts"]))
+
+    return f
+
+
+#: Weights of the LQR baseline: Q = diag(1/dx^2) for the states' tolerable deviations
+#: [m, rad, m/s, rad/s], R = diag(1/dF^2) [N], Q_i for the integrals of the position
+#: errors [m s].
+LQI_TOLERANCES = {"state": (0.01, 0.01, 0.02, 0.02, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1),
+                  "force": (10.0, 10.0, 10.0), "integral": (0.02, 0.02, 0.02)}
+
+
+def lqi_design(model, R_d: float, ts: float, tolerances=LQI_TOLERANCES):
+    """LQR with integral action designed on ``model`` (a plant model handed in) linearised
+    at the hanging payload, R = R_d, viscous friction only (Coulomb's sign has no
+    linearisation at rest). It is the model-based alternative: it knows M_s, M_w, M_c, g
+    and the viscous coefficients."""
+    import numpy as np
+
+    from .lqr import LQI, lqi_gains
+
+    p = model.params
+    lin = type(model)(p.viscous_only())
+    x0 = np.zeros(10)
+    x0[4] = R_d
+    u0 = lin.hanging_force()
+    A, B = lin.linearize(x0, u0)
+    K = lqi_gains(A, B, ts, 1 / np.square(tolerances["state"]),
+                  1 / np.square(tolerances["force"]), 1 / np.square(tolerances["integral"]))
+    return LQI(K, u0, ts=ts, u_max=p.limits.u_max)
+
+
+def _lqi(o):
+    return lqi_design(o["model"], o["R_d"], o["ts"])
+
+
+for _name, _builder, _doc in (
+    ("pd", _pd, "position PD (4.14 without compensation)"),
+    ("pd+antiswing", _with_as(_pd), "PD with the anti-swing PID (4.7), (4.9)"),
+    ("pid", _pid, "position PID with anti-windup"),
+    ("pid+antiswing", _with_as(_pid), "PID with the anti-swing PID: the chapter's comparison"),
+    ("pd+fcmac", _fcmac("fcmac", "full"), "PD with FCMAC compensation (4.14), Theorem 4.2 law"),
+    ("pd+fcmac+antiswing", _with_as(_fcmac("fcmac", "full")),
+     "the chapter's controller: PD + FCMAC (4.2) + anti-swing PID"),
+    ("pd+fcmac41+antiswing", _with_as(_fcmac("fcmac", "weights")),
+     "PD + FCMAC with the Theorem 4.1 law (weights only) + anti-swing"),
+    ("pd+albus+antiswing", _with_as(_fcmac("albus", "full")),
+     "PD + Albus CMAC compensation + anti-swing"),
+    ("pd+damper", _with_damper(_pd), "PD with the redesigned swing damper (reference shift)"),
+    ("pd+fcmac+damper", _with_damper(_fcmac("fcmac", "full")),
+     "PD + FCMAC (4.2) with the redesigned swing damper (reference shift)"),
+):
+    register(_name, _builder, _doc)
+register("lqr+i", _lqi, "LQR with integral action, designed on the linearised crane",
+         needs_model=True)
+
+
+def names() -> list[str]:
+    return list(REGISTRY)
+
+
+def describe() -> dict[str, str]:
+    """name -> one-line description, for help texts."""
+    return {n: e.doc for n, e in REGISTRY.items()}
 
 
 def build(name: str, ts: float = 0.01, u_max=None, kp=CHAPTER_KP, kd=CHAPTER_KD,
-          ki=CHAPTER_KI, seed: int = 0):
-    """Build the named controller with position gains (kp, kd, ki) on (x_w, y_w, R)."""
+          ki=CHAPTER_KI, seed: int = 0, antiswing_scale: float = 1.0, n_rules: int = 20,
+          k_w: float = 10.0, record: bool = False, model=None, R_d: float | None = None):
+    """Build the named controller with position gains (kp, kd, ki) on (x_w, y_w, R)
+    [N/m, N s/m, N/(m s)], sample time ``ts`` [s] and force limits ``u_max`` [N].
+
+    ``antiswing_scale`` scales the chapter's anti-swing gains; ``n_rules``, ``k_w`` and
+    ``record`` configure an FCMAC compensator. A model-based entry needs ``model`` (the
+    plant it is designed on) and ``R_d`` [m], the line length it is linearised at.
+    """
     try:
-        fn, _ = BUILDERS[name]
+        entry = REGISTRY[name]
     except KeyError:
-        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(BUILDERS)}") from None
-    return fn(ts, u_max, kp, kd, ki, seed)
+        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(REGISTRY)}") \
+            from None
+    if entry.needs_model and (model is None or R_d is None):
+        raise ValueError(f"controller {name!r} is designed on the plant: pass model= and R_d=")
+    opts = dict(ts=ts, u_max=u_max, kp=kp, kd=kd, ki=ki, seed=seed,
+                antiswing_scale=antiswing_scale, n_rules=n_rules, k_w=k_w, record=record,
+                model=model, R_d=R_d)
+    return entry.builder(opts)
+
+
+__all__ = ["LQI_TOLERANCES", "REGISTRY", "Entry", "build", "describe", "lqi_design", "names",
+           "register"]

@@ -20,9 +20,14 @@ sign here is the physical one. The compensator estimates the actuated rows
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .._layout import ACTUATED, COORD_NAMES, INPUT_NAMES
+
+if TYPE_CHECKING:
+    from .setup import ChapterSetup
 
 ACT = list(ACTUATED)
 
@@ -137,8 +142,8 @@ def compare_estimate(res, f_true, t0: float = 0.0) -> dict[str, dict[str, float]
     return out
 
 
-__all__ = ["COORD_NAMES", "compare_estimate", "filtered_error_5", "fit_w0", "lyapunov",
-           "recorded", "true_uncertainty"]
+__all__ = ["COORD_NAMES", "analyse", "compare_estimate", "filtered_error_5", "fit_w0", "lyapunov",
+           "recorded", "swing_modes", "true_uncertainty"]
 
 
 def swing_modes(model, kp, kd, antiswing_kp=(0.0, 0.0), antiswing_kd=(0.0, 0.0), R_d=0.6,
@@ -175,4 +180,35 @@ def swing_modes(model, kp, kd, antiswing_kp=(0.0, 0.0), antiswing_kd=(0.0, 0.0),
     for name, i in (("alpha", 2), ("beta", 3)):
         k = up[np.argmax(np.abs(v[i, up]) / np.linalg.norm(v[:, up], axis=0))]
         out[name] = complex(w[k])
+    return out
+
+
+def analyse(runs: dict, setup: ChapterSetup) -> dict:
+    """Per reading: the true uncertainty f(s) along the main run and how well f_hat
+    tracks it over the last lap; the Lyapunov function (4.22) along the Theorem 4.1 run."""
+    from ..plant import CraneModel, preset
+    from .runs import ROLES
+    from .setup import gains
+
+    model = CraneModel(preset(setup.preset))
+    ref = setup.reference()
+    out = {}
+    for rd in setup.readings:
+        g = gains(rd, setup)
+        lam = g["kp"] / g["kd"]
+        main = runs[f"{rd}/{ROLES['main']}"][1]
+        f_true = true_uncertainty(model, main, ref, lam)
+        r41 = runs[f"{rd}/{ROLES['lyapunov']}"][1]
+        ly = lyapunov(model, r41, ref, lam, k_w=setup.k_w)
+        dV = np.diff(ly["V"])
+        big = ly["r_norm"][:-1] > np.quantile(ly["r_norm"], 0.8)
+        out[rd] = {
+            "f_true": f_true,
+            "fhat_vs_true_last_lap": compare_estimate(main, f_true, t0=setup.last_lap()[0]),
+            "lyapunov_series": ly,
+            "lyapunov": {"V0": float(ly["V"][0]), "V_max": float(np.max(ly["V"])),
+                         "V_end": float(ly["V"][-1]),
+                         "frac_decreasing_when_r_large": float(np.mean(dV[big] < 0)),
+                         "status": r41.status},
+        }
     return out

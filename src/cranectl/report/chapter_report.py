@@ -1,5 +1,10 @@
 """The chapter job's output: figures (numbered as in the chapter), the extra figures,
-the animation, the metrics table (Markdown and JSON) and REPORT.md."""
+the animation, the metrics table (Markdown and JSON) and REPORT.md.
+
+The writer is handed the experiment's results object (``ChapterResults``: setup, runs,
+metrics, verdicts, targets, checks, analysis, and the roles of the runs) and only draws
+and writes: it imports nothing from the experiment, and its prose follows from the
+numbers it is given."""
 
 from __future__ import annotations
 
@@ -10,15 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiments.chapter import LQI_TOLERANCES
+from .._io import atomic_write, default_mode
 from ..plant import CraneModel, preset
-from ..sim.result import atomic_write, default_mode
 from .figures import _plt, save_figure
-
-MAIN = "fcmac42+as"
-PID = "pid+as"
-
-TABLE_RUNS = ["pd", "pd+as", "fcmac42", "fcmac42+as", "fcmac41+as", "albus+as", "pid+as", "lqr+i"]
 
 
 def _fmt(v, scale=1.0, nd=2):
@@ -43,9 +42,7 @@ def _thin(res, n_max=2500):
     k = max(1, int(np.ceil(len(res) / n_max)))
     if k == 1:
         return res
-    from ..sim.result import SimResult
-
-    return SimResult(res.time[::k], {n: v[::k] for n, v in res.channels.items()}, res.units,
+    return type(res)(res.time[::k], {n: v[::k] for n, v in res.channels.items()}, res.units,
                      res.meta, res.status)
 
 
@@ -101,11 +98,11 @@ def fig_forces(res, path, title):
     _finish(fig, path, title)
 
 
-def fig_errors(runs, reading, path):
+def fig_errors(results, reading, path):
     plt = _plt()
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
-    for key in TABLE_RUNS:
-        spec, res = runs[f"{reading}/{key}"]
+    for key in results.compared:
+        spec, res = results.run(reading, key)
         res = _thin(res)
         e = np.hypot(res["x_w"] - res["x_w_ref"], res["y_w"] - res["y_w_ref"])
         ax[0].semilogy(res.time, np.maximum(e, 1e-6), lw=1, label=spec.label)
@@ -162,19 +159,21 @@ def animate(res, path, frames=48, title=""):
     from matplotlib.animation import PillowWriter
 
     model = CraneModel(preset(res.meta.get("preset", "chapter")))
+    lim = model.params.limits
+    pad = 0.05  # m around the travel
     idx = np.linspace(0, len(res) - 1, frames).astype(int)
     X = res.states
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(8, 3.8))
     a1.plot(res["x_w_ref"], res["y_w_ref"], "k--", lw=0.8)
-    a1.set_xlim(-0.8, 0.8)
-    a1.set_ylim(-0.8, 0.8)
+    a1.set_xlim(lim.x[0] - pad, lim.x[1] + pad)
+    a1.set_ylim(lim.y[0] - pad, lim.y[1] + pad)
     a1.set_aspect("equal")
     a1.set_xlabel("X [m]")
     a1.set_ylabel("Y [m]")
     a1.set_title("from above", fontsize=9)
-    a2.set_xlim(-0.8, 0.8)
-    zmax = float(np.max(X[:, 4])) + 0.1
-    a2.set_ylim(-zmax, 0.1)
+    a2.set_xlim(lim.x[0] - pad, lim.x[1] + pad)
+    zmax = float(np.max(X[:, 4])) + 2 * pad
+    a2.set_ylim(-zmax, 2 * pad)
     a2.set_aspect("equal")
     a2.set_xlabel("X [m]")
     a2.set_ylabel("Z [m]")
@@ -192,7 +191,7 @@ def animate(res, path, frames=48, title=""):
 
     def draw(k):
         x = X[k]
-        rail.set_data([x[0], x[0]], [-0.75, 0.75])
+        rail.set_data([x[0], x[0]], [lim.y[0], lim.y[1]])
         cart.set_data([x[0]], [x[1]])
         load1.set_data([pts[k, 0]], [pts[k, 1]])
         lo = max(0, k - 300)
@@ -243,13 +242,13 @@ COLUMNS = [
 ]
 
 
-def metrics_table(runs, metrics, reading) -> str:
+def metrics_table(results, reading) -> str:
     head = "| run | status | " + " | ".join(c[1] for c in COLUMNS) + " |"
     lines = [head, "|" + "---|" * (len(COLUMNS) + 2)]
-    for key, (spec, res) in runs.items():
+    for key, (spec, res) in results.runs.items():
         if not key.startswith(reading + "/"):
             continue
-        m = metrics[key]
+        m = results.metrics[key]
         cells = []
         for k, _, sc in COLUMNS:
             if k == "sat":
@@ -262,63 +261,66 @@ def metrics_table(runs, metrics, reading) -> str:
     return "\n".join(lines)
 
 
-def write(out: Path, setup, runs, metrics, verdicts, versions, analysed, animation=True,
-          t_runs=0.0, checks=None, goals=None, progress=None):
+def write(out: Path, results, animation=True, progress=None):
+    """Write the figures, the animation, the runs, metrics.json, metrics.md and REPORT.md
+    of ``results`` into ``out``; returns the headline and the verdicts."""
     out = Path(out)
+    setup = results.setup
     (out / "runs").mkdir(exist_ok=True)
     sections = []
     extra = {}
     for rd in setup.readings:
-        _, main = runs[f"{rd}/{MAIN}"]
-        _, pid = runs[f"{rd}/{PID}"]
+        _, main = results.run(rd, "main")
+        _, pid = results.run(rd, "pid")
         tag = f" ({rd} gains)"
         fig_positions(main, out / f"fig4_4_positions_{rd}.png", "Fig. 4.4 Positions, PD + FCMAC" + tag)
         fig_angles(main, out / f"fig4_5_angles_fcmac_{rd}.png", "Fig. 4.5 Angles, PD + FCMAC" + tag)
         fig_forces(main, out / f"fig4_6_forces_{rd}.png", "Fig. 4.6 Control inputs, PD + FCMAC" + tag)
         fig_positions(pid, out / f"fig4_7_pid_positions_{rd}.png", "Fig. 4.7 Positions, PID" + tag)
         fig_angles(pid, out / f"fig4_8_pid_angles_{rd}.png", "Fig. 4.8 Angles, PID" + tag)
-        fig_errors(runs, rd, out / f"errors_{rd}.png")
-        a = analysed[rd]
+        fig_errors(results, rd, out / f"errors_{rd}.png")
+        a = results.analysis[rd]
         fig_fhat(main, a["f_true"], out / f"fhat_vs_true_{rd}.png",
                  "f_hat against the true uncertainty f(s)" + tag)
-        fig_lyapunov(runs[f"{rd}/fcmac41+as"][1], a["lyapunov_series"], out / f"lyapunov_{rd}.png",
+        fig_lyapunov(results.run(rd, "lyapunov")[1], a["lyapunov_series"],
+                     out / f"lyapunov_{rd}.png",
                      "Lyapunov function (4.22) along the Theorem 4.1 run, W0 fitted" + tag)
         extra[rd] = {"fhat_vs_true_last_lap": a["fhat_vs_true_last_lap"],
                      "lyapunov": a["lyapunov"]}
         if progress:
             progress(0.6 * (setup.readings.index(rd) + 1) / len(setup.readings))
-    for key, (spec, res) in runs.items():
+    for key, (spec, res) in results.runs.items():
         res.save(out / "runs" / (key.replace("/", "__").replace("*", "x") + ".npz"))
     gif = None
     primary = setup.readings[-1]
     if animation:
         gif = f"crane_{primary}.gif"
-        animate(runs[f"{primary}/{MAIN}"][1], out / gif, frames=setup.frames,
+        animate(results.run(primary, "main")[1], out / gif, frames=setup.frames,
                 title=f"PD + FCMAC + anti-swing, {primary}")
     if progress:
         progress(0.9)
 
-    doc = {"setup": _setup_dict(setup), "versions": versions, "metrics": metrics,
-           "claims": verdicts, "targets": goals or {}, "reading_checks": checks or {},
-           "analysis": extra, "run_time_s": t_runs}
+    doc = {"setup": results.setup_dict(), "versions": results.versions,
+           "metrics": results.metrics, "claims": results.verdicts,
+           "targets": results.goals or {}, "reading_checks": results.checks or {},
+           "analysis": extra, "run_time_s": results.t_runs}
     atomic_write(out / "metrics.json", lambda fh: json.dump(doc, fh, indent=2, default=_num))
-    tables = {rd: metrics_table(runs, metrics, rd) for rd in setup.readings}
+    tables = {rd: metrics_table(results, rd) for rd in setup.readings}
     atomic_write(out / "metrics.md", lambda fh: fh.write("\n\n".join(
         f"## {rd} gain reading\n\n{t}\n" for rd, t in tables.items())))
 
-    if checks:
-        sections.append(_readings_section(setup, checks))
+    if results.checks:
+        sections.append(_readings_section(results))
     for rd in setup.readings:
-        sections.append(_section(rd, setup, tables[rd], verdicts[rd], extra[rd],
-                                 (goals or {}).get(rd, [])))
-    report = _report(setup, versions, sections, gif, t_runs)
+        sections.append(_section(rd, results, tables[rd], extra[rd]))
+    report = _report(results, sections, gif)
     atomic_write(out / "REPORT.md", lambda fh: fh.write(report))
     if progress:
         progress(1.0)
-    v = verdicts[primary]
+    v = results.verdicts[primary]
     headline = "claims (" + primary + " gains): " + "; ".join(
         f"{c['claim']}: {c['verdict']}" for c in v)
-    return {"headline": headline, "claims": verdicts}
+    return {"headline": headline, "claims": results.verdicts}
 
 
 def _num(o):
@@ -329,33 +331,57 @@ def _num(o):
     return str(o)
 
 
-def _setup_dict(setup):
-    d = asdict(setup)
-    from ..experiments.chapter import gains
+def reading_findings(rd, check, ts, ran: bool, pd_metrics=None) -> str:
+    """What the checks of one gain reading say, in words that follow from the numbers:
+    the velocity-loop poles against the unit circle, the saturation of the short PD run,
+    the swing modes' real parts with and without the anti-swing PID, and, where the
+    reading was run in full, how PD alone fared."""
+    poles = check["velocity_pole"]
+    worst = max(poles)
+    parts = []
+    if worst > 1:
+        parts.append(f"its sampled velocity loop is unstable at ts = {ts:g} s (largest "
+                     f"|pole| {worst:.2f} > 1)")
+    else:
+        parts.append(f"its sampled velocity loop is stable at ts = {ts:g} s (largest |pole| "
+                     f"{worst:.2f})")
+    sat = check["pd_10s_saturated"]
+    pd_state = ("ran" if check["pd_10s_status"] == "ok" else check["pd_10s_status"])
+    parts.append(f"PD for 10 s {pd_state}, at the force limits {100 * sat:.0f} % of the time"
+                 + ("; only the limits keep it bounded" if worst > 1 and sat > 0.5 else ""))
+    for ang in ("alpha", "beta"):
+        off, on = check["swing_off"][ang][0], check["swing_on"][ang][0]
+        if on > 0 >= off:
+            parts.append(f"the chapter's anti-swing gains turn the {ang} mode unstable "
+                         f"(real part {off:+.3f} -> {on:+.3f} 1/s)")
+        elif on > 0:
+            parts.append(f"the {ang} mode is unstable with and without the anti-swing gains "
+                         f"({off:+.3f} / {on:+.3f} 1/s)")
+        elif on < off:
+            parts.append(f"the anti-swing gains damp the {ang} mode ({off:+.3f} -> {on:+.3f} 1/s)")
+        else:
+            parts.append(f"the anti-swing gains do not damp the {ang} mode ({off:+.3f} -> "
+                         f"{on:+.3f} 1/s)")
+    if ran and pd_metrics is not None:
+        e = math.hypot(pd_metrics["whole.rms_e_x_w"], pd_metrics["whole.rms_e_y_w"])
+        st = pd_metrics["status"]
+        parts.append(f"PD alone over the whole run: planar RMS error {1e3 * e:.0f} mm, "
+                     + ("ran to the end" if st == "ok" else st))
+    else:
+        parts.append("it is not run further")
+    return f"- `{rd}`: " + "; ".join(parts) + "."
 
-    d["gains"] = {rd: {k: v.tolist() for k, v in gains(rd, setup).items()} for rd in READINGS_ALL}
-    d["duration_s"] = setup.duration
-    d["radius_m"] = setup.radius
-    d["R_d_m"] = setup.R_d
-    d["last_lap_s"] = list(setup.last_lap())
-    d["t_stop_s"] = setup.reference().t_stop
-    d["params"] = preset(setup.preset).as_dict()
-    return d
 
-
-from ..control import GAIN_READINGS as READINGS_ALL  # noqa: E402
-
-
-def _readings_section(setup, checks):
-    from ..experiments.chapter import gains
-
+def _readings_section(results):
+    setup, checks = results.setup, results.checks
     lines = ["## The units of the gains", "",
-             "The chapter prints its gains without units. Three readings, each checked:", "",
+             f"The chapter prints its gains without units. {len(checks)} readings, each "
+             "checked:", "",
              "| reading | K_p [N/m] | K_d [N s/m] | |velocity-loop pole| at ts (x, y, R) | PD for 10 s "
              "| alpha mode, anti-swing off / on [1/s] | beta mode, off / on [1/s] |",
              "|---|---|---|---|---|---|---|"]
     for rd, c in checks.items():
-        g = gains(rd, setup)
+        g = results.gains(rd)
         so, sn = c["swing_off"], c["swing_on"]
         lines.append(f"| {rd} | {_vec(g['kp'])} | {_vec(g['kd'])} | "
                      + ", ".join(f"{v:.2f}" for v in c["velocity_pole"])
@@ -366,26 +392,23 @@ def _readings_section(setup, checks):
               "A velocity-loop pole above 1 means the derivative gain alone makes the sampled "
               "loop unstable (the force held between samples against the smallest inertia each "
               "axis can show: rail M_s + M_w, cart M_w, line M_c; viscous friction included). "
-              "Saturation keeps such a loop bounded: it chatters between the force limits. The swing modes are the real parts of the linearised closed loop's "
+              "Saturation keeps such a loop bounded: it chatters between the force limits. The "
+              "swing modes are the real parts of the linearised closed loop's "
               "alpha and beta eigenvalues (position PD plus the anti-swing PD part of (4.9), "
               "Coulomb friction left out): negative is damped, positive grows.",
-              "",
-              "- `faithful` is stable, but its position gains are far too weak for the rig's "
-              "friction: the tracking error is tens of centimetres and PD alone lets the line "
-              "run out under the load.",
-              "- `lambda` gives a working position loop, in which the compensator's effect can "
-              "be measured; behind this stiff loop the chapter's anti-swing gains turn the "
-              "alpha mode unstable (its real part above), which the runs show as a growing swing.",
-              "- `pwm` is unstable at the 100 Hz sample time, as its velocity-loop poles say; "
-              "only the force limits keep it bounded. It is not run further.", ""]
+              ""]
+    for rd, c in checks.items():
+        ran = rd in setup.readings
+        pd = results.metrics.get(results.key(rd, "pd")) if ran else None
+        lines.append(reading_findings(rd, c, setup.ts, ran, pd))
+    lines.append("")
     return "\n".join(lines)
 
 
-def _section(rd, setup, table, verdicts, extra, goals=()):
+def _section(rd, results, table, extra):
+    verdicts, goals = results.verdicts[rd], (results.goals or {}).get(rd, [])
     lines = [f"## The {rd} gain reading", ""]
-    from ..experiments.chapter import gains
-
-    g = gains(rd, setup)
+    g = results.gains(rd)
     lines.append("Position gains on (x_w, y_w, R): K_p = {} N/m, K_d = {} N s/m, K_i = {} N/(m s) "
                  "(PID only); Lambda = K_d^-1 K_p = {} 1/s.".format(
                      _vec(g["kp"]), _vec(g["kd"]), _vec(g["ki"]), _vec(g["kp"] / g["kd"])))
@@ -422,7 +445,15 @@ def _vec(v):
     return "(" + ", ".join(f"{x:g}" for x in v) + ")"
 
 
-def _report(setup, versions, sections, gif, t_runs):
+def _antiswing_text(g) -> str:
+    """The anti-swing gains (4.9) as the chapter names them, from the numbers used."""
+    names = (("k_pa2", "kp", 0), ("k_da2", "kd", 0), ("k_ia2", "ki", 0),
+             ("k_pb2", "kp", 1), ("k_db2", "kd", 1), ("k_ib2", "ki", 1))
+    return ", ".join(f"{n} = {g[k][i]:g}" for n, k, i in names)
+
+
+def _report(results, sections, gif):
+    setup, versions, t_runs = results.setup, results.versions, results.t_runs
     ref = setup.reference()
     p = preset(setup.preset)
     t0, t1 = setup.last_lap()
@@ -435,8 +466,9 @@ def _report(setup, versions, sections, gif, t_runs):
         f"M_c = {p.M_c} kg; friction (Coulomb, viscous) x: ({p.friction.fc_x} N, {p.friction.fv_x} N s/m), "
         f"y: ({p.friction.fc_y} N, {p.friction.fv_y} N s/m), R: ({p.friction.fc_R} N, {p.friction.fv_R} N s/m), "
         f"Coulomb smoothed over {p.friction.v_eps} m/s; force limits {p.limits.u_max} N.",
-        f"- Reference: x_d = {setup.radius:g} sin(0.2 t), y_d = {setup.radius:g} cos(0.2 t)"
-        + ("" if setup.radius == 0.5 else " (the chapter's 0.5 m radius reduced to fit the "
+        f"- Reference: x_d = {ref.radius:g} sin({ref.omega:g} t), y_d = {ref.radius:g} "
+        f"cos({ref.omega:g} t)"
+        + ("" if ref.radius == 0.5 else " (the chapter's 0.5 m radius reduced to fit the "
            "preset's travel)")
         + f", R_d = {setup.R_d} m, "
         f"{setup.laps:g} laps ({ref.period:.1f} s each), "
@@ -448,8 +480,8 @@ def _report(setup, versions, sections, gif, t_runs):
         f"(x_w, y_w) = {tuple(round(float(v), 3) for v in ref(0.0).q[:2])} m, R = R_d.",
         f"- Loop: controller every {setup.ts} s on the true state (positions, angles and "
         f"velocities), forces held, RK4 at h = {setup.h} s.",
-        f"- Anti-swing PID (4.9): k_pa2 = 2.5, k_da2 = 18, k_ia2 = 0.01, k_pb2 = 15, k_db2 = 10, "
-        f"k_ib2 = 0.6 (N/rad, N s/rad, N/(rad s)); scaled by {setup.antiswing_scales} for claim 4.",
+        f"- Anti-swing PID (4.9): {_antiswing_text(results.antiswing)} "
+        f"(N/rad, N s/rad, N/(rad s)); scaled by {setup.antiswing_scales} for claim 4.",
         f"- FCMAC: three subsystems of {setup.n_rules} rules with the antecedents of (4.12), "
         f"inputs scaled into [0, 1] (ranges in `cranectl.control.pd_fcmac.InputRanges`), centres "
         f"and widths drawn in (0, 1), K_w = {setup.k_w}; learning-law sign +K_w r Phi^T (derived "
@@ -457,7 +489,7 @@ def _report(setup, versions, sections, gif, t_runs):
         "- Model-based baseline: LQR with integral action on x_w, y_w, R, designed (discrete, "
         "ZOH at ts) on the crane linearised at the hanging payload with viscous friction only; "
         "Q and R from tolerable deviations "
-        + ", ".join(f"{k} {v}" for k, v in LQI_TOLERANCES.items())
+        + ", ".join(f"{k} {v}" for k, v in results.baseline_tolerances.items())
         + " (m, rad, m/s, rad/s, N, m s). It knows the plant; the chapter's controllers do not.",
         "- Software: " + ", ".join(f"{k} {v}" for k, v in versions.items()) + ".",
         f"- Time for all runs: {t_runs:.1f} s.",

@@ -1,0 +1,126 @@
+"""The runs of the chapter's experiment: which controllers, built from the one registry,
+and running them (in worker processes when the setup asks for more than one).
+
+Controllers: PD + FCMAC (Theorem 4.2 law) with the PID anti-swing, the main run, against
+PID + anti-swing, and the ablations PD, PD + anti-swing, PD + FCMAC without anti-swing,
+Theorem 4.1 against 4.2, the Albus CMAC in place of the FCMAC, the model-based LQR
+baseline, and the anti-swing gains scaled (``antiswing_scales``) to vary the coupling
+for claim 4.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+
+from ..control import registry
+from ..plant import CraneModel, preset
+from ..sim import simulate
+from .setup import ChapterSetup, gains
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    key: str  # unique name of the run, "<reading>/<base key>"
+    label: str
+    controller: str  # registry name
+    antiswing: float = 1.0  # scale of the chapter's anti-swing gains (if the controller has it)
+    reading: str = "faithful"
+    record: bool = False
+
+    @property
+    def base(self) -> str:
+        """The key without its reading."""
+        return self.key.split("/", 1)[-1]
+
+
+#: What each run is for, by base key: the report draws its figures from these.
+ROLES = {"main": "fcmac42+as", "pid": "pid+as", "lyapunov": "fcmac41+as",
+         "no_antiswing": "fcmac42", "pd": "pd", "pd_antiswing": "pd+as"}
+
+#: The runs compared in the error figure and the metrics table, by base key.
+COMPARED = ("pd", "pd+as", "fcmac42", "fcmac42+as", "fcmac41+as", "albus+as", "pid+as", "lqr+i")
+
+
+def scaled_key(base: str, scale: float) -> str:
+    """The base key of ``base`` with the anti-swing gains scaled by ``scale``."""
+    return base if scale == 1.0 else f"{base}*{scale:g}"
+
+
+def run_specs(setup: ChapterSetup) -> list[RunSpec]:
+    specs = []
+    for rd in setup.readings:
+        base = [
+            RunSpec("pd", "PD", "pd"),
+            RunSpec("pd+as", "PD + anti-swing", "pd+antiswing"),
+            RunSpec("fcmac42", "PD + FCMAC (Thm 4.2), no anti-swing", "pd+fcmac"),
+            RunSpec("fcmac42+as", "PD + FCMAC (Thm 4.2) + anti-swing", "pd+fcmac+antiswing"),
+            RunSpec("fcmac41+as", "PD + FCMAC (Thm 4.1) + anti-swing", "pd+fcmac41+antiswing",
+                    record=True),
+            RunSpec("albus+as", "PD + Albus CMAC + anti-swing", "pd+albus+antiswing"),
+            RunSpec("pid+as", "PID + anti-swing", "pid+antiswing"),
+            RunSpec("lqr+i", "LQR with integral action (model-based baseline)", "lqr+i"),
+        ]
+        for s in setup.antiswing_scales:
+            if s == 1.0:
+                continue
+            base.append(RunSpec(scaled_key("pid+as", s), f"PID + anti-swing x{s:g}",
+                                "pid+antiswing", antiswing=s))
+            base.append(RunSpec(scaled_key("fcmac42+as", s),
+                                f"PD + FCMAC (4.2) + anti-swing x{s:g}", "pd+fcmac+antiswing",
+                                antiswing=s))
+        specs += [replace(b, reading=rd, key=f"{rd}/{b.key}") for b in base]
+    return specs
+
+
+def build_controller(spec: RunSpec, setup: ChapterSetup, params=None):
+    """The controller of one run, from the registry."""
+    p = params if params is not None else preset(setup.preset)
+    g = gains(spec.reading, setup)
+    return registry.build(spec.controller, ts=setup.ts, u_max=p.limits.u_max, kp=g["kp"],
+                          kd=g["kd"], ki=g["ki"], seed=setup.seed,
+                          antiswing_scale=spec.antiswing, n_rules=setup.n_rules, k_w=setup.k_w,
+                          record=spec.record, model=CraneModel(p), R_d=setup.R_d)
+
+
+def lqi_baseline(setup: ChapterSetup, params=None):
+    """The model-based baseline of the experiment (see :func:`registry.lqi_design`)."""
+    p = params if params is not None else preset(setup.preset)
+    return registry.lqi_design(CraneModel(p), setup.R_d, setup.ts)
+
+
+def run_one(spec: RunSpec, setup: ChapterSetup):
+    params = preset(setup.preset)
+    ctrl = build_controller(spec, setup, params)
+    res = simulate(CraneModel(params), ctrl, setup.reference(), setup.duration, ts=setup.ts,
+                   h=setup.h, meta={"run": spec.key, "label": spec.label, "seed": setup.seed,
+                                    "reading": spec.reading})
+    return spec, res
+
+
+def _run_one_star(args):
+    return run_one(*args)
+
+
+def run_all(setup: ChapterSetup, progress=None) -> dict[str, tuple]:
+    """Run every spec, in parallel worker processes when ``setup.workers > 1``."""
+    specs = run_specs(setup)
+    out = {}
+    jobs = [(s, setup) for s in specs]
+    if setup.workers > 1:
+        with ProcessPoolExecutor(max_workers=setup.workers) as ex:
+            for i, (spec, res) in enumerate(ex.map(_run_one_star, jobs)):
+                out[spec.key] = (spec, res)
+                if progress:
+                    progress((i + 1) / len(jobs))
+    else:
+        for i, j in enumerate(jobs):
+            spec, res = run_one(*j)
+            out[spec.key] = (spec, res)
+            if progress:
+                progress((i + 1) / len(jobs))
+    return out
+
+
+__all__ = ["COMPARED", "ROLES", "RunSpec", "build_controller", "lqi_baseline", "run_all",
+           "run_one", "run_specs", "scaled_key"]
