@@ -16,7 +16,8 @@ import math
 import numpy as np
 
 from .._layout import IA, IB, IR, IX, IY
-from ._base import check_gains
+from ._base import (check_gains, check_positive, check_state_dict, prefixed,
+                    unprefixed)
 
 #: The chapter's anti-swing gains (section 4.6), on (alpha, beta): N/rad, N s/rad, N/(rad s).
 CHAPTER_ANTISWING = dict(kp=(2.5, 15.0), kd=(18.0, 10.0), ki=(0.01, 0.6))
@@ -26,6 +27,7 @@ class AntiSwingPID:
     """The anti-swing law (4.9); returns forces [A_2, B_2, 0] on (F_x, F_y, F_R)."""
 
     name = "antiswing"
+    learned_keys: tuple[str, ...] = ()
 
     def __init__(self, kp=CHAPTER_ANTISWING["kp"], kd=CHAPTER_ANTISWING["kd"],
                  ki=CHAPTER_ANTISWING["ki"], ts: float = 0.01, scale: float = 1.0):
@@ -34,12 +36,20 @@ class AntiSwingPID:
         self.kp = np.broadcast_to(g["kp"], 2) * s
         self.kd = np.broadcast_to(g["kd"], 2) * s
         self.ki = np.broadcast_to(g["ki"], 2) * s
-        self.ts = float(ts)
+        self.ts = check_positive("AntiSwingPID", "ts", ts)
+        self.learning = False
         self.reset()
 
     def reset(self) -> None:
         self.integral = np.zeros(2)
         self.log = {}
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {"integral": self.integral.copy()}
+
+    def load_state_dict(self, d: dict) -> None:
+        check_state_dict("AntiSwingPID", self.state_dict(), d)
+        self.integral = np.array(d["integral"], dtype=float)
 
     def __call__(self, t, x, ref):
         ang = x[[IA, IB]]
@@ -51,13 +61,51 @@ class AntiSwingPID:
 
 
 class Composite:
-    """Eq. (4.7): F_x = A_1 + A_2, F_y = B_1 + B_2, F_R from the position law alone."""
+    """Eq. (4.7): F_x = A_1 + A_2, F_y = B_1 + B_2, F_R from the position law alone.
+
+    The parts must share one sample time (``ts``); ``learning`` sets both parts' switch,
+    and the state dict holds the parts' under ``position.`` and ``antiswing.``."""
 
     def __init__(self, position, antiswing: AntiSwingPID | None = None):
         self.position = position
         self.antiswing = antiswing
+        if antiswing is not None and not np.isclose(position.ts, antiswing.ts, rtol=1e-9, atol=0):
+            raise ValueError(f"Composite: the position law samples at ts={position.ts!r} s and "
+                             f"the anti-swing law at ts={antiswing.ts!r} s; they must agree")
         self.name = position.name + ("+antiswing" if antiswing is not None else "")
         self.log: dict[str, float] = {}
+
+    def _parts(self):
+        return [("position", self.position)] + (
+            [("antiswing", self.antiswing)] if self.antiswing is not None else [])
+
+    @property
+    def ts(self) -> float:
+        return self.position.ts
+
+    @property
+    def learning(self) -> bool:
+        return any(p.learning for _, p in self._parts())
+
+    @learning.setter
+    def learning(self, on: bool) -> None:
+        for _, p in self._parts():
+            p.learning = bool(on)
+
+    @property
+    def learned_keys(self) -> tuple[str, ...]:
+        return tuple(f"{n}.{k}" for n, p in self._parts() for k in p.learned_keys)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        out = {}
+        for n, p in self._parts():
+            out.update(prefixed(n, p.state_dict()))
+        return out
+
+    def load_state_dict(self, d: dict) -> None:
+        check_state_dict(f"Composite {self.name}", self.state_dict(), d)
+        for n, p in self._parts():
+            p.load_state_dict(unprefixed(n, d))
 
     def reset(self) -> None:
         self.position.reset()

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ._base import check_positive
+from ._base import check_positive, check_state_dict, prefixed, unprefixed
 
 
 class VelocityEstimator:
@@ -28,6 +28,22 @@ class VelocityEstimator:
     def reset(self) -> None:
         self._q_prev = None
         self._v = np.zeros(5)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """``primed`` (1.0 once a first sample was seen), ``q_prev`` (the last measured
+        coordinates, zeros before) and ``v`` (the filtered velocities)."""
+        primed = self._q_prev is not None
+        return {"primed": np.array([1.0 if primed else 0.0]),
+                "q_prev": self._q_prev.copy() if primed else np.zeros(5),
+                "v": self._v.copy()}
+
+    def load_state_dict(self, d: dict) -> None:
+        check_state_dict("VelocityEstimator", self.state_dict(), d)
+        primed = float(np.asarray(d["primed"])[0])
+        if primed not in (0.0, 1.0):
+            raise ValueError(f"VelocityEstimator: state key 'primed' must be 0 or 1, got {primed!r}")
+        self._q_prev = np.array(d["q_prev"], dtype=float) if primed else None
+        self._v = np.array(d["v"], dtype=float)
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
@@ -46,8 +62,37 @@ class WithVelocityEstimate:
 
     def __init__(self, controller, estimator: VelocityEstimator | None = None):
         self.controller = controller
-        self.estimator = estimator if estimator is not None else VelocityEstimator()
+        self.estimator = estimator if estimator is not None else VelocityEstimator(
+            ts=controller.ts)
+        if not np.isclose(self.estimator.ts, controller.ts, rtol=1e-9, atol=0):
+            raise ValueError(f"WithVelocityEstimate: the estimator samples at "
+                             f"ts={self.estimator.ts!r} s, the controller at ts={controller.ts!r} s")
         self.name = controller.name
+
+    @property
+    def ts(self) -> float:
+        return self.controller.ts
+
+    @property
+    def learning(self) -> bool:
+        return self.controller.learning
+
+    @learning.setter
+    def learning(self, on: bool) -> None:
+        self.controller.learning = bool(on)
+
+    @property
+    def learned_keys(self) -> tuple[str, ...]:
+        return tuple("controller." + k for k in getattr(self.controller, "learned_keys", ()))
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {**prefixed("estimator", self.estimator.state_dict()),
+                **prefixed("controller", self.controller.state_dict())}
+
+    def load_state_dict(self, d: dict) -> None:
+        check_state_dict(f"WithVelocityEstimate {self.name}", self.state_dict(), d)
+        self.estimator.load_state_dict(unprefixed("estimator", d))
+        self.controller.load_state_dict(unprefixed("controller", d))
 
     @property
     def log(self):

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._layout import ACTUATED, NX
+from ._base import check_positive, check_state_dict
 
 
 def _control():
@@ -58,6 +59,7 @@ class LQI:
     """State feedback with integral action; ``gains`` from :func:`lqi_gains`."""
 
     name = "lqr+i"
+    learned_keys: tuple[str, ...] = ()
 
     def __init__(self, gains, u0=(0.0, 0.0, 0.0), ts: float = 0.01, u_max=None):
         K = np.asarray(gains, float)
@@ -67,13 +69,21 @@ class LQI:
         self.u0 = np.asarray(u0, float)
         if self.u0.shape != (3,) or not np.all(np.isfinite(self.u0)):
             raise ValueError(f"LQI: u0 must be three finite forces, got {u0!r}")
-        self.ts = float(ts)
+        self.ts = check_positive("LQI", "ts", ts)
         self.u_max = None if u_max is None else np.broadcast_to(np.asarray(u_max, float), 3)
+        self.learning = False  # a fixed design; the integral integrates regardless
         self.reset()
 
     def reset(self) -> None:
         self.integral = np.zeros(3)
         self.log = {}
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {"integral": self.integral.copy()}
+
+    def load_state_dict(self, d: dict) -> None:
+        check_state_dict("LQI", self.state_dict(), d)
+        self.integral = np.array(d["integral"], dtype=float)
 
     def __call__(self, t, x, ref):
         xd = np.concatenate([ref.q, ref.qd])

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._layout import IA, IB, IR, IX, IY
-from ._base import check_gains, tracking_errors
+from ._base import check_gains, check_positive, check_state_dict, tracking_errors
 from .pid import CHAPTER_KD, CHAPTER_KP
 
 
@@ -80,6 +80,9 @@ def make_networks(kind: str = "fcmac", law: str = "full", n_rules: int = 20, k_w
     return nets
 
 
+AXES = ("x", "y", "R")
+
+
 class PDFCMAC:
     """PD with FCMAC compensation (4.14). ``networks`` are three objects with
     ``__call__(x) -> y (1,)``, ``learn(x, r, dt)``, ``reset()`` and ``norms()``."""
@@ -93,11 +96,11 @@ class PDFCMAC:
             raise ValueError(f"PDFCMAC: K_d must be > 0 on every axis (Lambda = K_d^-1 K_p), "
                              f"got {tuple(self.K)}")
         self.Lam = self.kp / self.K
-        self.ts = float(ts)
+        self.ts = check_positive("PDFCMAC", "ts", ts)
         self.nets = list(networks) if networks is not None else make_networks()
         if len(self.nets) != 3:
             raise ValueError(f"PDFCMAC needs three networks (X, Y, R), got {len(self.nets)}")
-        self.learning = learn
+        self.learning = bool(learn)
         #: also log every weight and normalised firing strength (for the Lyapunov check)
         self.record = record
         self.name = name
@@ -107,6 +110,34 @@ class PDFCMAC:
         for n in self.nets:
             n.reset()
         self.log = {}
+
+    @property
+    def learned_keys(self) -> tuple[str, ...]:
+        return tuple(self.state_dict())
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The three networks' parameters: ``W_x``, ``c_x``, ``sigma_x``, ... (an Albus
+        CMAC has only ``W_<axis>``)."""
+        out = {}
+        for axis, net in zip(AXES, self.nets):
+            p = net.params
+            out[f"W_{axis}"] = p.W.copy()
+            if hasattr(p, "c"):
+                out[f"c_{axis}"] = p.c.copy()
+                out[f"sigma_{axis}"] = p.sigma.copy()
+        return out
+
+    def load_state_dict(self, d: dict) -> None:
+        check_state_dict(f"PDFCMAC {self.name}", self.state_dict(), d)
+        from ..fcmac import FCMACParams
+
+        for axis, net in zip(AXES, self.nets):
+            W = np.array(d[f"W_{axis}"], dtype=float)
+            if f"c_{axis}" in d:
+                net.params = FCMACParams(W, np.array(d[f"c_{axis}"], dtype=float),
+                                         np.array(d[f"sigma_{axis}"], dtype=float))
+            else:
+                net.W = W
 
     def filtered_error(self, x, ref) -> tuple[np.ndarray, np.ndarray]:
         e, ed = tracking_errors(x, ref)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._base import check_gains, tracking_errors
+from ._base import check_gains, check_positive, check_state_dict, tracking_errors
 
 #: The chapter's gains (section 4.6) on (x_w, y_w, R), read as newtons.
 CHAPTER_KP = (5.0, 5.0, 1.0)  # N/m
@@ -46,15 +46,24 @@ class PD:
     """``u = -K_p e - K_d e_dot`` on (x_w, y_w, R)."""
 
     name = "pd"
+    learned_keys: tuple[str, ...] = ()
 
-    def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD):
+    def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ts: float = 0.01):
         g = check_gains("PD", kp=kp, kd=kd)
         self.kp = np.broadcast_to(g["kp"], 3).copy()
         self.kd = np.broadcast_to(g["kd"], 3).copy()
+        self.ts = check_positive("PD", "ts", ts)
+        self.learning = False  # nothing to learn; the switch is part of the contract
         self.log: dict[str, float] = {}
 
     def reset(self) -> None:
         self.log = {}
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def load_state_dict(self, d: dict) -> None:
+        check_state_dict("PD", {}, d)
 
     def __call__(self, t, x, ref):
         e, ed = tracking_errors(x, ref)
@@ -71,6 +80,7 @@ class PID:
     """
 
     name = "pid"
+    learned_keys: tuple[str, ...] = ()
 
     def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ki=CHAPTER_KI, ts: float = 0.01,
                  u_max=None):
@@ -78,13 +88,21 @@ class PID:
         self.kp = np.broadcast_to(g["kp"], 3).copy()
         self.kd = np.broadcast_to(g["kd"], 3).copy()
         self.ki = np.broadcast_to(g["ki"], 3).copy()
-        self.ts = float(ts)
+        self.ts = check_positive("PID", "ts", ts)
         self.u_max = None if u_max is None else np.broadcast_to(np.asarray(u_max, float), 3).copy()
+        self.learning = False  # the integral is not learning: it integrates regardless
         self.reset()
 
     def reset(self) -> None:
         self.integral = np.zeros(3)
         self.log = {}
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {"integral": self.integral.copy()}
+
+    def load_state_dict(self, d: dict) -> None:
+        check_state_dict("PID", self.state_dict(), d)
+        self.integral = np.array(d["integral"], dtype=float)
 
     def __call__(self, t, x, ref):
         e, ed = tracking_errors(x, ref)
