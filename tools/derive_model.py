@@ -9,6 +9,9 @@ Coordinates q = [x_w, y_w, alpha, beta, R]; payload (Z up, suspension point at t
 
     T = 1/2 (M_s + M_w) x_w_dot^2 + 1/2 M_w y_w_dot^2 + 1/2 M_c |p_dot|^2,   V = M_c g p_z
 
+A force F (world frame) on the payload does the virtual work F . dp = (J^T F) . dq with
+J = dp/dq, so it enters as the generalised force J^T F.
+
 From L = T - V: M(q) q_ddot + C(q, q_dot) q_dot + G(q) = tau, with M = d^2 T / d q_dot^2,
 C built from the Christoffel symbols of M (so that M_dot - 2C is skew-symmetric, eq. 4.2)
 and G = dV/dq. The generated functions use only ``math`` and fill preallocated arrays,
@@ -55,7 +58,7 @@ def derive():
             )
     bias = (C * qd).applyfunc(sp.expand)
     Tn = sp.expand(qd.T * M * qd)[0, 0] / 2
-    return dict(q=q, qd=qd, M=M, C=C, G=G, bias=bias, T=Tn, V=V, p=p, pd=pd)
+    return dict(q=q, qd=qd, M=M, C=C, G=G, bias=bias, T=Tn, V=V, p=p, pd=pd, J=J)
 
 
 def _function(name, args, outputs, doc):
@@ -123,6 +126,11 @@ def generate() -> str:
     ]
     parts.append("\n\n" + _function("payload_into", ["q", "qd", "out"], outs,
                                      "payload position (3) and velocity (3)."))
+    J = d["J"]
+    outs = [(f"out[{i}, {j}]", J[i, j]) for i in range(3) for j in range(5)]
+    parts.append("\n\n" + _function("payload_jacobian_into", ["q", "out"], outs,
+                                     "d(payload position)/dq, 3x5: a world force F on the "
+                                     "payload acts as J^T F."))
     return "\n".join(parts) + "\n"
 
 

@@ -169,3 +169,30 @@ def payload_into(q, qd, out):
     out[4] = qd[1] + qd[3]*t2 + qd[4]*t4
     out[5] = qd[2]*t3 - t6*t8 + t6*t9
     return out
+
+
+def payload_jacobian_into(q, out):
+    """d(payload position)/dq, 3x5: a world force F on the payload acts as J^T F."""
+    t0 = cos(q[2])
+    t1 = cos(q[3])
+    t2 = q[4]*t1
+    t3 = sin(q[2])
+    t4 = sin(q[3])
+    t5 = q[4]*t4
+    t6 = t1*t3
+    out[0, 0] = 1
+    out[0, 1] = 0
+    out[0, 2] = t0*t2
+    out[0, 3] = -t3*t5
+    out[0, 4] = t6
+    out[1, 0] = 0
+    out[1, 1] = 1
+    out[1, 2] = 0
+    out[1, 3] = t2
+    out[1, 4] = t4
+    out[2, 0] = 0
+    out[2, 1] = 0
+    out[2, 2] = q[4]*t6
+    out[2, 3] = t0*t5
+    out[2, 4] = -t0*t1
+    return out

@@ -27,6 +27,15 @@ def _u3(tau) -> np.ndarray:
     raise ValueError(f"forces must have shape (3,) [F_x, F_y, F_R] or (5,), got {tau.shape}")
 
 
+def _f3(f) -> np.ndarray:
+    if f is None:
+        return np.zeros(3)
+    f = np.asarray(f, dtype=float)
+    if f.shape != (3,) or not np.all(np.isfinite(f)):
+        raise ValueError(f"a payload force must be three finite numbers [N, X, Y, Z], got {f!r}")
+    return f
+
+
 class CraneModel:
     """The crane's dynamics for one parameter set. All methods are pure functions of
     their arguments; the object only holds the parameters and their array forms."""
@@ -68,18 +77,30 @@ class CraneModel:
         o = self._k.payload_into(x[:5], x[5:], np.empty(6))
         return o[:3].copy(), o[3:].copy()
 
-    def derivative(self, t: float, x, tau) -> np.ndarray:
-        """State derivative f(t, x, tau); tau is [F_x, F_y, F_R] or the 5-vector."""
+    def payload_jacobian(self, q) -> np.ndarray:
+        """J(q) = d(payload position)/dq (3 x 5); a world force F on the payload acts on
+        the coordinates as the generalised force J^T F."""
+        return self._k.payload_jacobian_into(np.asarray(q, float), np.empty((3, 5)))
+
+    def derivative(self, t: float, x, tau, payload_force=None) -> np.ndarray:
+        """State derivative f(t, x, tau); tau is [F_x, F_y, F_R] or the 5-vector;
+        ``payload_force`` an optional world force [N, X, Y, Z] on the payload."""
         x = np.asarray(x, dtype=float)
         if x.shape != (NX,):
             raise ValueError(f"state must have shape ({NX},), got {x.shape}")
-        return self._k.deriv_into(x, _u3(tau), self._p, self._fr, np.empty(NX))
+        return self._k.deriv_ext_into(x, _u3(tau), _f3(payload_force), self._p, self._fr,
+                                      np.empty(NX))
 
     __call__ = derivative
 
-    def step(self, x, u, h: float, n: int = 1) -> np.ndarray:
-        """Advance by n fixed RK4 steps of size h with u = [F_x, F_y, F_R] held."""
-        return self._k.rk4_hold(np.asarray(x, float), _u3(u), self._p, self._fr, float(h), int(n))
+    def step(self, x, u, h: float, n: int = 1, payload_force=None) -> np.ndarray:
+        """Advance by n fixed RK4 steps of size h with u = [F_x, F_y, F_R] (and the
+        payload force, if given) held."""
+        if payload_force is None:
+            return self._k.rk4_hold(np.asarray(x, float), _u3(u), self._p, self._fr,
+                                    float(h), int(n))
+        return self._k.rk4_ext_into(np.asarray(x, float), _u3(u), _f3(payload_force), self._p,
+                                    self._fr, float(h), int(n), np.empty(NX))
 
     def linearize(self, x0, u0, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
         """(A, B) of x_dot = f(x, u) about (x0, u0) by central differences. Coulomb

@@ -15,6 +15,7 @@ import time as _time
 import numpy as np
 
 from .._layout import COORD_NAMES, INPUT_NAMES, IR, IX, IY, NX, STATE_NAMES
+from ..control._base import check_sample_time
 from ..plant import CraneModel
 from ..reference import Reference
 from .result import SimResult, default_units
@@ -70,20 +71,58 @@ def _out_of_range(x, lim):
     return None
 
 
+ENGINES = ("auto", "python")
+
+
+def payload_forces(payload_force, N: int, ts: float) -> np.ndarray | None:
+    """The payload force of each control sample as an (N, 3) array [N, world X, Y, Z]:
+    from a callable ``t -> (3,)`` evaluated at the sample times, or an (N, 3) array.
+    None stays None. Errors name the bad value."""
+    if payload_force is None:
+        return None
+    if callable(payload_force):
+        out = np.empty((N, 3))
+        for k in range(N):
+            f = np.asarray(payload_force(k * ts), dtype=float)
+            if f.shape != (3,) or not np.all(np.isfinite(f)):
+                raise ValueError(f"payload_force({k * ts:.6g}) must return three finite forces "
+                                 f"[N], got {f!r}")
+            out[k] = f
+        return out
+    arr = np.asarray(payload_force, dtype=float)
+    if arr.shape != (N, 3):
+        raise ValueError(f"payload_force must be a callable t -> (3,) or an array of shape "
+                         f"({N}, 3) (one row per control sample), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        k = int(np.argwhere(~np.isfinite(arr))[0, 0])
+        raise ValueError(f"payload_force must be finite, got {arr[k]!r} at sample {k}")
+    return arr
+
+
 def simulate(model: CraneModel, controller, reference: Reference, duration: float,
              ts: float = 0.01, h: float = 1e-3, x0=None, sensor=None, saturate: bool = True,
-             progress=None, meta: dict | None = None) -> SimResult:
+             progress=None, meta: dict | None = None, payload_force=None,
+             engine: str = "auto") -> SimResult:
     """Run ``controller`` against ``model`` following ``reference`` for ``duration`` s.
 
     ``x0`` defaults to the payload hanging at rest under the reference's start point.
     ``sensor`` (e.g. :class:`Quantizer`) maps the true state to what the controller
     measures. ``progress`` is an optional callable taking the fraction done.
+    ``payload_force`` is a disturbance on the payload [N, world X, Y, Z]: a callable
+    ``t -> (3,)`` or an ``(N_samples, 3)`` array, held over each control sample (ZOH) and
+    acting as the generalised force J(q)^T F (logged as ``Fp_X``, ``Fp_Y``, ``Fp_Z``).
+    The controller's declared sample time must be ``ts`` (:func:`check_sample_time`).
+    ``engine="python"`` runs the per-sample loop below (``"auto"``, the default, too).
     """
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a finite positive number of seconds, got {duration!r}")
     n_sub = check_steps(ts, h)
     h = ts / n_sub
     N = int(round(duration / ts))
+    check_sample_time(controller, ts)
+    FP = payload_forces(payload_force, N, ts)
     lim = model.params.limits
     u_max = np.asarray(lim.u_max, dtype=float)
 
@@ -121,7 +160,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         u = np.clip(u_cmd, -u_max, u_max) if saturate else u_cmd
         UC[k], U[k] = u_cmd, u
         rows.append(dict(controller.log))  # a copy: a controller may reuse its dict
-        x = model.step(x, u, h, n_sub)
+        x = model.step(x, u, h, n_sub) if FP is None else model.step(x, u, h, n_sub, FP[k])
         if not np.all(np.isfinite(x)):
             status = f"diverged: non-finite state at t={t + ts:.3f} s"
         else:
@@ -150,6 +189,14 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         ch[name + "_cmd"] = UC[:n, i]
         ch["sat_" + name[2:]] = (np.abs(UC[:n, i]) > u_max[i]).astype(float) if saturate \
             else np.zeros(n)
+    if FP is not None:
+        m = min(n - 1, N)  # samples whose force was applied; the last one holds it
+        for i, axis in enumerate("XYZ"):
+            arr = np.zeros(n)
+            arr[:m] = FP[:m, i]
+            if m >= 1:
+                arr[m:] = FP[m - 1, i]
+            ch["Fp_" + axis] = arr
     names: dict[str, None] = {}
     for row in rows:  # union of the names, in first-seen order
         for name in row:
@@ -166,4 +213,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     info.update(preset=model.params.name, params=model.params.as_dict(), ts=ts, h=h,
                 controller=getattr(controller, "name", type(controller).__name__),
                 duration=duration, wall_time_s=_time.perf_counter() - wall0)
-    return SimResult(T[:n].copy(), ch, default_units(), info, status)
+    units = default_units()
+    if FP is not None:
+        units.update({"Fp_X": "N", "Fp_Y": "N", "Fp_Z": "N"})
+    return SimResult(T[:n].copy(), ch, units, info, status)
