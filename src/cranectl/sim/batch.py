@@ -1,0 +1,218 @@
+"""Many closed-loop runs over the cores: one result, or one metrics row, per run.
+
+    from cranectl.sim.batch import RunSpec, run_batch
+    jobs = [RunSpec("pd+fcmac+antiswing", params=CHAPTER.replace(M_c=m), seed=s)
+            for m in (1.0, 1.3, 1.6) for s in range(10)]
+    rows = run_batch(jobs, metrics=my_metrics)      # list of dicts, in job order
+
+Each job is a small picklable :class:`RunSpec`; a worker process builds the crane, the
+controller and the reference from it and calls :func:`cranectl.sim.simulate`. Results
+come back in job order. ``workers=1`` runs in this process (no pickling; the easiest
+to debug); otherwise a process pool of ``workers`` (default ``os.cpu_count()``)
+processes, which die with the parent (on Linux the kernel signals them when it goes;
+elsewhere they notice their parent has changed within a second). A progress bar
+(tqdm) counts finished runs.
+
+``metrics`` must be picklable (a module-level function) when ``workers > 1``, and so
+must whatever a spec holds (frozen dataclasses, module-level callables).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .result import SimResult
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One closed-loop run, described by value.
+
+    ``controller`` is a registry name (:mod:`cranectl.control.registry`) built with the
+    keyword ``options`` (gains ``kp``, ``kd``, ``ki``; ``seed`` defaults to the spec's),
+    a callable ``factory(ts=..., u_max=...) -> controller`` (module-level, to pickle),
+    or a controller configuration object built by ``control.config.build_controller``.
+    ``params`` is a preset name or :class:`CraneParams`; ``reference`` a name of
+    :data:`cranectl.reference.TRAJECTORIES` (with line length ``R_d``) or a reference
+    object. ``sensor``, ``payload_force`` and ``x0`` are passed to ``simulate``; ``meta``
+    is merged into the result's meta (with the job's index as ``job``)."""
+
+    controller: Any = "pd+fcmac+antiswing"
+    options: Mapping = field(default_factory=dict)
+    params: Any = "chapter"
+    reference: Any = "circle"
+    R_d: float = 0.6  # m, line length of a named reference
+    duration: float = 100.0  # s
+    ts: float = 0.01  # s
+    h: float = 1e-3  # s
+    seed: int = 0
+    x0: Any = None
+    sensor: Any = None
+    payload_force: Any = None
+    saturate: bool = True
+    engine: str = "auto"
+    meta: Mapping = field(default_factory=dict)
+
+
+def build_run(spec: RunSpec):
+    """(model, controller, reference) of a spec."""
+    from ..control import registry
+    from ..plant import CraneModel, CraneParams, preset
+    from ..reference import TRAJECTORIES
+
+    if not isinstance(spec, RunSpec):
+        raise TypeError(f"a batch job must be a RunSpec, got {type(spec).__name__}")
+    params = preset(spec.params) if isinstance(spec.params, str) else spec.params
+    if not isinstance(params, CraneParams):
+        raise ValueError(f"RunSpec.params must be a preset name or CraneParams, got {spec.params!r}")
+    u_max = params.limits.u_max
+    c = spec.controller
+    if isinstance(c, str):
+        opts = {"seed": spec.seed, "u_max": u_max, **dict(spec.options)}
+        ctrl = registry.build(c, ts=spec.ts, **opts)
+    elif callable(c):
+        ctrl = c(ts=spec.ts, u_max=u_max, **dict(spec.options))
+    else:
+        try:
+            from ..control.config import build_controller
+        except ImportError:
+            raise ValueError(f"RunSpec.controller must be a registry name or a factory, got "
+                             f"{type(c).__name__}") from None
+        ctrl = build_controller(c, ts=spec.ts)
+    if isinstance(spec.reference, str):
+        try:
+            ref = TRAJECTORIES[spec.reference](R_d=spec.R_d)
+        except KeyError:
+            raise ValueError(f"unknown reference {spec.reference!r}; choose one of "
+                             f"{', '.join(TRAJECTORIES)} or pass a reference object") from None
+    else:
+        ref = spec.reference
+    return CraneModel(params), ctrl, ref
+
+
+def run_spec(spec: RunSpec, index: int = 0) -> SimResult:
+    """Run one spec in this process."""
+    from .loop import simulate
+
+    model, ctrl, ref = build_run(spec)
+    meta = {"job": index, "seed": spec.seed, **dict(spec.meta)}
+    return simulate(model, ctrl, ref, spec.duration, ts=spec.ts, h=spec.h, x0=spec.x0,
+                    sensor=spec.sensor, saturate=spec.saturate, meta=meta,
+                    payload_force=spec.payload_force, engine=spec.engine)
+
+
+def _run_chunk(items, metrics):
+    out = []
+    for i, spec in items:
+        try:
+            res = run_spec(spec, i)
+            out.append((i, metrics(res) if metrics is not None else res, None))
+        except Exception as exc:  # reported in the parent with the job's index
+            out.append((i, None, f"{type(exc).__name__}: {exc}"))
+    return out
+
+
+def _watch_parent(ppid: int) -> None:
+    while True:
+        threading.Event().wait(1.0)
+        if os.getppid() != ppid:
+            os._exit(1)
+
+
+def _worker_init(ppid: int) -> None:
+    """Make the worker die with the parent: PR_SET_PDEATHSIG on Linux, and a thread that
+    exits when the parent changes (everywhere)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover
+            pass
+    if os.getppid() != ppid:  # the parent went before we got here
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(ppid,), daemon=True).start()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+
+
+def _context():
+    methods = mp.get_all_start_methods()
+    # fork shares the loaded (compiled) kernels; forkserver/spawn load them from the cache
+    return mp.get_context("fork" if "fork" in methods else methods[0])
+
+
+def run_batch(jobs: Sequence[RunSpec], *, workers: int | None = None, progress: bool = True,
+              metrics: Callable[[SimResult], dict] | None = None) -> list:
+    """Run every job; return, in job order, each job's :class:`SimResult` or, when
+    ``metrics`` is given, ``metrics(result)``. A job that raises stops the batch with a
+    RuntimeError naming its index and the error."""
+    jobs = list(jobs)
+    for i, j in enumerate(jobs):
+        if not isinstance(j, RunSpec):
+            raise TypeError(f"job {i} must be a RunSpec, got {type(j).__name__}")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if metrics is not None and not callable(metrics):
+        raise ValueError(f"metrics must be a callable result -> row, got {metrics!r}")
+    from tqdm.auto import tqdm
+
+    n = len(jobs)
+    results: list = [None] * n
+    bar = tqdm(total=n, desc="runs", unit="run", disable=not progress or n == 0,
+               file=sys.stderr)
+
+    def take(chunk_out):
+        for i, val, err in chunk_out:
+            if err is not None:
+                raise RuntimeError(f"batch job {i} failed: {err}")
+            results[i] = val
+        bar.update(len(chunk_out))
+
+    try:
+        workers = min(workers, max(n, 1))
+        if workers == 1:
+            for i, spec in enumerate(jobs):
+                take(_run_chunk([(i, spec)], metrics))
+            return results
+        per = max(1, min(16, math.ceil(n / (workers * 8))))
+        chunks = [list(enumerate(jobs))[a:a + per] for a in range(0, n, per)]
+        with ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
+                                 initializer=_worker_init, initargs=(os.getpid(),)) as ex:
+            futs = [ex.submit(_run_chunk, c, metrics) for c in chunks]
+            try:
+                pending = set(futs)
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_EXCEPTION)
+                    for f in done:
+                        take(f.result())
+            except BaseException:
+                for f in futs:
+                    f.cancel()
+                raise
+        return results
+    finally:
+        bar.close()
+
+
+def metric_rows_to_columns(rows: Sequence[Mapping]) -> dict[str, np.ndarray]:
+    """Rows of metrics (dicts) as columns (arrays), keys in first-seen order; a key
+    missing from a row is NaN there."""
+    keys: dict[str, None] = {}
+    for r in rows:
+        for k in r:
+            keys.setdefault(k)
+    return {k: np.array([r.get(k, np.nan) for r in rows]) for k in keys}

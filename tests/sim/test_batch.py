@@ -1,0 +1,95 @@
+"""Batch runs: job order, agreement with single runs, metrics rows, errors, and workers
+that die with their parent."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from cranectl.plant import CHAPTER
+from cranectl.sim import simulate
+from cranectl.sim.batch import RunSpec, build_run, run_batch
+
+
+def final_x(res):
+    return {"x_w": float(res["x_w"][-1]), "n": len(res)}
+
+
+JOBS = [RunSpec("pid+antiswing", params=CHAPTER.replace(M_c=m), duration=d, R_d=0.6)
+        for m, d in ((1.0, 0.5), (1.6, 0.3), (1.3, 0.7), (2.0, 0.2))]
+
+
+def test_pool_results_are_in_job_order_and_equal_single_runs():
+    pooled = run_batch(JOBS, workers=2, progress=False)
+    for spec, res in zip(JOBS, pooled):
+        model, ctrl, ref = build_run(spec)
+        single = simulate(model, ctrl, ref, spec.duration)
+        np.testing.assert_array_equal(res.states, single.states)
+        assert res.meta["params"]["M_c"] == spec.params.M_c
+    assert [r.meta["job"] for r in pooled] == [0, 1, 2, 3]
+
+
+def test_metrics_rows_in_order_in_process_and_pooled():
+    a = run_batch(JOBS, workers=1, progress=False, metrics=final_x)
+    b = run_batch(JOBS, workers=2, progress=False, metrics=final_x)
+    assert a == b
+    assert [r["n"] for r in a] == [51, 31, 71, 21]
+
+
+def test_a_failing_job_is_named():
+    jobs = [JOBS[0], RunSpec("no-such-controller", duration=0.1)]
+    with pytest.raises(RuntimeError, match="batch job 1 failed: .*no-such-controller"):
+        run_batch(jobs, workers=2, progress=False)
+    with pytest.raises(TypeError, match="job 0 must be a RunSpec"):
+        run_batch(["pd"], workers=1)
+    with pytest.raises(ValueError, match="workers"):
+        run_batch(JOBS, workers=0)
+
+
+def test_workers_die_with_the_parent(tmp_path):
+    """Kill the parent with SIGKILL mid-batch: its workers must go too."""
+    script = textwrap.dedent("""
+        import multiprocessing as mp, os, signal, sys, threading, time
+        from cranectl.sim.batch import RunSpec, run_batch
+
+        def killer():
+            time.sleep(2.0)
+            while not mp.active_children():
+                time.sleep(0.1)
+            print(" ".join(str(p.pid) for p in mp.active_children()), flush=True)
+            os.kill(os.getpid(), signal.SIGKILL)
+
+        threading.Thread(target=killer, daemon=True).start()
+        run_batch([RunSpec("pd", duration=3000.0) for _ in range(4)], workers=2, progress=False)
+    """)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env=env, timeout=120)
+    assert out.returncode == -signal.SIGKILL, out.stderr
+    pids = [int(p) for p in out.stdout.split()]
+    assert pids
+    deadline = time.time() + 10
+    alive = pids
+    while alive and time.time() < deadline:
+        time.sleep(0.2)
+        alive = [p for p in pids if _alive(p)]
+    assert not alive, f"workers {alive} outlived their parent"
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie waiting for its (dead) parent's reaper counts as gone
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
