@@ -258,11 +258,11 @@ class SwingDamper:
     def state_dict(self) -> dict[str, np.ndarray]:
         return {"shift": self.shift.copy()}
 
+    learned_keys: tuple[str, ...] = ()
+
     def load_state_dict(self, d) -> None:
-        a = np.asarray(d.get("shift", None), dtype=float) if "shift" in d else None
-        if a is None or a.shape != (2,):
-            raise ValueError("SwingDamper.load_state_dict: key 'shift' missing or not shape (2,)")
-        self.shift = a.copy()
+        check_state_dict("SwingDamper", self.state_dict(), d)
+        self.shift = np.array(d["shift"], dtype=float)
 
     def swing(self, x, ref) -> tuple[np.ndarray, np.ndarray]:
         """``theta`` (angle less the lean the reference acceleration explains) and its rate."""
@@ -343,7 +343,12 @@ class DampedComposite:
             out.update({f"position.{k}": v for k, v in self.position.state_dict().items()})
         return out
 
+    @property
+    def learned_keys(self) -> tuple[str, ...]:
+        return tuple("position." + k for k in getattr(self.position, "learned_keys", ()))
+
     def load_state_dict(self, d) -> None:
+        check_state_dict(f"DampedComposite {self.name}", self.state_dict(), d)
         self.damper.load_state_dict({k[7:]: v for k, v in d.items() if k.startswith("damper.")})
         if hasattr(self.position, "load_state_dict"):
             self.position.load_state_dict({k[9:]: v for k, v in d.items()
