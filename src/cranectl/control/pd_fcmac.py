@@ -61,9 +61,11 @@ def subsystem_inputs(x: np.ndarray, e: np.ndarray):
 
 def make_networks(kind: str = "fcmac", law: str = "full", n_rules: int = 20, k_w: float = 10.0,
                   ranges: InputRanges = InputRanges(), seed: int = 0, **net_options):
-    """The three compensator subsystems: fuzzy CMACs (``kind="fcmac"``) or Albus CMACs
-    (``kind="albus"``), seeded ``seed``, ``seed + 1``, ``seed + 2``."""
-    from ..fcmac import FCMAC, AlbusCMAC, AlbusConfig, FCMACConfig
+    """The three compensator subsystems: fuzzy CMACs (``kind="fcmac"``), Albus CMACs
+    (``kind="albus"``) or tiled fuzzy CMACs of Section 4.2 (``kind="tiled"``; ``n_rules``
+    is not used, the structure is ``resolution``, ``block``, ``n_layers`` in
+    ``net_options``), seeded ``seed``, ``seed + 1``, ``seed + 2``."""
+    from ..fcmac import FCMAC, AlbusCMAC, AlbusConfig, FCMACConfig, TiledConfig, TiledFCMAC
 
     nets = []
     for p, axis in enumerate(("x", "y", "R")):
@@ -75,8 +77,12 @@ def make_networks(kind: str = "fcmac", law: str = "full", n_rules: int = 20, k_w
         elif kind == "albus":
             cfg = AlbusConfig(n_inputs=len(lo), n_outputs=1, lo=lo, hi=hi, k_w=k_w, **net_options)
             nets.append(AlbusCMAC(cfg, seed=seed + p))
+        elif kind == "tiled":
+            cfg = TiledConfig(n_inputs=len(lo), n_outputs=1, lo=lo, hi=hi, law=law, k_w=k_w,
+                              **net_options)
+            nets.append(TiledFCMAC(cfg, seed=seed + p))
         else:
-            raise ValueError(f"unknown compensator network {kind!r}; choose fcmac or albus")
+            raise ValueError(f"unknown compensator network {kind!r}; choose fcmac, albus or tiled")
     return nets
 
 

@@ -15,7 +15,7 @@ New controllers add an entry with :func:`register`.
 >>> registry.build("magic")
 Traceback (most recent call last):
 ...
-ValueError: unknown controller 'magic'; choose one of pd, pd+antiswing, pid, pid+antiswing, pd+fcmac, pd+fcmac+antiswing, pd+fcmac41+antiswing, pd+albus+antiswing, pd+damper, pd+fcmac+damper, lqr+i
+ValueError: unknown controller 'magic'; choose one of pd, pd+antiswing, pid, pid+antiswing, pd+fcmac, pd+fcmac+antiswing, pd+fcmac41+antiswing, pd+albus+antiswing, pd+damper, pd+fcmac+damper, pd+tiled, pd+tiled+antiswing, pd+tiled+damper, lqr+i
 """
 
 from __future__ import annotations
@@ -129,6 +129,12 @@ for _name, _builder, _doc in (
     ("pd+damper", _with_damper(_pd), "PD with the redesigned swing damper (reference shift)"),
     ("pd+fcmac+damper", _with_damper(_fcmac("fcmac", "full")),
      "PD + FCMAC (4.2) with the redesigned swing damper (reference shift)"),
+    ("pd+tiled", _fcmac("tiled", "full"),
+     "PD with the tiled FCMAC of Section 4.2 (m=16, p=8, l=8), Theorem 4.2 law"),
+    ("pd+tiled+antiswing", _with_as(_fcmac("tiled", "full")),
+     "PD + tiled FCMAC (Section 4.2) + anti-swing PID"),
+    ("pd+tiled+damper", _with_damper(_fcmac("tiled", "full")),
+     "PD + tiled FCMAC (Section 4.2) with the redesigned swing damper"),
 ):
     register(_name, _builder, _doc)
 register("lqr+i", _lqi, "LQR with integral action, designed on the linearised crane",

@@ -4,7 +4,9 @@ Pure numpy; no plant model. :class:`FCMAC` is the chapter's network (Gaussian re
 fields (4.18), normalised product firing, Takagi output (4.4)-(4.5)) with the learning
 laws of Theorem 4.1 (4.19, ``law="weights"``) and Theorem 4.2 (4.32, ``law="full"``),
 signs derived from the Lyapunov function (4.22) rather than copied (see
-:mod:`cranectl.fcmac._fcmac`). :class:`AlbusCMAC` is the crisp, tiled CMAC baseline.
+:mod:`cranectl.fcmac._fcmac`). :class:`AlbusCMAC` is the crisp, tiled CMAC baseline. :class:`TiledFCMAC` is the general
+FCMAC of Section 4.2 (quantisation, blocks, shifted layers, selection ``lambda_q``), sparse
+and compiled (:mod:`cranectl.fcmac._tiled`).
 """
 
 from ._albus import AlbusCMAC, AlbusConfig, AlbusParams, active_cells
@@ -19,8 +21,10 @@ from ._fcmac import (
     scale,
     update,
 )
+from ._tiled import TiledConfig, TiledFCMAC, TiledParams
 
 __all__ = [
     "FCMAC", "S_CLIP", "AlbusCMAC", "AlbusConfig", "AlbusParams", "FCMACConfig", "FCMACParams",
-    "active_cells", "forward", "gradients", "init_params", "scale", "update",
+    "TiledConfig", "TiledFCMAC", "TiledParams", "active_cells", "forward", "gradients",
+    "init_params", "scale", "update",
 ]
