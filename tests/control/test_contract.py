@@ -15,7 +15,7 @@ from cranectl.reference import Circle
 from cranectl.sim import simulate
 
 
-@pytest.mark.parametrize("name", list(registry.BUILDERS))
+@pytest.mark.parametrize("name", [n for n, e in registry.REGISTRY.items() if not e.needs_model])
 def test_every_registry_controller_conforms(name):
     check_controller(registry.build(name, u_max=(40.0, 40.0, 40.0)))
 

@@ -139,7 +139,9 @@ class PDFCMAC:
 
         for axis, net in zip(AXES, self.nets):
             W = np.array(d[f"W_{axis}"], dtype=float)
-            if f"c_{axis}" in d:
+            if hasattr(net, "load_state_dict"):  # a tiled FCMAC checks and copies its own
+                net.load_state_dict({"W": W, "c": d[f"c_{axis}"], "sigma": d[f"sigma_{axis}"]})
+            elif f"c_{axis}" in d:
                 net.params = FCMACParams(W, np.array(d[f"c_{axis}"], dtype=float),
                                          np.array(d[f"sigma_{axis}"], dtype=float))
             else:
