@@ -15,15 +15,20 @@ from cranectl.reference import Circle
 from cranectl.sim import simulate
 
 
-@pytest.mark.parametrize("name", [n for n, e in registry.REGISTRY.items() if not e.needs_model])
+@pytest.mark.parametrize("name", registry.names())
 def test_every_registry_controller_conforms(name):
-    check_controller(registry.build(name, u_max=(40.0, 40.0, 40.0)))
+    check_controller(registry.build(name, u_max=(40.0, 40.0, 40.0), model=CraneModel("chapter"),
+                                    R_d=0.6))
 
 
-def test_lqr_baseline_and_estimate_wrapper_conform():
-    from cranectl.experiments.chapter import ChapterSetup, lqi_baseline
+@pytest.mark.parametrize("ts", [0.005, 0.02])
+def test_registry_controllers_take_the_sample_time(ts):
+    for name in registry.names():
+        c = registry.build(name, ts=ts, model=CraneModel("chapter"), R_d=0.6)
+        check_sample_time(c, ts)
 
-    check_controller(lqi_baseline(ChapterSetup()))
+
+def test_estimate_wrapper_conforms():
     check_controller(WithVelocityEstimate(registry.build("pd+fcmac+antiswing")))
 
 

@@ -48,7 +48,7 @@ def register(name: str, builder: Callable, doc: str, needs_model: bool = False) 
 
 
 def _pd(o):
-    return PD(o["kp"], o["kd"])
+    return PD(o["kp"], o["kd"], ts=o["ts"])
 
 
 def _pid(o):

@@ -78,8 +78,12 @@ def build_run(spec: RunSpec):
         raise ValueError(f"RunSpec.params must be a preset name or CraneParams, got {spec.params!r}")
     u_max = params.limits.u_max
     c = spec.controller
+    model = CraneModel(params)
     if isinstance(c, str):
         opts = {"seed": spec.seed, "u_max": u_max, **dict(spec.options)}
+        if c in registry.REGISTRY and registry.REGISTRY[c].needs_model:
+            opts.setdefault("model", model)
+            opts.setdefault("R_d", spec.R_d)
         ctrl = registry.build(c, ts=spec.ts, **opts)
     elif callable(c):
         ctrl = c(ts=spec.ts, u_max=u_max, **dict(spec.options))
@@ -98,7 +102,7 @@ def build_run(spec: RunSpec):
                              f"{', '.join(TRAJECTORIES)} or pass a reference object") from None
     else:
         ref = spec.reference
-    return CraneModel(params), ctrl, ref
+    return model, ctrl, ref
 
 
 def run_spec(spec: RunSpec, index: int = 0) -> SimResult:
