@@ -67,7 +67,7 @@ def test_workers_die_with_the_parent(tmp_path):
             os.kill(os.getpid(), signal.SIGKILL)
 
         threading.Thread(target=killer, daemon=True).start()
-        run_batch([RunSpec("pd", duration=3000.0) for _ in range(4)], workers=2, progress=False)
+        run_batch([RunSpec("lqr+i", duration=3000.0) for _ in range(4)], workers=2, progress=False)
     """)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
