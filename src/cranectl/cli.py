@@ -109,8 +109,20 @@ def cmd_simulate(a) -> int:
         text = getattr(a, name)
         gains[name] = (_floats(text, 3, "--" + name) if text is not None
                        else tuple(float(v) for v in base[name]))
-    ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
-                          model=CraneModel(params), R_d=a.R_d, **gains)
+    if a.config is not None:
+        import warnings
+
+        from .control.config import load_config
+
+        cfg = load_config(a.config)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ctrl = registry.build("", ts=a.ts, config=cfg)
+        for w in caught:
+            print(f"cranectl: warning: {w.message}", file=sys.stderr)
+    else:
+        ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
+                              model=CraneModel(params), R_d=a.R_d, **gains)
     ref = TRAJECTORIES[a.trajectory](a.R_d)
     out = prepare_out_dir(Path(a.out))
     res = simulate(CraneModel(params), ctrl, ref, a.duration, ts=a.ts, h=a.h,
@@ -191,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--ki", default=None, help="K_i on x_w,y_w,R [N/(m s)], PID only")
     s.add_argument("--param", action="append", metavar="NAME=VALUE",
                    help="override a crane parameter: M_s, M_w, M_c [kg], g [m/s^2]")
+    s.add_argument("--config", default=None, metavar="FILE",
+                   help="build the controller from a TOML controller configuration "
+                        "(overrides --controller and the gains)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", default="cranectl-out/simulate", help="output folder")
     s.add_argument("--quiet", action="store_true", help="no progress bar")

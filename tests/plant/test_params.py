@@ -48,3 +48,12 @@ def test_presets_are_valid_and_named():
     assert (INTECO.M_s, INTECO.M_w, INTECO.M_c) == (2.2, 1.155, 1.0)
     assert Friction.off().is_off and not CHAPTER.friction.is_off
     assert CHAPTER.without_friction().friction.is_off
+
+
+def test_industrial_preset_can_hold_and_move_its_load():
+    """The industrial preset is in tonnes and kilonewtons, and its drives can do the job:
+    the hoist holds the load with its friction, the travel drives beat rolling friction."""
+    p = preset("industrial")
+    assert p.M_c >= 1000.0 and p.limits.x[1] - p.limits.x[0] >= 10.0
+    assert p.limits.u_max[2] > p.M_c * p.g + p.friction.fc_R
+    assert p.limits.u_max[0] > 2 * p.friction.fc_x and p.limits.u_max[1] > 2 * p.friction.fc_y

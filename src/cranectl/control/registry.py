@@ -152,14 +152,26 @@ def describe() -> dict[str, str]:
 
 def build(name: str, ts: float = 0.01, u_max=None, kp=CHAPTER_KP, kd=CHAPTER_KD,
           ki=CHAPTER_KI, seed: int = 0, antiswing_scale: float = 1.0, n_rules: int = 20,
-          k_w: float = 10.0, record: bool = False, model=None, R_d: float | None = None):
+          k_w: float = 10.0, record: bool = False, model=None, R_d: float | None = None,
+          config=None):
     """Build the named controller with position gains (kp, kd, ki) on (x_w, y_w, R)
     [N/m, N s/m, N/(m s)], sample time ``ts`` [s] and force limits ``u_max`` [N].
 
     ``antiswing_scale`` scales the chapter's anti-swing gains; ``n_rules``, ``k_w`` and
     ``record`` configure an FCMAC compensator. A model-based entry needs ``model`` (the
     plant it is designed on) and ``R_d`` [m], the line length it is linearised at.
+
+    With ``config`` (a :class:`~cranectl.control.config.ControllerConfig`, a TOML path or
+    the name of a packaged config) the controller is built from it by
+    :func:`~cranectl.control.config.build_controller` and ``name`` is ignored.
     """
+    if config is not None:
+        from .config import ControllerConfig, build_controller, load_config, packaged_config
+
+        if not isinstance(config, ControllerConfig):
+            text = str(config)
+            config = load_config(text) if text.endswith(".toml") else packaged_config(text)
+        return build_controller(config, ts=ts)
     try:
         entry = REGISTRY[name]
     except KeyError:

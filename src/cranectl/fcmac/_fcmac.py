@@ -216,7 +216,11 @@ class FCMACConfig:
     init, init_width
         ``"uniform"`` (default, the chapter's): centres and widths drawn uniformly in
         (0, 1), widths then floored at ``sigma_min``. ``"fixed_width"``: centres uniform,
-        every width ``init_width`` (default 0.3). ``W`` always starts at zero.
+        every width ``init_width`` (default 0.3).
+    w_init
+        Initial value of every weight (output units; default 0, the chapter's). Since
+        ``phi`` sums to 1, the network's output starts at exactly ``w_init`` everywhere:
+        prior knowledge such as the payload's weight on the line axis.
     """
 
     n_inputs: int
@@ -235,6 +239,7 @@ class FCMACConfig:
     w_max: float = 100.0
     init: str = "uniform"
     init_width: float = 0.3
+    w_init: float = 0.0
     _lo: np.ndarray = field(init=False, repr=False, compare=False)
     _inv_range: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -254,6 +259,8 @@ class FCMACConfig:
         _check_positive(self, "w_max")
         _check_choice(self, "init", INITS)
         _check_positive(self, "init_width")
+        if not (_is_real(self.w_init) and math.isfinite(self.w_init)):
+            raise ValueError(f"FCMACConfig.w_init must be a finite number, got {self.w_init!r}")
 
 
 # ---------------------------------------------------------------------------- params
@@ -291,7 +298,7 @@ def init_params(config: FCMACConfig, seed: int = 0) -> FCMACParams:
     """Seeded deterministic initialisation (Section 4.5: centres and widths in (0, 1)).
 
     ``c ~ U(0, 1)``, then ``sigma ~ U(0, 1)`` floored at ``sigma_min`` (``init="uniform"``)
-    or ``sigma = init_width`` (``init="fixed_width"``); ``W = 0``. Draw order is fixed
+    or ``sigma = init_width`` (``init="fixed_width"``); ``W = w_init`` (default 0). Draw order is fixed
     (``numpy.random.default_rng(seed)``: centres, then widths), so a seed gives the same
     network on every platform numpy's PCG64 supports.
     """
@@ -302,7 +309,7 @@ def init_params(config: FCMACConfig, seed: int = 0) -> FCMACParams:
         sigma = np.maximum(rng.uniform(0.0, 1.0, size=(L, n)), config.sigma_min)
     else:
         sigma = np.full((L, n), max(config.init_width, config.sigma_min))
-    W = np.zeros((config.n_outputs, L))
+    W = np.full((config.n_outputs, L), float(config.w_init))
     return FCMACParams(W, c, sigma)
 
 

@@ -167,11 +167,55 @@ INTECO = CraneParams(
     name="inteco",
 )
 
-PRESETS: dict[str, CraneParams] = {"chapter": CHAPTER, "inteco": INTECO}
+#: An industrial double-girder overhead travelling crane of 20 t rated capacity, 20 m
+#: span, 30 m of runway and 12 m of lift, carrying 10 t (half its rating). Not a specific
+#: product: the numbers are the typical values of manufacturers' catalogues for that
+#: class (FEM 2m / ISO M5), rounded, with the assumptions marked. Speeds, for the
+#: controller's configuration (CraneParams holds no speed limit): long travel 1.0 m/s
+#: (60 m/min), cross travel 0.5 m/s (30 m/min), hoist 0.13 m/s (8 m/min), typical
+#: two-speed catalogue figures.
+INDUSTRIAL = CraneParams(
+    M_s=18000.0,  # kg, bridge (two girders, end carriages, drives): typical for 20 t x 20 m
+    M_w=5000.0,  # kg, crab/trolley with the hoist: typical for 20 t
+    M_c=10000.0,  # kg, payload: half the rated 20 t (an assumption of this preset)
+    friction=Friction(
+        # rolling resistance of steel wheels on rail with bearings, about 0.7 % of the
+        # wheel load (textbook range 0.5-1 %; assumption): 0.007 * 33 t * g
+        fc_x=2300.0,  # N, bridge
+        fv_x=2000.0,  # N s/m, bridge drive and gearing (assumption)
+        fc_y=1000.0,  # N, trolley: 0.007 * 15 t * g
+        fv_y=1000.0,  # N s/m, trolley drive (assumption)
+        # hoist: rope sheaves and gearbox of about 90 % efficiency lose ~10 % of the
+        # 10 t load's weight (assumption)
+        fc_R=9800.0,  # N, hoist
+        fv_R=20000.0,  # N s/m, hoist (assumption)
+        v_eps=0.01,  # m/s, as for the lab presets
+    ),
+    limits=Limits(
+        x=(-15.0, 15.0),  # m, 30 m runway, about its middle
+        y=(-9.0, 9.0),  # m, 20 m span less the trolley's end approaches
+        R=(2.0, 12.0),  # m, line below the trolley: 12 m lift height
+        # N: drives sized for ~0.3-0.5 m/s^2 with the load (an assumption: catalogue
+        # accelerations 0.2-0.5 m/s^2), hoist for the rated 20 t (196 kN) with margin
+        u_max=(25000.0, 10000.0, 250000.0),
+        angle_max=1.2,  # rad
+        margin=2.0,  # m
+    ),
+    name="industrial",
+)
+
+#: Top speeds [m/s] of (x_w, y_w, R) of each preset, for controller configurations
+#: (:class:`cranectl.control.config.LimitsConfig`). The lab rigs: 0.3 m/s measured on an
+#: InTeCo rig (model.md section 4); industrial: the catalogue figures above.
+SPEEDS: dict[str, tuple[float, float, float]] = {
+    "chapter": (0.3, 0.3, 0.3), "inteco": (0.3, 0.3, 0.3), "industrial": (1.0, 0.5, 0.13)}
+
+PRESETS: dict[str, CraneParams] = {"chapter": CHAPTER, "inteco": INTECO,
+                                   "industrial": INDUSTRIAL}
 
 
 def preset(name: str) -> CraneParams:
-    """Return the named parameter preset (``chapter`` or ``inteco``)."""
+    """Return the named parameter preset (``chapter``, ``inteco`` or ``industrial``)."""
     try:
         return PRESETS[name]
     except KeyError:

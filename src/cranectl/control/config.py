@@ -1,0 +1,647 @@
+"""One configuration for a composite controller: typed, validated, saved as TOML.
+
+A :class:`ControllerConfig` holds every parameter of the controller a user runs on a
+crane: the position law (PD, PID or PD + FCMAC (4.14)), the compensator's three
+networks (which inputs each sees, their ranges, gains, initial weights), the anti-swing
+law (none, the chapter's (4.9), or the redesigned :class:`SwingDamper`) with its
+composition, and the actuator limits the controller must respect (asymmetric per-axis
+force limits, force-rate limits, a constant feed-forward). Every field has its unit in
+a comment; every value is checked when the config is made, with a one-line error
+naming the field and the value.
+
+    cfg = load_config("my_crane.toml")
+    ctrl = build_controller(cfg, ts=0.01)
+    cfg.save("copy.toml")
+
+Files are TOML (read with :mod:`tomllib`, written by :func:`dumps`, a small writer for
+this tree of tables: numbers, strings, booleans and arrays of numbers or strings).
+Sections: ``[position]``, ``[compensator]`` with ``[compensator.x]``, ``.y``, ``.R``,
+``[antiswing]``, ``[limits]``. Missing keys take the defaults below; unknown keys are
+errors.
+
+:func:`check_effect` returns warnings for a compensator that can have no effect on the
+given crane (input ranges the crane never leaves or never enters, a learning gain that
+cannot build a force of the crane's scale); :func:`build_controller` emits them with
+:mod:`warnings`.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import warnings
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .._layout import IA, IB, IR, IX, IY
+from .antiswing import COMPOSITIONS, AntiSwingPID, Composite, DampedComposite, SwingDamper
+
+POSITION_KINDS = ("pd", "pid", "pd+fcmac")
+ANTISWING_KINDS = ("none", "chapter", "damper")
+
+#: The names a compensator network may take as inputs, and where each comes from:
+#: a state (x[i]) or a tracking error (e[k] = q - q_d on x_w, y_w, R).
+INPUT_SOURCES: dict[str, tuple[str, int]] = {
+    "x_w": ("x", IX), "y_w": ("x", IY), "alpha": ("x", IA), "beta": ("x", IB), "R": ("x", IR),
+    "x_w_dot": ("x", 5 + IX), "y_w_dot": ("x", 5 + IY), "alpha_dot": ("x", 5 + IA),
+    "beta_dot": ("x", 5 + IB), "R_dot": ("x", 5 + IR),
+    "e_x_w": ("e", 0), "e_y_w": ("e", 1), "e_R": ("e", 2),
+}
+
+#: The antecedents of (4.12) per subsystem.
+CHAPTER_INPUTS = {
+    "x": ("x_w", "alpha", "x_w_dot", "alpha_dot", "e_x_w"),
+    "y": ("y_w", "beta", "y_w_dot", "beta_dot", "e_y_w"),
+    "R": ("R", "R_dot", "e_R"),
+}
+
+
+class ConfigError(ValueError):
+    """A bad value in a controller configuration (one line, naming it)."""
+
+
+def _num(owner, name, v, *, positive=False, nonneg=False, allow_inf=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(f"{owner}.{name} must be a number, got {v!r}")
+    v = float(v)
+    if math.isnan(v) or (math.isinf(v) and not allow_inf):
+        raise ConfigError(f"{owner}.{name} must be finite, got {v!r}")
+    if positive and not v > 0:
+        raise ConfigError(f"{owner}.{name} must be > 0, got {v!r}")
+    if nonneg and not v >= 0:
+        raise ConfigError(f"{owner}.{name} must be >= 0, got {v!r}")
+    return v
+
+
+def _vec(owner, name, v, n, **kw):
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        v = (v,) * n
+    if not isinstance(v, (tuple, list)) or len(v) != n:
+        raise ConfigError(f"{owner}.{name} must be {n} numbers, got {v!r}")
+    return tuple(_num(owner, f"{name}[{i}]", a, **kw) for i, a in enumerate(v))
+
+
+def _choice(owner, name, v, choices):
+    if v not in choices:
+        raise ConfigError(f"{owner}.{name} must be one of {', '.join(choices)}, got {v!r}")
+    return v
+
+
+def _set(obj, **vals):
+    for k, v in vals.items():
+        object.__setattr__(obj, k, v)
+
+
+@dataclass(frozen=True)
+class PositionConfig:
+    """The position law on (x_w, y_w, R), (4.14): ``u = -K_p e - K_d e_dot [- K_i int e]
+    [- f_hat] + u_ff``."""
+
+    kind: str = "pd+fcmac"  # pd | pid | pd+fcmac
+    kp: tuple[float, float, float] = (400.0, 400.0, 10.0)  # N/m
+    kd: tuple[float, float, float] = (80.0, 80.0, 10.0)  # N s/m
+    ki: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N/(m s), PID only
+    feedforward: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N, constant trim added to u
+
+    def __post_init__(self):
+        o = "position"
+        _choice(o, "kind", self.kind, POSITION_KINDS)
+        _set(self, kp=_vec(o, "kp", self.kp, 3, nonneg=True),
+             kd=_vec(o, "kd", self.kd, 3, nonneg=True),
+             ki=_vec(o, "ki", self.ki, 3, nonneg=True),
+             feedforward=_vec(o, "feedforward", self.feedforward, 3))
+        if self.kind == "pd+fcmac" and min(self.kd) <= 0:
+            raise ConfigError(f"position.kd must be > 0 on every axis for pd+fcmac "
+                              f"(Lambda = K_d^-1 K_p), got {self.kd!r}")
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """One compensator subsystem (a fuzzy CMAC, (4.12), (4.18), (4.32))."""
+
+    inputs: tuple[str, ...] = CHAPTER_INPUTS["x"]  # names from INPUT_SOURCES
+    lo: tuple[float, ...] = (-0.75, -0.05, -0.3, -0.2, -0.5)  # input units, mapped to 0
+    hi: tuple[float, ...] = (0.75, 0.05, 0.3, 0.2, 0.5)  # input units, mapped to 1
+    n_rules: int = 20
+    law: str = "full"  # weights (Theorem 4.1) | full (Theorem 4.2)
+    k_w: float = 10.0  # N per (m/s) per s: weight learning gain K_w
+    k_c: float = 0.1  # centre learning gain (scaled units)
+    k_b: float = 0.1  # width learning gain (scaled units)
+    w_init: float = 0.0  # N, every weight's initial value: the compensator's output at start
+    init: str = "uniform"  # uniform (the chapter's) | fixed_width
+    init_width: float = 0.3  # scaled units, for init = fixed_width
+    robust: str = "none"  # none | sigma | deadzone | projection
+
+    def __post_init__(self):
+        from ..fcmac._fcmac import INITS, LAWS, ROBUST
+
+        o = "compensator network"
+        ins = tuple(self.inputs) if isinstance(self.inputs, (tuple, list)) else None
+        if not ins:
+            raise ConfigError(f"{o}.inputs must be a non-empty list of names, got {self.inputs!r}")
+        for n in ins:
+            if n not in INPUT_SOURCES:
+                raise ConfigError(f"{o}.inputs: unknown input {n!r}; choose from "
+                                  f"{', '.join(INPUT_SOURCES)}")
+        if len(set(ins)) != len(ins):
+            raise ConfigError(f"{o}.inputs lists an input twice: {ins!r}")
+        lo = _vec(o, "lo", self.lo, len(ins))
+        hi = _vec(o, "hi", self.hi, len(ins))
+        for n, a, b in zip(ins, lo, hi):
+            if not a < b:
+                raise ConfigError(f"{o}: range of {n} must have lo < hi, got ({a!r}, {b!r})")
+        if isinstance(self.n_rules, bool) or not isinstance(self.n_rules, int) or self.n_rules < 1:
+            raise ConfigError(f"{o}.n_rules must be an integer >= 1, got {self.n_rules!r}")
+        _set(self, inputs=ins, lo=lo, hi=hi, k_w=_num(o, "k_w", self.k_w, positive=True),
+             k_c=_num(o, "k_c", self.k_c, nonneg=True), k_b=_num(o, "k_b", self.k_b, nonneg=True),
+             w_init=_num(o, "w_init", self.w_init),
+             init_width=_num(o, "init_width", self.init_width, positive=True))
+        _choice(o, "law", self.law, LAWS)
+        _choice(o, "init", self.init, INITS)
+        _choice(o, "robust", self.robust, ROBUST)
+
+    def fcmac_config(self):
+        from ..fcmac import FCMACConfig
+
+        return FCMACConfig(n_inputs=len(self.inputs), n_outputs=1, n_rules=self.n_rules,
+                           lo=self.lo, hi=self.hi, law=self.law, k_w=self.k_w, k_c=self.k_c,
+                           k_b=self.k_b, robust=self.robust, init=self.init,
+                           init_width=self.init_width, w_init=self.w_init)
+
+
+def _chapter_network(axis: str) -> NetworkConfig:
+    from .pd_fcmac import InputRanges
+
+    lo, hi = InputRanges().for_axis(axis)
+    return NetworkConfig(inputs=CHAPTER_INPUTS[axis], lo=lo, hi=hi)
+
+
+@dataclass(frozen=True)
+class CompensatorConfig:
+    """The three FCMAC subsystems (X, Y, R) of (4.12), seeded seed, seed+1, seed+2."""
+
+    seed: int = 0
+    x: NetworkConfig = field(default_factory=lambda: _chapter_network("x"))
+    y: NetworkConfig = field(default_factory=lambda: _chapter_network("y"))
+    R: NetworkConfig = field(default_factory=lambda: _chapter_network("R"))
+
+    def __post_init__(self):
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"compensator.seed must be an integer >= 0, got {self.seed!r}")
+        for a in ("x", "y", "R"):
+            if not isinstance(getattr(self, a), NetworkConfig):
+                raise ConfigError(f"compensator.{a} must be a network table")
+
+
+@dataclass(frozen=True)
+class AntiSwingConfig:
+    """The anti-swing law: ``none``, ``chapter`` (4.9, gains kp, kd, ki on alpha, beta) or
+    ``damper`` (:class:`SwingDamper`: zeta, composition, lean, t_return, max_shift)."""
+
+    kind: str = "damper"  # none | chapter | damper
+    kp: tuple[float, float] = (2.5, 15.0)  # N/rad, chapter law
+    kd: tuple[float, float] = (18.0, 10.0)  # N s/rad, chapter law
+    ki: tuple[float, float] = (0.01, 0.6)  # N/(rad s), chapter law
+    zeta: tuple[float, float] = (0.7, 0.7)  # 1, damper's target damping ratio on alpha, beta
+    composition: str = "reference"  # reference | force
+    lean: bool = True  # subtract the lean the reference acceleration explains
+    t_return: float = 10.0  # s, return time of the reference shift (inf: none)
+    max_shift: float = math.inf  # m, bound on the reference shift
+
+    def __post_init__(self):
+        o = "antiswing"
+        _choice(o, "kind", self.kind, ANTISWING_KINDS)
+        _choice(o, "composition", self.composition, COMPOSITIONS)
+        if not isinstance(self.lean, bool):
+            raise ConfigError(f"antiswing.lean must be true or false, got {self.lean!r}")
+        _set(self, kp=_vec(o, "kp", self.kp, 2, nonneg=True), kd=_vec(o, "kd", self.kd, 2, nonneg=True),
+             ki=_vec(o, "ki", self.ki, 2, nonneg=True), zeta=_vec(o, "zeta", self.zeta, 2, nonneg=True),
+             t_return=_num(o, "t_return", self.t_return, positive=True, allow_inf=True),
+             max_shift=_num(o, "max_shift", self.max_shift, positive=True, allow_inf=True))
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    """What the controller must respect on its crane. Forces are limited inside the
+    controller to ``[u_min, u_max]`` per axis and their rate to ``rate_max``; the
+    travel, line range and speeds describe the crane for the compensator's input ranges
+    (:func:`ranges_for`) and the inert-compensator check."""
+
+    u_min: tuple[float, float, float] = (-40.0, -40.0, -40.0)  # N, lowest force per axis
+    u_max: tuple[float, float, float] = (40.0, 40.0, 40.0)  # N, highest force per axis
+    rate_max: tuple[float, float, float] = (math.inf, math.inf, math.inf)  # N/s
+    x: tuple[float, float] = (-0.75, 0.75)  # m, rail travel
+    y: tuple[float, float] = (-0.75, 0.75)  # m, cart travel
+    R: tuple[float, float] = (0.05, 1.5)  # m, line range
+    v_max: tuple[float, float, float] = (0.3, 0.3, 0.3)  # m/s, top speed of x_w, y_w, R
+
+    def __post_init__(self):
+        o = "limits"
+        lo = _vec(o, "u_min", self.u_min, 3)
+        hi = _vec(o, "u_max", self.u_max, 3)
+        for i, (a, b) in enumerate(zip(lo, hi)):
+            if not a < b:
+                raise ConfigError(f"limits: u_min[{i}] must be < u_max[{i}], got {a!r}, {b!r}")
+        _set(self, u_min=lo, u_max=hi,
+             rate_max=_vec(o, "rate_max", self.rate_max, 3, positive=True, allow_inf=True),
+             v_max=_vec(o, "v_max", self.v_max, 3, positive=True))
+        for n in ("x", "y", "R"):
+            a, b = _vec(o, n, getattr(self, n), 2)
+            if not a < b:
+                raise ConfigError(f"limits.{n} must be a range lo < hi, got {(a, b)!r}")
+            _set(self, **{n: (a, b)})
+        if self.R[0] <= 0:
+            raise ConfigError(f"limits.R must be above 0 m, got {self.R!r}")
+
+    @classmethod
+    def of_crane(cls, params, v_max=(0.3, 0.3, 0.3), rate_max=(math.inf,) * 3) -> "LimitsConfig":
+        """The limits of a :class:`~cranectl.plant.CraneParams` (symmetric force limits)."""
+        lim = params.limits
+        return cls(u_min=tuple(-v for v in lim.u_max), u_max=tuple(lim.u_max), rate_max=rate_max,
+                   x=lim.x, y=lim.y, R=lim.R, v_max=v_max)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything a composite controller is built from (see the module docstring)."""
+
+    name: str = "custom"
+    position: PositionConfig = field(default_factory=PositionConfig)
+    compensator: CompensatorConfig = field(default_factory=CompensatorConfig)
+    antiswing: AntiSwingConfig = field(default_factory=AntiSwingConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigError(f"name must be a non-empty string, got {self.name!r}")
+        for f, cls in (("position", PositionConfig), ("compensator", CompensatorConfig),
+                       ("antiswing", AntiSwingConfig), ("limits", LimitsConfig)):
+            if not isinstance(getattr(self, f), cls):
+                raise ConfigError(f"{f} must be a {cls.__name__}, got {getattr(self, f)!r}")
+
+    def save(self, path) -> None:
+        """Write as TOML, atomically."""
+        from ..sim.result import atomic_write
+
+        text = dumps(self)
+        atomic_write(Path(path), lambda fh: fh.write(text))
+
+    def replace(self, **changes) -> "ControllerConfig":
+        return replace(self, **changes)
+
+
+# ---- derived ranges and the inert-compensator check -------------------------------------
+
+
+def ranges_for(limits: LimitsConfig, inputs, angle: float = 0.05, angle_rate: float = 0.2,
+               error: float | None = None) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Input ranges (lo, hi) for ``inputs`` from the crane's travel, line range and top
+    speeds: positions over their travel, R over the line range, speeds over +-v_max,
+    angles over +-``angle`` [rad], their rates over +-``angle_rate`` [rad/s], tracking
+    errors over +-``error`` [m] (default a tenth of the shorter travel)."""
+    if error is None:
+        error = 0.1 * min(limits.x[1] - limits.x[0], limits.y[1] - limits.y[0])
+    table = {"x_w": limits.x, "y_w": limits.y, "R": limits.R,
+             "x_w_dot": (-limits.v_max[0], limits.v_max[0]),
+             "y_w_dot": (-limits.v_max[1], limits.v_max[1]),
+             "R_dot": (-limits.v_max[2], limits.v_max[2]),
+             "alpha": (-angle, angle), "beta": (-angle, angle),
+             "alpha_dot": (-angle_rate, angle_rate), "beta_dot": (-angle_rate, angle_rate),
+             "e_x_w": (-error, error), "e_y_w": (-error, error), "e_R": (-error, error)}
+    lo = tuple(float(table[n][0]) for n in inputs)
+    hi = tuple(float(table[n][1]) for n in inputs)
+    return lo, hi
+
+
+def fitted_compensator(limits: LimitsConfig, seed: int = 0, inputs=None, **net) -> CompensatorConfig:
+    """A compensator whose input ranges come from the crane (:func:`ranges_for`);
+    ``inputs`` maps an axis to its inputs (default (4.12)); ``net`` options apply to all
+    three networks (per-axis options: build the NetworkConfigs yourself)."""
+    inputs = dict(CHAPTER_INPUTS, **(inputs or {}))
+    nets = {}
+    for a in ("x", "y", "R"):
+        lo, hi = ranges_for(limits, inputs[a])
+        nets[a] = NetworkConfig(inputs=inputs[a], lo=lo, hi=hi, **net)
+    return CompensatorConfig(seed=seed, **nets)
+
+
+def check_effect(cfg: ControllerConfig, t_learn: float = 10.0) -> list[str]:
+    """Reasons why the compensator of ``cfg`` could have no effect on its crane (empty if
+    none). Two checks per network:
+
+    - *ranges*: over the crane's own range of an input (travel, line, +-v_max), the
+      scaled input should span at least 0.05 and at most 10 of the receptive fields'
+      unit box and overlap it; otherwise (nearly) every state of the crane fires the
+      same rules and the input tells the network nothing;
+    - *learning speed*: with ``phi`` normalised (sum 1), one sample can move the output
+      by at most ``k_w |r| ts``, so in ``t_learn`` s at a filtered error of
+      ``r = Lambda e_ref`` (``e_ref`` = the top of the error input's range, or a tenth
+      of the travel) the output can change by at most ``k_w r t_learn``; below 1 % of
+      the axis's force span the compensator stays at its initial output (PD alone).
+    """
+    if cfg.position.kind != "pd+fcmac":
+        return []
+    out = []
+    lim = cfg.limits
+    own = dict(zip(INPUT_SOURCES, zip(*ranges_for(lim, tuple(INPUT_SOURCES)))))
+    lam = np.array(cfg.position.kp) / np.array(cfg.position.kd)
+    span = np.array(lim.u_max) - np.array(lim.u_min)
+    for k, axis in enumerate(("x", "y", "R")):
+        net = getattr(cfg.compensator, axis)
+        for name, lo, hi in zip(net.inputs, net.lo, net.hi):
+            if name.startswith(("alpha", "beta")):
+                continue  # the swing has no travel limit to compare with
+            a, b = own[name]
+            s0, s1 = (a - lo) / (hi - lo), (b - lo) / (hi - lo)
+            if s1 - s0 < 0.05:
+                out.append(f"compensator.{axis}: input {name} spans only {s1 - s0:.3g} of the "
+                           f"receptive fields over the crane's range [{a:g}, {b:g}] (network "
+                           f"range [{lo:g}, {hi:g}]): the rules cannot tell its states apart")
+            elif s1 - s0 > 10:
+                out.append(f"compensator.{axis}: input {name}'s network range [{lo:g}, {hi:g}] "
+                           f"covers only {100 / (s1 - s0):.2g} % of the crane's range [{a:g}, "
+                           f"{b:g}]: elsewhere every state fires the same edge rules")
+            elif s1 < 0 or s0 > 1:
+                out.append(f"compensator.{axis}: input {name} over the crane's range "
+                           f"[{a:g}, {b:g}] lies outside the network range [{lo:g}, {hi:g}]")
+        e_names = [n for n in net.inputs if n.startswith("e_")]
+        e_ref = (net.hi[net.inputs.index(e_names[0])] if e_names
+                 else 0.1 * min(lim.x[1] - lim.x[0], lim.y[1] - lim.y[0]))
+        reach = net.k_w * lam[k] * e_ref * t_learn
+        if reach < 0.01 * span[k]:
+            out.append(f"compensator.{axis}: k_w={net.k_w:g} can build at most {reach:.3g} N in "
+                       f"{t_learn:g} s at an error of {e_ref:g} m (Lambda={lam[k]:.3g} 1/s), "
+                       f"under 1 % of the force span {span[k]:g} N: it will act like PD alone")
+    return out
+
+
+# ---- building --------------------------------------------------------------------------
+
+
+class SelectInputs:
+    """A compensator network fed a chosen subset of the quantities of :data:`INPUT_SOURCES`
+    (the X/Y/R network of (4.12) with inputs removed or added)."""
+
+    def __init__(self, net, inputs):
+        self.net = net
+        self.inputs = tuple(inputs)
+        self._from_x = np.array([INPUT_SOURCES[n][0] == "x" for n in self.inputs])
+        self._idx = np.array([INPUT_SOURCES[n][1] for n in self.inputs])
+
+    def gather(self, x, e) -> np.ndarray:
+        return np.where(self._from_x, x[np.where(self._from_x, self._idx, 0)],
+                        e[np.where(self._from_x, 0, self._idx)])
+
+    def __getattr__(self, name):  # params, last_phi, norms, config, seed, reset, ...
+        return getattr(self.net, name)
+
+
+class ConfiguredFCMAC:
+    """PD + FCMAC (4.14) whose networks see the inputs of their config; otherwise the
+    same law as :class:`~cranectl.control.pd_fcmac.PDFCMAC` (built on it)."""
+
+    def __init__(self, pdfcmac, selectors):
+        self.inner = pdfcmac
+        self.selectors = list(selectors)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    @property
+    def learning(self):
+        return self.inner.learning
+
+    @learning.setter
+    def learning(self, v):
+        self.inner.learning = bool(v)
+
+    def reset(self):
+        self.inner.reset()
+
+    def __call__(self, t, x, ref):
+        c = self.inner
+        r, e = c.filtered_error(x, ref)
+        ins = [sel.gather(x, e) for sel in self.selectors]
+        f_hat = np.array([float(sel.net(s)[0]) for sel, s in zip(self.selectors, ins)])
+        u = -c.K * r - f_hat
+        if c.learning:
+            for p, (sel, s) in enumerate(zip(self.selectors, ins)):
+                sel.net.learn(s, r[p:p + 1], c.ts)
+        c.log = {"f_hat_x": f_hat[0], "f_hat_y": f_hat[1], "f_hat_R": f_hat[2],
+                 "r_x": r[0], "r_y": r[1], "r_R": r[2]}
+        return u
+
+
+class Actuation:
+    """Feed-forward, force-rate limit and asymmetric per-axis force limits around a
+    controller, in that order: ``u = clip(rate_limit(inner(t, x, ref) + u_ff))``. Every
+    limit that acts is logged (``lim_<axis>`` = 1, ``rate_lim_<axis>`` = 1): nothing is
+    clipped silently."""
+
+    def __init__(self, inner, limits: LimitsConfig, feedforward=(0.0, 0.0, 0.0), ts: float = 0.01):
+        self.inner = inner
+        self.u_min = np.array(limits.u_min)
+        self.u_max = np.array(limits.u_max)
+        self.rate = np.array(limits.rate_max) * ts
+        self.ff = np.array(feedforward, dtype=float)
+        self.ts = float(ts)
+        self.name = inner.name
+        self.reset()
+
+    @property
+    def learning(self):
+        return bool(getattr(self.inner, "learning", False))
+
+    @learning.setter
+    def learning(self, v):
+        if hasattr(self.inner, "learning"):
+            self.inner.learning = bool(v)
+
+    def state_dict(self):
+        out = {"actuation.u_prev": self._u_prev.copy()}
+        if hasattr(self.inner, "state_dict"):
+            out.update(self.inner.state_dict())
+        return out
+
+    def load_state_dict(self, d):
+        if "actuation.u_prev" not in d or np.shape(d["actuation.u_prev"]) != (3,):
+            raise ValueError("Actuation.load_state_dict: key 'actuation.u_prev' missing or not shape (3,)")
+        self._u_prev = np.array(d["actuation.u_prev"], dtype=float)
+        if hasattr(self.inner, "load_state_dict"):
+            self.inner.load_state_dict({k: v for k, v in d.items() if k != "actuation.u_prev"})
+
+    def reset(self):
+        self.inner.reset()
+        self._u_prev = None
+        self.log = {}
+
+    def __call__(self, t, x, ref):
+        u = np.asarray(self.inner(t, x, ref), dtype=float) + self.ff
+        log = dict(self.inner.log)
+        if self._u_prev is not None and np.isfinite(self.rate).any():
+            lo, hi = self._u_prev - self.rate, self._u_prev + self.rate
+            r = np.clip(u, lo, hi)
+            for i, a in enumerate("xyR"):
+                log[f"rate_lim_{a}"] = float(r[i] != u[i])
+            u = r
+        c = np.clip(u, self.u_min, self.u_max)
+        for i, a in enumerate("xyR"):
+            log[f"lim_{a}"] = float(c[i] != u[i])
+        self._u_prev = c
+        self.log = log
+        return c
+
+
+def _networks(comp: CompensatorConfig):
+    from ..fcmac import FCMAC
+
+    return [SelectInputs(FCMAC(getattr(comp, a).fcmac_config(), seed=comp.seed + k),
+                         getattr(comp, a).inputs) for k, a in enumerate(("x", "y", "R"))]
+
+
+def build_controller(cfg: ControllerConfig, ts: float = 0.01, warn: bool = True, record=False):
+    """The controller ``cfg`` describes, for the sample time ``ts`` [s]."""
+    from .pd_fcmac import PDFCMAC
+    from .pid import PD, PID
+
+    if not isinstance(cfg, ControllerConfig):
+        raise TypeError(f"build_controller needs a ControllerConfig, got {type(cfg).__name__}")
+    if not (isinstance(ts, (int, float)) and math.isfinite(ts) and ts > 0):
+        raise ConfigError(f"ts must be a positive sample time in seconds, got {ts!r}")
+    if warn:
+        for w in check_effect(cfg):
+            warnings.warn(w, stacklevel=2)
+    p = cfg.position
+    if p.kind == "pd":
+        pos = PD(p.kp, p.kd)
+        pos.ts = float(ts)
+    elif p.kind == "pid":
+        u_lim = np.maximum(np.abs(cfg.limits.u_min), np.abs(cfg.limits.u_max))
+        pos = PID(p.kp, p.kd, p.ki, ts=ts, u_max=u_lim)
+    else:
+        sels = _networks(cfg.compensator)
+        inner = PDFCMAC(p.kp, p.kd, ts=ts, networks=[s.net for s in sels], name="pd+fcmac",
+                        record=record)
+        pos = ConfiguredFCMAC(inner, sels)
+    a = cfg.antiswing
+    if a.kind == "chapter":
+        ctrl = Composite(pos, AntiSwingPID(a.kp, a.kd, a.ki, ts=ts))
+    elif a.kind == "damper":
+        ctrl = DampedComposite(pos, SwingDamper(zeta=a.zeta, composition=a.composition,
+                                                lean=a.lean, t_return=a.t_return,
+                                                kp=p.kp[:2], kd=p.kd[:2],
+                                                max_shift=a.max_shift, ts=ts))
+    else:
+        ctrl = pos
+    out = Actuation(ctrl, cfg.limits, p.feedforward, ts=ts)
+    out.name = cfg.name
+    return out
+
+
+# ---- TOML ------------------------------------------------------------------------------
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_fmt(a) for a in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def dumps(cfg: ControllerConfig) -> str:
+    """The config as TOML text (tables for the sections, ``[compensator.x]`` ...)."""
+    lines = ["# cranectl controller configuration (SI units: m, s, N, rad)",
+             f"name = {_fmt(cfg.name)}", ""]
+
+    def table(prefix, obj):
+        scalars = [(f.name, getattr(obj, f.name)) for f in fields(obj)
+                   if not is_dataclass(getattr(obj, f.name))]
+        lines.append(f"[{prefix}]")
+        lines.extend(f"{k} = {_fmt(v)}" for k, v in scalars)
+        lines.append("")
+        for f in fields(obj):
+            v = getattr(obj, f.name)
+            if is_dataclass(v):
+                table(f"{prefix}.{f.name}", v)
+
+    for sect in ("position", "compensator", "antiswing", "limits"):
+        table(sect, getattr(cfg, sect))
+    return "\n".join(lines)
+
+
+def _tuples(v):
+    return tuple(v) if isinstance(v, list) else v
+
+
+def _from(cls, d: dict, where: str):
+    if not isinstance(d, dict):
+        raise ConfigError(f"[{where}] must be a table, got {d!r}")
+    names = {f.name: f for f in fields(cls)}
+    kw = {}
+    for k, v in d.items():
+        if k not in names:
+            raise ConfigError(f"[{where}] has an unknown key {k!r}; known: {', '.join(names)}")
+        kw[k] = _tuples(v)
+    return kw
+
+
+def loads(text: str) -> ControllerConfig:
+    """Parse TOML text into a validated :class:`ControllerConfig`."""
+    try:
+        d = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"not valid TOML: {e}") from None
+    top = _from(ControllerConfig, d, "top level")
+    if "position" in top:
+        top["position"] = PositionConfig(**_from(PositionConfig, d["position"], "position"))
+    if "compensator" in top:
+        ck = _from(CompensatorConfig, d["compensator"], "compensator")
+        for a in ("x", "y", "R"):
+            if a in ck:
+                ck[a] = NetworkConfig(**_from(NetworkConfig, ck[a], f"compensator.{a}"))
+        top["compensator"] = CompensatorConfig(**ck)
+    if "antiswing" in top:
+        top["antiswing"] = AntiSwingConfig(**_from(AntiSwingConfig, d["antiswing"], "antiswing"))
+    if "limits" in top:
+        top["limits"] = LimitsConfig(**_from(LimitsConfig, d["limits"], "limits"))
+    return ControllerConfig(**top)
+
+
+def load_config(path) -> ControllerConfig:
+    """Read a TOML controller configuration; errors name the file and the bad value."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ConfigError(f"cannot read config {str(path)!r}: {e.strerror or e}") from None
+    try:
+        return loads(text)
+    except (ConfigError, TypeError) as e:
+        raise ConfigError(f"{path}: {e}") from None
+
+
+#: The config shipped with the package, by name (``cranectl/control/configs/<name>.toml``).
+def packaged_config(name: str) -> ControllerConfig:
+    p = Path(__file__).with_name("configs") / f"{name}.toml"
+    if not p.exists():
+        avail = sorted(q.stem for q in p.parent.glob("*.toml")) if p.parent.exists() else []
+        raise ConfigError(f"no packaged config {name!r}; available: {', '.join(avail) or 'none'}")
+    return load_config(p)
+
+
+__all__ = ["ANTISWING_KINDS", "CHAPTER_INPUTS", "INPUT_SOURCES", "POSITION_KINDS", "Actuation",
+           "AntiSwingConfig", "CompensatorConfig", "ConfigError", "ControllerConfig",
+           "LimitsConfig", "NetworkConfig", "PositionConfig", "build_controller", "check_effect",
+           "dumps", "fitted_compensator", "load_config", "loads", "packaged_config",
+           "ranges_for"]
