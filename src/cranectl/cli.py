@@ -2,6 +2,7 @@
 
     cranectl simulate [--preset chapter] [--controller NAME] [--trajectory circle] ...
     cranectl chapter  [--out DIR] [--quick]
+    cranectl tune     [--preset chapter] [--generations N] [--out DIR] ...
 
 A user's mistake (bad value, unknown name, unwritable folder) ends with a one-line
 message naming the bad value and exit status 2, never a traceback.
@@ -220,6 +221,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-animation", action="store_true", help="skip the GIF")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=cmd_chapter)
+
+    from .tune.cli import add_parser as add_tune_parser
+
+    add_tune_parser(sub, PRESETS)
     return p
 
 

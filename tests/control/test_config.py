@@ -7,10 +7,21 @@ import warnings
 import numpy as np
 import pytest
 
-from cranectl.control.config import (AntiSwingConfig, CompensatorConfig, ConfigError,
-                                     ControllerConfig, LimitsConfig, NetworkConfig,
-                                     PositionConfig, build_controller, check_effect, dumps,
-                                     fitted_compensator, load_config, loads)
+from cranectl.control.config import (
+    AntiSwingConfig,
+    CompensatorConfig,
+    ConfigError,
+    ControllerConfig,
+    LimitsConfig,
+    NetworkConfig,
+    PositionConfig,
+    build_controller,
+    check_effect,
+    dumps,
+    fitted_compensator,
+    load_config,
+    loads,
+)
 from cranectl.plant import preset
 from cranectl.reference import RefSample
 

@@ -129,7 +129,7 @@ def test_release_damping_matches_the_target(R, zeta):
     """beta (the light cart, a stiff loop): measured zeta within 25 % of the target.
     alpha (the heavy rail, a loop only ~1.5x faster than the swing): at least the target
     and at most 2.5 times it. The chapter's (4.9) in the same loop does not damp at all."""
-    mk = lambda: DampedComposite(PD(KP, KD), SwingDamper(zeta=zeta, t_return=math.inf))  # noqa: E731
+    mk = lambda: DampedComposite(PD(KP, KD), SwingDamper(zeta=zeta, t_return=math.inf))
     zb = _measured_zeta(_release(mk(), R, 3), "beta", R)
     assert abs(zb - zeta) <= 0.25 * zeta, zb
     za = _measured_zeta(_release(mk(), R, 2), "alpha", R)

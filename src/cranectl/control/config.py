@@ -256,7 +256,7 @@ class LimitsConfig:
             raise ConfigError(f"limits.R must be above 0 m, got {self.R!r}")
 
     @classmethod
-    def of_crane(cls, params, v_max=(0.3, 0.3, 0.3), rate_max=(math.inf,) * 3) -> "LimitsConfig":
+    def of_crane(cls, params, v_max=(0.3, 0.3, 0.3), rate_max=(math.inf,) * 3) -> LimitsConfig:
         """The limits of a :class:`~cranectl.plant.CraneParams` (symmetric force limits)."""
         lim = params.limits
         return cls(u_min=tuple(-v for v in lim.u_max), u_max=tuple(lim.u_max), rate_max=rate_max,
@@ -283,12 +283,12 @@ class ControllerConfig:
 
     def save(self, path) -> None:
         """Write as TOML, atomically."""
-        from ..sim.result import atomic_write
+        from .._io import atomic_write
 
         text = dumps(self)
         atomic_write(Path(path), lambda fh: fh.write(text))
 
-    def replace(self, **changes) -> "ControllerConfig":
+    def replace(self, **changes) -> ControllerConfig:
         return replace(self, **changes)
 
 
@@ -387,12 +387,12 @@ class SelectInputs:
     def __init__(self, net, inputs):
         self.net = net
         self.inputs = tuple(inputs)
-        self._from_x = np.array([INPUT_SOURCES[n][0] == "x" for n in self.inputs])
-        self._idx = np.array([INPUT_SOURCES[n][1] for n in self.inputs])
+        # positions in the vector [x (10), e (3)] that gather() indexes
+        self._idx = np.array([INPUT_SOURCES[n][1] + (10 if INPUT_SOURCES[n][0] == "e" else 0)
+                              for n in self.inputs])
 
     def gather(self, x, e) -> np.ndarray:
-        return np.where(self._from_x, x[np.where(self._from_x, self._idx, 0)],
-                        e[np.where(self._from_x, 0, self._idx)])
+        return np.concatenate((x, e))[self._idx]
 
     def __getattr__(self, name):  # params, last_phi, norms, config, seed, reset, ...
         return getattr(self.net, name)
@@ -446,6 +446,7 @@ class Actuation:
         self.u_max = np.array(limits.u_max)
         self.rate = np.array(limits.rate_max) * ts
         self.ff = np.array(feedforward, dtype=float)
+        self._rate_on = bool(np.isfinite(self.rate).any())
         self.ts = float(ts)
         self.name = inner.name
         self.reset()
@@ -480,7 +481,7 @@ class Actuation:
     def __call__(self, t, x, ref):
         u = np.asarray(self.inner(t, x, ref), dtype=float) + self.ff
         log = dict(self.inner.log)
-        if self._u_prev is not None and np.isfinite(self.rate).any():
+        if self._u_prev is not None and self._rate_on:
             lo, hi = self._u_prev - self.rate, self._u_prev + self.rate
             r = np.clip(u, lo, hi)
             for i, a in enumerate("xyR"):

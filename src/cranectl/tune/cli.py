@@ -1,0 +1,72 @@
+"""``cranectl tune``: argument parsing and the call into :func:`cranectl.tune.tune`."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+
+def add_parser(sub, presets) -> None:
+    t = sub.add_parser(
+        "tune", help="tune a controller's parameters on the simulator, robustly",
+        description="Tune a controller configuration with CMA-ES over a stated set of "
+                    "scenarios (payload +-50 %%, line lengths across the range, FCMAC seeds), "
+                    "report it on held-out scenarios, and write the tuned TOML config. "
+                    "Resumes from the checkpoint in --out unless --fresh.")
+    t.add_argument("--preset", default="chapter", help=f"crane: {', '.join(presets)}")
+    t.add_argument("--base", default=None, metavar="FILE",
+                   help="TOML config to start from (default: one scaled to the crane's limits)")
+    t.add_argument("--manoeuvre", default="circle", choices=("circle", "p2p"))
+    t.add_argument("--laps", type=float, default=1.0, help="circle laps before the stop")
+    t.add_argument("--move-time", type=float, default=20.0, help="p2p move time [s]")
+    t.add_argument("--hold", type=float, default=6.0, help="seconds at rest after the stop")
+    t.add_argument("--generations", type=int, default=6)
+    t.add_argument("--popsize", type=int, default=6)
+    t.add_argument("--seeds", type=int, default=1, help="FCMAC seeds of the nominal scenario")
+    t.add_argument("--full", action="store_true", help="two more training lines at nominal payload")
+    t.add_argument("--sigma0", type=float, default=0.2, help="initial CMA-ES step (unit cube)")
+    t.add_argument("--seed", type=int, default=1, help="optimiser seed")
+    t.add_argument("--gravity-prior", action="store_true",
+                   help="start the line network's weights at the nominal payload's weight")
+    t.add_argument("--h", type=float, default=2e-3, help="integration step [s]")
+    t.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    t.add_argument("--out", default="cranectl-out/tune", help="output folder")
+    t.add_argument("--fresh", action="store_true", help="ignore a checkpoint in --out")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=run)
+
+
+def run(a) -> int:
+    from ..cli import UserError, prepare_out_dir
+    from ..control.config import load_config
+    from ..plant import preset
+    from . import Manoeuvre, TuneSpec, default_space, standard_sets, tune
+    from .base import base_config
+
+    try:
+        params = preset(a.preset)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    for n in ("generations", "popsize", "seeds"):
+        if getattr(a, n) < 1:
+            raise UserError(f"--{n} must be >= 1, got {getattr(a, n)!r}")
+    if not (math.isfinite(a.sigma0) and 0 < a.sigma0 <= 1):
+        raise UserError(f"--sigma0 must be in (0, 1], got {a.sigma0!r}")
+    base = load_config(a.base) if a.base else base_config(params)
+    man = Manoeuvre(kind=a.manoeuvre, laps=a.laps, duration=a.move_time, hold=a.hold)
+    train, held = standard_sets(params, n_seeds=a.seeds, full=a.full)
+    spec = TuneSpec(params=params, base=base, space=default_space(base), train=tuple(train),
+                    held_out=tuple(held), manoeuvre=man, generations=a.generations,
+                    popsize=a.popsize, sigma0=a.sigma0, seed=a.seed, h=a.h,
+                    gravity_prior=a.gravity_prior)
+    out = prepare_out_dir(Path(a.out))
+    if a.fresh and (out / "checkpoint.pkl").exists():
+        (out / "checkpoint.pkl").unlink()
+    print(f"tuning {len(spec.space)} parameters of {base.name} on {params.name}: "
+          f"{a.generations} generations x {a.popsize} candidates x {len(train)} scenarios",
+          file=sys.stderr)
+    res = tune(spec, out, workers=a.workers, progress=not a.quiet)
+    print(f"robust cost: base {res['base_cost']:.3f} -> tuned {res['best_cost']:.3f}")
+    print(f"wrote {out}/tuned.toml, REPORT.md, scenarios.csv, history.csv, cost_history.png")
+    return 0

@@ -1,0 +1,327 @@
+"""The tuner: robust cost over scenarios, CMA-ES with a checkpoint per generation, the
+held-out evaluation and the report.
+
+Cost of one run (dimensionless, lower is better)::
+
+    J = sum_axes rms_e_axis / e_ref  +  peak_swing / peak_ref  +  residual / residual_ref
+
+with the tracking RMS over the manoeuvre's scoring window (:class:`Manoeuvre`), the
+peak swing max(|alpha|, |beta|) over the whole run [deg] and the residual swing from
+``residual_after`` s after the reference stops [deg]. A run that diverges costs
+``1000 (2 - t_end / T)``: worse than any finished run, and less the later it failed.
+The robust cost of a candidate over the training scenarios is
+``mean(J) + worst_weight * max(J)``: the mean keeps the typical case good, the worst
+term stops a candidate from buying it with one bad scenario.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pickle
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .scenarios import Manoeuvre, Scenario
+from .space import Space
+
+DIVERGED = 1000.0
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    e_ref: tuple[float, float, float] = (0.005, 0.005, 0.005)  # m, tracking scale per axis
+    peak_ref: float = 1.0  # deg
+    residual_ref: float = 0.5  # deg
+    worst_weight: float = 0.5  # weight of the worst scenario in the robust cost
+
+
+@dataclass(frozen=True)
+class TuneSpec:
+    """Everything a tuning run depends on (checked on resume)."""
+
+    params: object  # CraneParams
+    base: object  # ControllerConfig
+    space: Space
+    train: tuple[Scenario, ...]
+    held_out: tuple[Scenario, ...]
+    manoeuvre: Manoeuvre = field(default_factory=Manoeuvre)
+    weights: CostWeights = field(default_factory=CostWeights)
+    generations: int = 10
+    popsize: int = 8
+    sigma0: float = 0.2  # initial step in the unit cube
+    seed: int = 1
+    ts: float = 0.01  # s
+    h: float = 2e-3  # s, integration step
+    gravity_prior: bool = False  # start the R network's weights at M_c g of the scenario's nominal
+
+    def __post_init__(self):
+        if len(self.space) == 0:
+            raise ValueError("TuneSpec: the parameter space is empty")
+        if not self.train:
+            raise ValueError("TuneSpec: no training scenarios")
+        for n in ("generations", "popsize"):
+            v = getattr(self, n)
+            if not (isinstance(v, int) and v >= 1):
+                raise ValueError(f"TuneSpec.{n} must be an integer >= 1, got {v!r}")
+        if self.popsize < 2:
+            raise ValueError(f"TuneSpec.popsize must be >= 2 for CMA-ES, got {self.popsize!r}")
+
+
+def _with_seed_and_prior(cfg, sc: Scenario, spec: TuneSpec):
+    from dataclasses import replace
+
+    comp = replace(cfg.compensator, seed=sc.seed)
+    if spec.gravity_prior:  # prior knowledge: the nominal payload's weight on the line
+        w = float(spec.params.M_c * spec.params.g)
+        comp = replace(comp, R=replace(comp.R, w_init=w))
+    return replace(cfg, compensator=comp)
+
+
+def evaluate(cfg, sc: Scenario, spec: TuneSpec) -> dict:
+    """Run ``cfg`` on scenario ``sc`` and return one row of metrics and its cost."""
+    import warnings
+
+    from ..control.config import build_controller
+    from ..metrics import residual_swing, summary
+    from ..plant import CraneModel
+    from ..sim import simulate
+
+    m = spec.manoeuvre
+    params = sc.crane(spec.params)
+    cfg = _with_seed_and_prior(cfg, sc, spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the tuner explores; inert candidates just score badly
+        ctrl = build_controller(cfg, ts=spec.ts)
+    ref = m.reference(params, sc.R_d)
+    T = m.length(params, sc.R_d)
+    res = simulate(CraneModel(params), ctrl, ref, T, ts=spec.ts, h=spec.h)
+    t0, t1 = m.score_window(params, sc.R_d)
+    row = {"scenario": sc.key, "payload": sc.payload, "R_d": sc.R_d, "seed": sc.seed,
+           "status": res.status, "t_end": float(res.time[-1])}
+    w = spec.weights
+    if res.ok:
+        s = summary(res, t0, t1)
+        whole = summary(res)
+        row.update({f"rms_e_{a}": s[f"rms_e_{a}"] for a in ("x_w", "y_w", "R")})
+        row["peak_swing_deg"] = max(whole["peak_alpha_deg"], whole["peak_beta_deg"])
+        row["residual_deg"] = residual_swing(res, ref.t_stop + m.residual_after)
+        row["cost"] = float(sum(row[f"rms_e_{a}"] / e for a, e in zip(("x_w", "y_w", "R"), w.e_ref))
+                            + row["peak_swing_deg"] / w.peak_ref
+                            + row["residual_deg"] / w.residual_ref)
+    else:
+        for k in ("rms_e_x_w", "rms_e_y_w", "rms_e_R", "peak_swing_deg", "residual_deg"):
+            row[k] = float("nan")
+        row["cost"] = DIVERGED * (2.0 - row["t_end"] / T)
+    return row
+
+
+def robust_cost(rows, weights: CostWeights) -> float:
+    c = np.array([r["cost"] for r in rows])
+    return float(c.mean() + weights.worst_weight * c.max())
+
+
+def _eval_star(args):
+    spec, u, sc = args
+    return evaluate(spec.space.apply(spec.base, u), sc, spec)
+
+
+def _map(spec, jobs, workers, bar, pool=None):
+    out = []
+    if pool is not None:
+        for r in pool.map(_eval_star, jobs):
+            out.append(r)
+            if bar is not None:
+                bar.update(1)
+        return out
+    if workers <= 1:
+        for j in jobs:
+            out.append(_eval_star(j))
+            if bar is not None:
+                bar.update(1)
+        return out
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        for r in ex.map(_eval_star, jobs):
+            out.append(r)
+            if bar is not None:
+                bar.update(1)
+    return out
+
+
+def _atomic_pickle(path: Path, obj) -> None:
+    from .._io import atomic_write
+
+    atomic_write(path, lambda fh: pickle.dump(obj, fh), mode="wb")
+
+
+def _spec_key(spec: TuneSpec) -> str:
+    return repr(asdict(spec))
+
+
+def tune(spec: TuneSpec, out_dir, workers: int | None = None, progress: bool = True,
+         resume: bool = True, stop_after: int | None = None) -> dict:
+    """Run CMA-ES for ``spec.generations`` generations, checkpointing to
+    ``out_dir/checkpoint.pkl`` after each; with ``resume`` a matching checkpoint is
+    continued (a checkpoint of a different spec is an error, never silently mixed).
+    ``stop_after`` ends this call after that many generations (for a test of resuming).
+    Returns ``{"best_u", "best_cost", "history", "config", "done"}``; when done, the
+    report is written (:func:`write_report`)."""
+    import cma
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ck = out / "checkpoint.pkl"
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    # one pool for the whole call: workers compile the kernels once
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    if resume and ck.exists():
+        with open(ck, "rb") as fh:
+            state = pickle.load(fh)
+        if state["spec_key"] != _spec_key(spec):
+            if pool is not None:
+                pool.shutdown()
+            raise ValueError(f"{ck} belongs to a different tuning setup; use another --out or "
+                             f"start afresh")
+        np.random.set_state(state["np_random"])
+    else:
+        x0 = spec.space.encode(spec.base)
+        es = cma.CMAEvolutionStrategy(x0, spec.sigma0, {
+            "bounds": [0.0, 1.0], "popsize": spec.popsize, "seed": spec.seed, "verbose": -9})
+        state = {"spec_key": _spec_key(spec), "es": es, "history": [], "best_u": list(x0),
+                 "best_cost": math.inf, "generation": 0, "np_random": np.random.get_state()}
+        base_rows = _map(spec, [(spec, x0, sc) for sc in spec.train], workers, None, pool)
+        state["base_cost"] = robust_cost(base_rows, spec.weights)
+        state["best_cost"] = state["base_cost"]
+    es = state["es"]
+    n_train = len(spec.train)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=spec.generations * spec.popsize * n_train,
+                   initial=state["generation"] * spec.popsize * n_train, desc="tune",
+                   unit="run", file=sys.stderr, leave=False)
+    done_now = 0
+    try:
+        while state["generation"] < spec.generations:
+            if stop_after is not None and done_now >= stop_after:
+                break
+            X = [np.clip(np.asarray(x, float), 0.0, 1.0) for x in es.ask()]
+            jobs = [(spec, x, sc) for x in X for sc in spec.train]
+            rows = _map(spec, jobs, workers, bar, pool)
+            costs = [robust_cost(rows[i * n_train:(i + 1) * n_train], spec.weights)
+                     for i in range(len(X))]
+            es.tell([list(x) for x in X], costs)
+            i_best = int(np.argmin(costs))
+            if costs[i_best] < state["best_cost"]:
+                state["best_cost"], state["best_u"] = costs[i_best], list(map(float, X[i_best]))
+            state["generation"] += 1
+            state["history"].append({"generation": state["generation"],
+                                     "best": float(np.min(costs)),
+                                     "median": float(np.median(costs)),
+                                     "best_so_far": state["best_cost"]})
+            state["np_random"] = np.random.get_state()
+            _atomic_pickle(ck, state)
+            done_now += 1
+        if state["generation"] >= spec.generations:
+            cfg = spec.space.apply(spec.base, state["best_u"])
+            result = {"best_u": state["best_u"], "best_cost": state["best_cost"],
+                      "base_cost": state["base_cost"], "history": state["history"],
+                      "config": cfg, "done": True}
+            if bar is not None:
+                bar.close()
+                bar = None
+            write_report(spec, result, out, workers, pool)
+            return result
+    finally:
+        if bar is not None:
+            bar.close()
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    cfg = spec.space.apply(spec.base, state["best_u"])
+    return {"best_u": state["best_u"], "best_cost": state["best_cost"],
+            "base_cost": state["base_cost"], "history": state["history"], "config": cfg,
+            "done": False}
+
+
+def write_report(spec: TuneSpec, result: dict, out: Path, workers: int = 1, pool=None) -> None:
+    """``tuned.toml`` (the config), ``history.csv``, ``cost_history.png``,
+    ``scenarios.csv`` (every training and held-out scenario with the tuned config) and
+    ``REPORT.md``."""
+    import csv
+    import io
+
+    from .._io import atomic_write
+
+    cfg = result["config"]
+    cfg = cfg.replace(name=f"tuned-{spec.params.name}")
+    cfg.save(out / "tuned.toml")
+    hist = result["history"]
+    atomic_write(out / "history.csv", lambda fh: _csv(fh, hist))
+    sets = [("train", sc) for sc in spec.train] + [("held-out", sc) for sc in spec.held_out]
+    rows = _map(spec, [(spec, result["best_u"], sc) for _, sc in sets], workers, None, pool)
+    for (name, _), r in zip(sets, rows):
+        r["set"] = name
+    atomic_write(out / "scenarios.csv", lambda fh: _csv(fh, rows))
+    _plot_history(out / "cost_history.png", hist, result["base_cost"])
+    buf = io.StringIO()
+    buf.write(f"# Tuning report: {spec.params.name}\n\n")
+    buf.write(f"CMA-ES, {len(hist)} generations x {spec.popsize} candidates x "
+              f"{len(spec.train)} training scenarios; robust cost mean + "
+              f"{spec.weights.worst_weight:g} x worst. Base cost {result['base_cost']:.3f}, "
+              f"tuned {result['best_cost']:.3f}.\n\n")
+    buf.write("Tuned parameters:\n\n| parameter | value |\n|---|---|\n")
+    for k, v in spec.space.values(result["best_u"]).items():
+        buf.write(f"| {k} | {v:.4g} |\n")
+    buf.write("\n![cost history](cost_history.png)\n\n")
+    buf.write("| set | scenario | status | RMS e x_w [mm] | RMS e y_w [mm] | RMS e R [mm] | "
+              "peak swing [deg] | residual [deg] | cost |\n|---|---|---|---|---|---|---|---|---|\n")
+    for r in rows:
+        buf.write(f"| {r['set']} | {r['scenario']} | {r['status'][:40]} | "
+                  f"{1e3 * r['rms_e_x_w']:.2f} | {1e3 * r['rms_e_y_w']:.2f} | "
+                  f"{1e3 * r['rms_e_R']:.2f} | {r['peak_swing_deg']:.3f} | "
+                  f"{r['residual_deg']:.3f} | {r['cost']:.3f} |\n")
+    for name in ("train", "held-out"):
+        c = np.array([r["cost"] for r in rows if r["set"] == name])
+        if c.size:
+            buf.write(f"\n{name}: median cost {np.median(c):.3f}, worst {c.max():.3f}")
+    buf.write("\n")
+    text = buf.getvalue()
+    atomic_write(out / "REPORT.md", lambda fh: fh.write(text))
+
+
+def _csv(fh, rows):
+    import csv
+
+    if not rows:
+        return
+    keys = list(rows[0])
+    w = csv.DictWriter(fh, fieldnames=keys)
+    w.writeheader()
+    w.writerows(rows)
+
+
+def _plot_history(path, hist, base_cost):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._io import atomic_write
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    g = [h["generation"] for h in hist]
+    ax.semilogy(g, [h["median"] for h in hist], "o-", label="generation median")
+    ax.semilogy(g, [h["best"] for h in hist], "s-", label="generation best")
+    ax.semilogy(g, [h["best_so_far"] for h in hist], "k--", label="best so far")
+    ax.axhline(base_cost, color="grey", lw=0.8, label="base config")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("robust cost")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), mode="wb")
+    plt.close(fig)

@@ -1,0 +1,66 @@
+"""The tuner: it improves a deliberately bad start on a tiny budget, and a resumed run
+gives exactly the result of an uninterrupted one."""
+
+import math
+
+import pytest
+
+from cranectl.control.config import (AntiSwingConfig, ControllerConfig, LimitsConfig,
+                                     PositionConfig)
+from cranectl.plant import preset
+from cranectl.tune import Manoeuvre, Param, Scenario, Space, TuneSpec, tune
+from cranectl.tune.tuner import CostWeights
+
+
+def _spec(**kw):
+    p = preset("chapter").without_friction()
+    # a PD crane with a damper that barely damps: zeta 0.02 on both angles
+    base = ControllerConfig(
+        position=PositionConfig(kind="pd", kp=(400.0, 400.0, 2000.0), kd=(80.0, 80.0, 200.0),
+                                feedforward=(0.0, 0.0, -p.M_c * p.g)),
+        antiswing=AntiSwingConfig(kind="damper", zeta=(0.02, 0.02), t_return=math.inf),
+        limits=LimitsConfig.of_crane(p))
+    space = Space((Param("antiswing.zeta.0", 0.01, 1.5, log=False),
+                   Param("antiswing.zeta.1", 0.01, 1.5, log=False)))
+    man = Manoeuvre(kind="p2p", duration=3.0, hold=6.0, move_fraction=0.3)
+    d = dict(params=p, base=base, space=space, train=(Scenario(1.3, 0.6, 0),),
+             held_out=(Scenario(1.0, 0.4, 1),), manoeuvre=man, generations=3, popsize=4,
+             sigma0=0.3, seed=3, ts=0.01, h=0.005,
+             weights=CostWeights(peak_ref=10.0, residual_ref=0.05))  # the residual matters
+    d.update(kw)
+    return TuneSpec(**d)
+
+
+def test_tuner_improves_a_bad_start(tmp_path):
+    spec = _spec()
+    res = tune(spec, tmp_path / "run", workers=1, progress=False)
+    assert res["done"]
+    assert res["best_cost"] < 0.5 * res["base_cost"], (res["base_cost"], res["best_cost"])
+    assert res["config"].antiswing.zeta[0] > 0.1  # it found damping
+    for f in ("tuned.toml", "REPORT.md", "history.csv", "scenarios.csv", "cost_history.png"):
+        assert (tmp_path / "run" / f).stat().st_size > 0
+    text = (tmp_path / "run" / "REPORT.md").read_text()
+    assert "held-out" in text and "m=1 R=0.4 seed=1" in text
+
+
+def test_resume_gives_the_uninterrupted_result(tmp_path):
+    spec = _spec(generations=2)
+    whole = tune(spec, tmp_path / "a", workers=1, progress=False)
+    part = tune(spec, tmp_path / "b", workers=1, progress=False, stop_after=1)
+    assert not part["done"]
+    rest = tune(spec, tmp_path / "b", workers=1, progress=False)
+    assert rest["done"] and rest["best_u"] == whole["best_u"]
+    assert rest["history"] == whole["history"]
+    with pytest.raises(ValueError, match="different tuning setup"):
+        tune(_spec(generations=2, seed=4), tmp_path / "b", workers=1, progress=False)
+
+
+def test_cli_bad_values_are_one_line_errors(tmp_path, capsys):
+    from cranectl.cli import main
+
+    for argv, word in ((["--generations", "0"], "--generations"),
+                       (["--preset", "moon"], "moon"),
+                       (["--sigma0", "2"], "--sigma0")):
+        assert main(["tune", "--out", str(tmp_path / "t"), "--quiet", *argv]) == 2
+        err = capsys.readouterr().err
+        assert word in err and "Traceback" not in err and err.count("\n") == 1
