@@ -145,3 +145,14 @@ def test_inert_compensator_is_warned_about_with_the_reason():
         warnings.simplefilter("error")
         lab = LimitsConfig.of_crane(preset("chapter"))
         build_controller(ControllerConfig(limits=lab, compensator=fitted_compensator(lab)))
+
+
+@pytest.mark.parametrize("kind", ["pd", "pid", "pd+fcmac"])
+@pytest.mark.parametrize("antiswing", ["none", "chapter", "damper"])
+def test_built_controllers_keep_the_controller_contract(kind, antiswing):
+    from cranectl.control._base import check_controller
+
+    lim = LimitsConfig(rate_max=(2000.0, 2000.0, math.inf), u_min=(-30.0, -40.0, -40.0))
+    cfg = ControllerConfig(position=PositionConfig(kind=kind, ki=(1.0, 1.0, 1.0)),
+                           antiswing=AntiSwingConfig(kind=antiswing), limits=lim)
+    check_controller(build_controller(cfg, ts=0.01))

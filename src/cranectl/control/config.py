@@ -420,6 +420,10 @@ class ConfiguredFCMAC:
     def reset(self):
         self.inner.reset()
 
+    @property
+    def log(self):
+        return self.inner.log
+
     def __call__(self, t, x, ref):
         c = self.inner
         r, e = c.filtered_error(x, ref)
@@ -460,28 +464,33 @@ class Actuation:
         if hasattr(self.inner, "learning"):
             self.inner.learning = bool(v)
 
+    @property
+    def learned_keys(self) -> tuple[str, ...]:
+        return tuple(getattr(self.inner, "learned_keys", ()))
+
     def state_dict(self):
-        out = {"actuation.u_prev": self._u_prev.copy()}
-        if hasattr(self.inner, "state_dict"):
-            out.update(self.inner.state_dict())
+        out = {"actuation.u_prev": self._u_prev.copy(), "actuation.started": self._started.copy()}
+        out.update(self.inner.state_dict())
         return out
 
     def load_state_dict(self, d):
-        if "actuation.u_prev" not in d or np.shape(d["actuation.u_prev"]) != (3,):
-            raise ValueError("Actuation.load_state_dict: key 'actuation.u_prev' missing or not shape (3,)")
+        from ._base import check_state_dict
+
+        check_state_dict(f"Actuation {self.name}", self.state_dict(), d)
         self._u_prev = np.array(d["actuation.u_prev"], dtype=float)
-        if hasattr(self.inner, "load_state_dict"):
-            self.inner.load_state_dict({k: v for k, v in d.items() if k != "actuation.u_prev"})
+        self._started = np.array(d["actuation.started"], dtype=float)
+        self.inner.load_state_dict({k: v for k, v in d.items() if not k.startswith("actuation.")})
 
     def reset(self):
         self.inner.reset()
-        self._u_prev = None
+        self._u_prev = np.zeros(3)
+        self._started = np.zeros(1)  # no force yet: the first sample has no rate limit
         self.log = {}
 
     def __call__(self, t, x, ref):
         u = np.asarray(self.inner(t, x, ref), dtype=float) + self.ff
         log = dict(self.inner.log)
-        if self._u_prev is not None and self._rate_on:
+        if self._rate_on and self._started[0]:
             lo, hi = self._u_prev - self.rate, self._u_prev + self.rate
             r = np.clip(u, lo, hi)
             for i, a in enumerate("xyR"):
@@ -491,6 +500,7 @@ class Actuation:
         for i, a in enumerate("xyR"):
             log[f"lim_{a}"] = float(c[i] != u[i])
         self._u_prev = c
+        self._started = np.ones(1)
         self.log = log
         return c
 
@@ -516,8 +526,7 @@ def build_controller(cfg: ControllerConfig, ts: float = 0.01, warn: bool = True,
             warnings.warn(w, stacklevel=2)
     p = cfg.position
     if p.kind == "pd":
-        pos = PD(p.kp, p.kd)
-        pos.ts = float(ts)
+        pos = PD(p.kp, p.kd, ts=ts)
     elif p.kind == "pid":
         u_lim = np.maximum(np.abs(cfg.limits.u_min), np.abs(cfg.limits.u_max))
         pos = PID(p.kp, p.kd, p.ki, ts=ts, u_max=u_lim)
