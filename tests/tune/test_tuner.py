@@ -5,8 +5,7 @@ import math
 
 import pytest
 
-from cranectl.control.config import (AntiSwingConfig, ControllerConfig, LimitsConfig,
-                                     PositionConfig)
+from cranectl.control.config import AntiSwingConfig, ControllerConfig, LimitsConfig, PositionConfig
 from cranectl.plant import preset
 from cranectl.tune import Manoeuvre, Param, Scenario, Space, TuneSpec, tune
 from cranectl.tune.tuner import CostWeights
@@ -23,10 +22,11 @@ def _spec(**kw):
     space = Space((Param("antiswing.zeta.0", 0.01, 1.5, log=False),
                    Param("antiswing.zeta.1", 0.01, 1.5, log=False)))
     man = Manoeuvre(kind="p2p", duration=3.0, hold=6.0, move_fraction=0.3)
-    d = dict(params=p, base=base, space=space, train=(Scenario(1.3, 0.6, 0),),
-             held_out=(Scenario(1.0, 0.4, 1),), manoeuvre=man, generations=3, popsize=4,
-             sigma0=0.3, seed=3, ts=0.01, h=0.005,
-             weights=CostWeights(peak_ref=10.0, residual_ref=0.05))  # the residual matters
+    d = {"params": p, "base": base, "space": space, "train": (Scenario(1.3, 0.6, 0),),
+         "held_out": (Scenario(1.0, 0.4, 1),), "manoeuvre": man, "generations": 3,
+         "popsize": 4, "sigma0": 0.3, "seed": 3, "ts": 0.01, "h": 0.005,
+         # the residual matters
+         "weights": CostWeights(peak_ref=10.0, residual_ref=0.05)}
     d.update(kw)
     return TuneSpec(**d)
 

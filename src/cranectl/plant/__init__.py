@@ -9,11 +9,35 @@ from ._convert import (
     to_manual_state,
 )
 from ._kernels import COMPILED
-from ._params import CHAPTER, INDUSTRIAL, INTECO, PRESETS, SPEEDS, CraneParams, Friction, Limits, preset
+from ._params import (
+    CHAPTER,
+    INDUSTRIAL,
+    INTECO,
+    PRESETS,
+    SPEEDS,
+    CraneParams,
+    Friction,
+    Limits,
+    preset,
+)
 from .model import CraneModel
 
 __all__ = [
-    "CHAPTER", "COMPILED", "INDUSTRIAL", "INTECO", "SPEEDS", "PRESETS", "CraneModel", "CraneParams", "Friction",
-    "Limits", "from_manual_angles", "from_manual_force", "from_manual_state", "preset",
-    "to_manual_angles", "to_manual_force", "to_manual_state",
+    "CHAPTER",
+    "COMPILED",
+    "INDUSTRIAL",
+    "INTECO",
+    "PRESETS",
+    "SPEEDS",
+    "CraneModel",
+    "CraneParams",
+    "Friction",
+    "Limits",
+    "from_manual_angles",
+    "from_manual_force",
+    "from_manual_state",
+    "preset",
+    "to_manual_angles",
+    "to_manual_force",
+    "to_manual_state",
 ]

@@ -5,9 +5,16 @@ from __future__ import annotations
 
 import math
 
-from ..control.config import (CHAPTER_INPUTS, AntiSwingConfig, CompensatorConfig,
-                              ControllerConfig, LimitsConfig, NetworkConfig, PositionConfig,
-                              ranges_for)
+from ..control.config import (
+    CHAPTER_INPUTS,
+    AntiSwingConfig,
+    CompensatorConfig,
+    ControllerConfig,
+    LimitsConfig,
+    NetworkConfig,
+    PositionConfig,
+    ranges_for,
+)
 
 
 def base_config(params, speeds=None, angles_in_networks: bool = False) -> ControllerConfig:

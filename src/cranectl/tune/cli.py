@@ -45,6 +45,11 @@ def run(a) -> int:
     from .base import base_config
 
     try:
+        import cma  # noqa: F401  (the optimiser is an extra)
+    except ImportError:
+        raise UserError("cranectl tune needs the cma package: pip install 'cranectl[tune]'") \
+            from None
+    try:
         params = preset(a.preset)
     except ValueError as e:
         raise UserError(str(e)) from None

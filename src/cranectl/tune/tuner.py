@@ -170,7 +170,11 @@ def tune(spec: TuneSpec, out_dir, workers: int | None = None, progress: bool = T
     ``stop_after`` ends this call after that many generations (for a test of resuming).
     Returns ``{"best_u", "best_cost", "history", "config", "done"}``; when done, the
     report is written (:func:`write_report`)."""
-    import cma
+    try:
+        import cma
+    except ImportError:  # pragma: no cover - exercised only without the extra
+        raise ImportError("cranectl tune needs the cma package: pip install 'cranectl[tune]'") \
+            from None
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -252,7 +256,6 @@ def write_report(spec: TuneSpec, result: dict, out: Path, workers: int = 1, pool
     """``tuned.toml`` (the config), ``history.csv``, ``cost_history.png``,
     ``scenarios.csv`` (every training and held-out scenario with the tuned config) and
     ``REPORT.md``."""
-    import csv
     import io
 
     from .._io import atomic_write
