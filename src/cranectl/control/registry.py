@@ -15,7 +15,7 @@ New controllers add an entry with :func:`register`.
 >>> registry.build("magic")
 Traceback (most recent call last):
 ...
-ValueError: unknown controller 'magic'; choose one of pd, pd+antiswing, pid, pid+antiswing, pd+fcmac, pd+fcmac+antiswing, pd+fcmac41+antiswing, pd+albus+antiswing, pd+damper, pd+fcmac+damper, pd+tiled, pd+tiled+antiswing, pd+tiled+damper, lqr+i
+ValueError: unknown controller 'magic'; choose one of pd, pd+antiswing, pid, pid+antiswing, pd+fcmac, pd+fcmac+antiswing, pd+fcmac41+antiswing, pd+albus+antiswing, pd+damper, pd+fcmac+damper, pd+tiled, pd+tiled+antiswing, pd+tiled+damper, pd+switching, pd+switching+antiswing, lqr+i
 """
 
 from __future__ import annotations
@@ -66,6 +66,13 @@ def _fcmac(kind, law):
                        name=f"pd+{kind}" + ("41" if law == "weights" else ""))
 
     return f
+
+
+def _switching(o):
+    from .ensemble import PDSwitching, candidate_networks
+
+    return PDSwitching(o["kp"], o["kd"], ts=o["ts"],
+                       candidates=candidate_networks(k_w=o["k_w"], seed=o["seed"]))
 
 
 def _with_as(position):
@@ -135,6 +142,10 @@ for _name, _builder, _doc in (
      "PD + tiled FCMAC (Section 4.2) + anti-swing PID"),
     ("pd+tiled+damper", _with_damper(_fcmac("tiled", "full")),
      "PD + tiled FCMAC (Section 4.2) with the redesigned swing damper"),
+    ("pd+switching", _switching,
+     "PD with six compensators in parallel (dense 10/20/50, tiled m=16/32, Albus), switched"),
+    ("pd+switching+antiswing", _with_as(_switching),
+     "PD + switching ensemble of compensators + anti-swing PID"),
 ):
     register(_name, _builder, _doc)
 register("lqr+i", _lqi, "LQR with integral action, designed on the linearised crane",

@@ -1,0 +1,118 @@
+"""PD with a switching ensemble of compensators: the structure question of Section 4.6
+("several fuzzy identifiers can be put in parallel and the best one selected by a
+switching algorithm") as a controller.
+
+    tau = -K r - f_hat_sigma(t),   sigma(t) = the candidate with the smallest index
+
+on the actuated axes, with ``K``, ``Lambda`` and the subsystems' antecedents (4.12) as
+in :class:`cranectl.control.pd_fcmac.PDFCMAC`. The candidates, the performance index
+J_i = alpha e_i^2 + beta int exp(-lambda (t - tau)) e_i^2 dtau computed from the measured
+identification error ``e_i = K r + f_hat_sigma - f_hat_i`` of the filtered-error
+dynamics, and the switching rule with hysteresis and dwell time (after Narendra and
+Balakrishnan, "Adaptive control using multiple models", IEEE TAC 42(2), 1997) are in
+:mod:`cranectl.fcmac._switching`. Model-free: nothing here uses the plant.
+
+The default candidates (:data:`DEFAULT_CANDIDATES`) span the structures the chapter
+leaves open: the dense Gaussian FCMAC with 10, 20 (the chapter's) and 50 rules, the tiled
+FCMAC of Section 4.2 at two resolutions (m = 16 and 32 elements per input, p = 8,
+l = 8) and Albus's crisp CMAC; the chapter's 20-rule network drives first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._base import check_gains, check_positive, check_state_dict, tracking_errors
+from .pd_fcmac import InputRanges, make_networks, subsystem_inputs
+from .pid import CHAPTER_KD, CHAPTER_KP
+
+#: name -> (kind, options of :func:`make_networks`).
+DEFAULT_CANDIDATES: dict[str, tuple[str, dict]] = {
+    "dense10": ("fcmac", {"n_rules": 10}),
+    "dense20": ("fcmac", {"n_rules": 20}),
+    "dense50": ("fcmac", {"n_rules": 50}),
+    "tiled16": ("tiled", {"resolution": 16, "block": 8, "n_layers": 8}),
+    "tiled32": ("tiled", {"resolution": 32, "block": 8, "n_layers": 8}),
+    "albus": ("albus", {"memory_size": 4096}),
+}
+
+
+def candidate_networks(spec: dict[str, tuple[str, dict]] | None = None, law: str = "full",
+                       k_w: float = 10.0, seed: int = 0,
+                       ranges: InputRanges = InputRanges()) -> dict[str, list]:
+    """``{name: [net_x, net_y, net_R]}`` for the candidate structures ``spec`` (default
+    :data:`DEFAULT_CANDIDATES`), each built as the single-network controller builds it
+    (same seeds, so a dense candidate is the very network of ``pd+fcmac`` with that many
+    rules)."""
+    spec = DEFAULT_CANDIDATES if spec is None else spec
+    out = {}
+    for name, (kind, opts) in spec.items():
+        o = dict(opts)
+        if kind != "albus":
+            o.setdefault("law", law)
+        out[name] = make_networks(kind=kind, k_w=k_w, seed=seed, ranges=ranges, **o)
+    return out
+
+
+class PDSwitching:
+    """PD with the switching ensemble of compensators (module docstring).
+
+    ``log`` holds ``f_hat_x/y/R`` (the driver's, what is applied), ``r_x/y/R``,
+    ``driver`` (the index of the candidate that drove this sample, in
+    ``self.ensemble.names``), ``switched`` (1.0 on a sample that decided a switch),
+    ``n_switches``, and per candidate ``J_<name>`` and ``fhat_<name>_<axis>``. The list
+    ``self.ensemble.switches`` holds ``(t, from, to)`` of every switch.
+    """
+
+    def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ts: float = 0.01, candidates=None,
+                 learn: bool = True, name: str = "pd+switching", **switching):
+        from ..fcmac._switching import SwitchingEnsemble
+
+        g = check_gains("PDSwitching", kp=kp, kd=kd)
+        self.kp = np.broadcast_to(g["kp"], 3).copy()
+        self.K = np.broadcast_to(g["kd"], 3).copy()
+        if np.any(self.K <= 0):
+            raise ValueError(f"PDSwitching: K_d must be > 0 on every axis, got {tuple(self.K)}")
+        self.Lam = self.kp / self.K
+        self.ts = check_positive("PDSwitching", "ts", ts)
+        cands = candidates if candidates is not None else candidate_networks()
+        switching.setdefault("initial", "dense20" if "dense20" in cands else None)
+        self.ensemble = SwitchingEnsemble(cands, self.K, self.ts, **switching)
+        self.learning = bool(learn)
+        self.name = name
+        self.log: dict[str, float] = {}
+
+    def reset(self) -> None:
+        self.ensemble.reset()
+        self.log = {}
+
+    @property
+    def learned_keys(self) -> tuple[str, ...]:
+        return self.ensemble.learned_keys
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return self.ensemble.state_dict()
+
+    def load_state_dict(self, d: dict) -> None:
+        check_state_dict(f"PDSwitching {self.name}", self.state_dict(), d)
+        self.ensemble.load_state_dict(d)
+
+    def __call__(self, t, x, ref):
+        e, ed = tracking_errors(x, ref)
+        r = ed + self.Lam * e
+        ins = subsystem_inputs(x, e)
+        ens = self.ensemble
+        f_hat, F = ens.step(t, ins, r, learning=self.learning)
+        u = -self.K * r - f_hat
+        log = {"f_hat_x": f_hat[0], "f_hat_y": f_hat[1], "f_hat_R": f_hat[2],
+               "r_x": r[0], "r_y": r[1], "r_R": r[2], "driver": float(ens.last_driver),
+               "switched": float(ens.last_switched), "n_switches": float(ens.n_switches)}
+        for i, n in enumerate(ens.names):
+            log[f"J_{n}"] = float(ens.J[i])
+            for p, axis in enumerate(("x", "y", "R")):
+                log[f"fhat_{n}_{axis}"] = float(F[i, p])
+        self.log = log
+        return u
+
+
+__all__ = ["DEFAULT_CANDIDATES", "PDSwitching", "candidate_networks"]
