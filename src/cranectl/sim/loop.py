@@ -14,11 +14,12 @@ import time as _time
 
 import numpy as np
 
-from .._layout import COORD_NAMES, INPUT_NAMES, IR, IX, IY, NX, STATE_NAMES
+from .._layout import COORD_NAMES, INPUT_NAMES, NX, STATE_NAMES
 from ..control._base import check_sample_time
 from ..plant import CraneModel
 from ..reference import Reference
-from .result import SimResult, default_units
+from .checks import check_reference_sample, check_x0, classify_stop, out_of_range, plan_run
+from .result import SimResult, controller_units, default_units
 
 
 class Quantizer:
@@ -36,39 +37,11 @@ class Quantizer:
         return y
 
 
-def check_steps(ts: float, h: float) -> int:
-    """Number of RK4 substeps per sample; errors name the bad value."""
-    for name, v in (("ts", ts), ("h", h)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite positive time step, got {v!r}")
-    if h > ts * (1 + 1e-12):
-        raise ValueError(f"integration step h={h} must not exceed the sample time ts={ts}")
-    n = round(ts / h)
-    if abs(n * h - ts) > 1e-9 * ts:
-        raise ValueError(f"sample time ts={ts} must be a whole number of integration steps h={h}")
-    return n
-
-
 def hanging_state(q0=(0.0, 0.0, 0.0, 0.0, 0.8)) -> np.ndarray:
     """The crane at rest at q0 with the payload hanging still."""
     x = np.zeros(NX)
     x[:5] = q0
     return x
-
-
-def _out_of_range(x, lim):
-    m = lim.margin
-    checks = (
-        ("x_w", x[IX], lim.x[0] - m, lim.x[1] + m),
-        ("y_w", x[IY], lim.y[0] - m, lim.y[1] + m),
-        ("R", x[IR], max(lim.R[0] - m, 1e-3), lim.R[1] + m),
-        ("alpha", x[2], -lim.angle_max, lim.angle_max),
-        ("beta", x[3], -lim.angle_max, lim.angle_max),
-    )
-    for name, v, lo, hi in checks:
-        if not lo <= v <= hi:
-            return f"{name}={v:.4g} outside [{lo:.4g}, {hi:.4g}]"
-    return None
 
 
 ENGINES = ("auto", "python")
@@ -102,7 +75,8 @@ def payload_forces(payload_force, N: int, ts: float) -> np.ndarray | None:
 def simulate(model: CraneModel, controller, reference: Reference, duration: float,
              ts: float = 0.01, h: float = 1e-3, x0=None, sensor=None, saturate: bool = True,
              progress=None, meta: dict | None = None, payload_force=None,
-             engine: str = "auto") -> SimResult:
+             engine: str = "auto", max_steps: int | None = None,
+             on_error: str = "stop") -> SimResult:
     """Run ``controller`` against ``model`` following ``reference`` for ``duration`` s.
 
     ``x0`` defaults to the payload hanging at rest under the reference's start point.
@@ -113,14 +87,20 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     acting as the generalised force J(q)^T F (logged as ``Fp_X``, ``Fp_Y``, ``Fp_Z``).
     The controller's declared sample time must be ``ts`` (:func:`check_sample_time`).
     ``engine="python"`` runs the per-sample loop below (``"auto"``, the default, too).
+
+    The run is checked before anything is allocated (:func:`cranectl.sim.checks.plan_run`:
+    at least one sample, at most ``max_steps`` RK4 steps, enough memory). A reference
+    sample that is not finite, or a controller that raises (``on_error="stop"``, the
+    default; ``"raise"`` re-raises), stops the run with a status that says so and keeps
+    what was computed. A divergence that finer integration steps do not show is reported
+    as the integrator's (``status`` starts with ``integrator unstable``).
     """
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a finite positive number of seconds, got {duration!r}")
-    n_sub = check_steps(ts, h)
-    h = ts / n_sub
-    N = int(round(duration / ts))
+    if on_error not in ("stop", "raise"):
+        raise ValueError(f"on_error must be 'stop' or 'raise', got {on_error!r}")
+    plan = plan_run(duration, ts, h, max_steps=max_steps)
+    n_sub, h, N = plan.n_sub, plan.h, plan.n_samples
     check_sample_time(controller, ts)
     FP = payload_forces(payload_force, N, ts)
     lim = model.params.limits
@@ -129,11 +109,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     if x0 is None:
         x = hanging_state(reference(0.0).q)
     else:
-        x = np.array(x0, dtype=float)
-        if x.shape != (NX,) or not np.all(np.isfinite(x)):
-            raise ValueError(f"x0 must be {NX} finite numbers, got {x0!r}")
-        if x[IR] <= 0:
-            raise ValueError(f"initial line length R must be > 0, got {x[IR]!r}")
+        x = check_x0(x0)
     controller.reset()
 
     T = np.empty(N + 1)
@@ -149,11 +125,22 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         t = k * ts
         ref = reference(t)
         T[k], X[k] = t, x
+        bad_ref = check_reference_sample(ref, t)
+        if bad_ref:
+            REF[k] = np.nan
+            status = bad_ref
+            break
         REF[k, :5], REF[k, 5:] = ref.q, ref.qd
         if k == N:
             break
         y = sensor(x) if sensor is not None else x
-        u_cmd = np.asarray(controller(t, y, ref), dtype=float)
+        try:
+            u_cmd = np.asarray(controller(t, y, ref), dtype=float)
+        except Exception as e:
+            if on_error == "raise":
+                raise
+            status = f"controller raised {type(e).__name__}: {e} at t={t:.3f} s"
+            break
         if u_cmd.shape != (3,) or not np.all(np.isfinite(u_cmd)):
             status = f"controller returned non-finite or ill-shaped forces {u_cmd!r} at t={t:.3f} s"
             break
@@ -164,14 +151,18 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         if not np.all(np.isfinite(x)):
             status = f"diverged: non-finite state at t={t + ts:.3f} s"
         else:
-            bad = _out_of_range(x, lim)
+            bad = out_of_range(x, lim)
             if bad:
                 status = f"diverged: {bad} at t={t + ts:.3f} s"
         if status != "ok":
             k += 1
             T[k], X[k] = t + ts, x
+            status = classify_stop(model, X, U, k, ts, n_sub, status, FP)
             ref = reference(t + ts)
-            REF[k, :5], REF[k, 5:] = ref.q, ref.qd
+            if check_reference_sample(ref, t + ts) is None:
+                REF[k, :5], REF[k, 5:] = ref.q, ref.qd
+            else:
+                REF[k] = np.nan
             break
         if progress is not None and k % 200 == 0:
             progress(k / N)
@@ -216,4 +207,5 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     units = default_units()
     if FP is not None:
         units.update({"Fp_X": "N", "Fp_Y": "N", "Fp_Z": "N"})
+    units.update(controller_units(controller, names))
     return SimResult(T[:n].copy(), ch, units, info, status)

@@ -65,15 +65,19 @@ class SimResult:
                          dict(self.units), dict(self.meta), self.status)
 
     # ---- persistence ------------------------------------------------------------
+    def _info(self) -> dict:
+        return {"units": self.units, "meta": self.meta, "status": self.status}
+
     def save(self, path) -> Path:
-        """Save by extension: ``.npz`` (NumPy archive, round-trips), ``.csv`` (one
-        column per channel, metadata in a ``.json`` beside it) or ``.mat`` (MATLAB)."""
+        """Save by extension: ``.npz`` (NumPy archive), ``.csv`` (one column per channel,
+        units, status and metadata in a ``.json`` beside it) or ``.mat`` (MATLAB: one
+        column vector per channel, dots in names as ``__``, units, status and metadata as
+        the JSON string ``cranectl_info``). All three load back with :meth:`load`."""
         path = Path(path)
         ext = path.suffix.lower()
         if ext == ".npz":
             arrays = {"time": self.time, **{"ch:" + k: v for k, v in self.channels.items()}}
-            info = json.dumps({"units": self.units, "meta": self.meta, "status": self.status},
-                              default=_json_default)
+            info = json.dumps(self._info(), default=_json_default)
             atomic_write(path, lambda fh: np.savez_compressed(fh, __info__=np.array(info),
                                                               **arrays), mode="wb")
         elif ext == ".csv":
@@ -86,47 +90,143 @@ class SimResult:
                 for row in data:
                     w.writerow([repr(float(v)) for v in row])
 
+            atomic_write(path.with_suffix(".json"), lambda fh: json.dump(
+                self._info(), fh, indent=2, default=_json_default))
             atomic_write(path, write)
-            info = {"units": self.units, "meta": self.meta, "status": self.status}
-            atomic_write(path.with_suffix(".json"),
-                         lambda fh: json.dump(info, fh, indent=2, default=_json_default))
         elif ext == ".mat":
             from scipy.io import savemat
 
-            d = {"time": self.time[:, None], "status": self.status}
-            d.update({_mat_name(k): v[:, None] for k, v in self.channels.items()})
+            names = {_mat_name(k): k for k in self.channels}
+            if len(names) != len(self.channels) or "time" in names or "cranectl_info" in names:
+                raise ValueError(f"channel names of this result collide in MATLAB's naming "
+                                 f"for {path}")
+            info = dict(self._info(), channels=names)
+            d = {"time": self.time[:, None],
+                 "cranectl_info": json.dumps(info, default=_json_default)}
+            d.update({m: self.channels[k][:, None] for m, k in names.items()})
             atomic_write(path, lambda fh: savemat(fh, d, do_compression=True), mode="wb")
         else:
             raise ValueError(f"unknown result format {ext!r} for {path}; use .npz, .csv or .mat")
         return path
 
     @classmethod
-    def load(cls, path) -> "SimResult":
-        """Load a result saved as ``.npz`` or ``.csv`` (with its ``.json``)."""
+    def load(cls, path) -> SimResult:
+        """Load a result saved by :meth:`save` (``.npz``, ``.csv`` with its ``.json``, or
+        ``.mat``). A missing, corrupted or partial file raises :class:`ResultFileError`
+        (a ValueError) whose one-line message names the file and what is wrong."""
         path = Path(path)
         ext = path.suffix.lower()
-        if ext == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                info = json.loads(str(z["__info__"]))
-                ch = {k[3:]: z[k] for k in z.files if k.startswith("ch:")}
-                t = z["time"]
-        elif ext == ".csv":
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-            with open(path) as fh:
-                names = next(csv.reader(fh))
-            t = data[:, 0]
-            ch = {n: data[:, i + 1] for i, n in enumerate(names[1:])}
-            js = path.with_suffix(".json")
-            info = json.loads(js.read_text()) if js.exists() else {}
-        else:
-            raise ValueError(f"cannot load {ext!r} results; use .npz or .csv")
-        return cls(t, ch, info.get("units", {}), info.get("meta", {}), info.get("status", "ok"))
+        if ext not in (".npz", ".csv", ".mat"):
+            raise ResultFileError(f"{path}: cannot load {ext or 'extension-less'!r} results; "
+                                  f"use .npz, .csv or .mat")
+        if not path.is_file():
+            raise ResultFileError(f"{path}: no such file" if not path.exists()
+                                  else f"{path}: not a file")
+        try:
+            if ext == ".npz":
+                t, ch, info = _load_npz(path)
+            elif ext == ".csv":
+                t, ch, info = _load_csv(path)
+            else:
+                t, ch, info = _load_mat(path)
+        except ResultFileError:
+            raise
+        except (OSError, ValueError, KeyError, IndexError, TypeError, EOFError,
+                StopIteration, UnicodeDecodeError) as e:
+            msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise ResultFileError(f"{path}: corrupted or not a cranectl result "
+                                  f"({type(e).__name__}: {msg})") from None
+        return _checked(path, t, ch, info, cls)
 
     def plot(self, path=None, title=None):
         """Positions against references, swing angles and forces over time."""
         from ..report.figures import plot_run
 
         return plot_run(self, path=path, title=title)
+
+
+class ResultFileError(ValueError):
+    """A result file that cannot be loaded; the message names the file."""
+
+
+def _load_npz(path):
+    import zipfile
+
+    if not zipfile.is_zipfile(path):
+        raise ResultFileError(f"{path}: not a NumPy .npz archive (empty, truncated or another "
+                              f"format)")
+    try:
+        z = np.load(path, allow_pickle=False)
+    except zipfile.BadZipFile as e:
+        raise ResultFileError(f"{path}: not a NumPy archive or truncated ({e})") from None
+    with z:
+        if "__info__" not in z.files or "time" not in z.files:
+            missing = "__info__" if "__info__" not in z.files else "time"
+            raise ResultFileError(f"{path}: not a cranectl result (no {missing!r} entry)")
+        info = json.loads(str(z["__info__"]))
+        ch = {k[3:]: z[k] for k in z.files if k.startswith("ch:")}
+        t = z["time"]
+    return t, ch, info
+
+
+def _load_csv(path):
+    js = path.with_suffix(".json")
+    if not js.is_file():
+        raise ResultFileError(f"{path}: its metadata file {js.name} (units, status, settings) "
+                              f"is missing; a .csv result is saved with a .json beside it")
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise ResultFileError(f"{path}: empty file")
+    names = rows[0]
+    if not names or names[0] != "time":
+        raise ResultFileError(f"{path}: first column must be 'time', got {names[:1]!r}")
+    body = [r for r in rows[1:] if r]
+    for i, r in enumerate(body):
+        if len(r) != len(names):
+            raise ResultFileError(f"{path}: row {i + 2} has {len(r)} values, the header "
+                                  f"names {len(names)} columns")
+    try:
+        data = np.array(body, dtype=float).reshape(len(body), len(names))
+    except ValueError as e:
+        raise ResultFileError(f"{path}: a value is not a number ({e})") from None
+    info = json.loads(js.read_text())
+    return data[:, 0], {n: data[:, i + 1] for i, n in enumerate(names[1:])}, info
+
+
+def _load_mat(path):
+    from scipy.io import loadmat
+
+    d = loadmat(path)
+    if "cranectl_info" not in d or "time" not in d:
+        raise ResultFileError(f"{path}: not a cranectl result (no cranectl_info or time)")
+    raw = d["cranectl_info"]
+    info = json.loads(str(raw[0]) if np.ndim(raw) else str(raw))
+    names = info.pop("channels", {})
+    ch = {}
+    for m, k in names.items():
+        if m not in d:
+            raise ResultFileError(f"{path}: channel {k!r} ({m}) is missing")
+        ch[k] = np.asarray(d[m], dtype=float).reshape(-1)
+    return np.asarray(d["time"], dtype=float).reshape(-1), ch, info
+
+
+def _checked(path, t, ch, info, cls):
+    if not isinstance(info, dict):
+        raise ResultFileError(f"{path}: metadata is not a JSON object")
+    t = np.asarray(t)
+    if t.ndim != 1 or t.size == 0:
+        raise ResultFileError(f"{path}: time must be a non-empty vector, got shape {t.shape}")
+    if t.size > 1 and not np.all(np.diff(t) > 0):
+        raise ResultFileError(f"{path}: time is not increasing")
+    for name, v in ch.items():
+        if np.shape(v) != t.shape:
+            raise ResultFileError(f"{path}: channel {name!r} has {np.size(v)} samples, time "
+                                  f"has {t.size}")
+    status = info.get("status")
+    if not isinstance(status, str):
+        raise ResultFileError(f"{path}: no run status in its metadata")
+    return cls(t, ch, dict(info.get("units") or {}), dict(info.get("meta") or {}), status)
 
 
 def _mat_name(k: str) -> str:
@@ -142,8 +242,45 @@ def _json_default(o):
 
 
 def default_units() -> dict[str, str]:
+    """Units of the loop's own channels: states, references, forces, saturation flags
+    (``sat_x`` ...: 1 when the commanded force was beyond its limit, else 0)."""
     u = dict(zip(STATE_NAMES, STATE_UNITS))
     u.update(dict(zip(INPUT_NAMES, INPUT_UNITS)))
     u.update({n + "_cmd": "N" for n in INPUT_NAMES})
     u.update({n + "_ref": un for n, un in zip(STATE_NAMES, STATE_UNITS)})
+    u.update({"sat_" + n[2:]: "1" for n in INPUT_NAMES})
     return u
+
+
+#: Units of the quantities the package's controllers log, by name pattern (first match).
+LOG_UNITS: tuple[tuple[str, str], ...] = (
+    (r"[AB][12]", "N"),  # the position and anti-swing parts of F_x, F_y (4.7)
+    (r"f_hat_[xyR]", "N"),  # the compensator's estimate of f(s)
+    (r"r_[xyR]", "m/s"),  # the filtered error r = e_dot + Lambda e
+    (r"int_[xyR]", "m s"),  # integrals of the position errors
+    (r"norm_W_[xyR]", "N"),  # Frobenius norm of the output weights
+    (r"norm_(c|sigma)_[xyR]", "1"),  # centres and widths on inputs scaled into [0, 1]
+    (r"W_[xyR]_\d+", "N"),
+    (r"phi_[xyR]_\d+", "1"),
+    (r"theta_[ab]", "rad"),
+    (r"shift_[xy]", "m"),
+    (r"c_[ab]", "m/(rad s)"),  # the swing damper's rate gain: reference speed per rad
+    (r"fhat_\w+_[xyR]", "N"),  # a switching candidate's estimate of f(s)
+    (r"J_\w+", "N^2"),  # its index alpha e^2 + beta int e^2 (alpha [1], beta [1/s])
+    (r"driver|switched|n_switches", "1"),  # candidate index, flag, count
+)
+
+
+def controller_units(controller, names) -> dict[str, str]:
+    """Units of the ``ctrl.<name>`` channels: the controller's own ``log_units`` if it
+    declares them, else :data:`LOG_UNITS`, else ``"?"`` (unknown, never silently none)."""
+    import re
+
+    own = dict(getattr(controller, "log_units", None) or {})
+    out = {}
+    for n in names:
+        unit = own.get(n)
+        if unit is None:
+            unit = next((u for pat, u in LOG_UNITS if re.fullmatch(pat, n)), "?")
+        out["ctrl." + n] = unit
+    return out

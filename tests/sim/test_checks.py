@@ -1,0 +1,150 @@
+"""What a run checks before it starts and how it says why it stopped: memory and work
+bounds, a sample that is not a whole run, references that are not numbers, controllers
+that raise, and an integrator beyond its step-size limit told from a crane that leaves
+its range."""
+
+import time
+
+import numpy as np
+import pytest
+
+from cranectl.control import PD, PID, AntiSwingPID, Composite, registry
+from cranectl.plant import CraneModel
+from cranectl.reference import Circle, Reference
+from cranectl.sim import simulate
+from cranectl.sim.batch import RunSpec, run_spec
+from cranectl.sim.checks import BYTES_PER_SAMPLE, plan_run
+
+STRONG = dict(kp=(200.0, 200.0, 300.0), kd=(120.0, 60.0, 60.0), ki=(20.0, 20.0, 40.0))
+
+
+def _pid(ts=0.01):
+    return Composite(PID(ts=ts, u_max=(40.0,) * 3, **STRONG), AntiSwingPID(ts=ts))
+
+
+def test_huge_duration_refused_with_the_memory_it_needs():
+    """1e9 s at 10 ms is 1e11 samples: refused before allocating, saying how much."""
+    t0 = time.perf_counter()
+    with pytest.raises(MemoryError, match=r"would need about [\d.]+ [kMGTPE]?B of memory"):
+        simulate(CraneModel("chapter"), PD(), Circle(), 1e9)
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_memory_estimate_grows_with_the_run_and_is_checked_against_what_is_free():
+    a = plan_run(10.0, 0.01, 1e-3, memory=10**12)
+    b = plan_run(20.0, 0.01, 1e-3, memory=10**12)
+    assert a.n_samples == 1000 and b.n_samples == 2000
+    assert (b.bytes_needed - a.bytes_needed) == pytest.approx(a.bytes_needed, rel=1e-2)
+    assert a.bytes_needed >= 1001 * BYTES_PER_SAMPLE
+    # the same run refused when only a tenth of what it needs is free
+    with pytest.raises(MemoryError, match="duration=10 s"):
+        plan_run(10.0, 0.01, 1e-3, memory=a.bytes_needed // 10)
+    plan_run(10.0, 0.01, 1e-3, memory=2 * a.bytes_needed)  # and accepted with enough
+
+
+@pytest.mark.parametrize("kw, needle", [
+    (dict(ts=0.01, h=1e-12), "substeps per sample"),
+    (dict(ts=1e12, h=1e-3), r"1e\+15 RK4 substeps"),
+])
+def test_absurd_steps_refused_at_once(kw, needle):
+    """A sample of 1e10 RK4 substeps, or a sample time of 1e12 s, used to hang."""
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=needle):
+        simulate(CraneModel("chapter"), PD(ts=kw["ts"]), Circle(), 1.0, **kw)
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_work_bound_names_max_steps():
+    with pytest.raises(ValueError, match="max_steps"):
+        simulate(CraneModel("chapter"), PD(), Circle(), 10.0, max_steps=5000)
+    r = simulate(CraneModel("chapter"), PD(), Circle(), 0.5, max_steps=5000)
+    assert r.ok and len(r) == 51
+
+
+def test_duration_shorter_than_a_sample_is_refused():
+    with pytest.raises(ValueError, match="shorter than one sample"):
+        simulate(CraneModel("chapter"), PD(), Circle(), 0.004)
+
+
+class _BadAfter(Reference):
+    """A circle whose samples become NaN from ``t_bad`` on."""
+
+    def __init__(self, t_bad):
+        self.c = Circle(R_d=0.8)
+        self.t_bad = t_bad
+
+    def __call__(self, t):
+        s = self.c(t)
+        if t >= self.t_bad:
+            s.q[0] = np.nan
+        return s
+
+
+def test_nan_reference_is_blamed_on_the_reference_and_data_kept():
+    r = simulate(CraneModel("chapter"), PD(), _BadAfter(0.5), 2.0)
+    assert not r.ok
+    assert r.status.startswith("reference returned non-finite q")
+    assert "controller" not in r.status
+    assert r.time[-1] == pytest.approx(0.5)
+    assert np.all(np.isfinite(r.states))
+    assert np.all(np.isfinite(r["x_w_ref"][:-1])) and np.isnan(r["x_w_ref"][-1])
+
+
+class _Raises:
+    """A PD that raises at its 31st sample."""
+
+    def __init__(self):
+        self.inner = PD()
+        self.ts, self.learning, self.learned_keys = self.inner.ts, False, ()
+        self.log = {}
+
+    def reset(self):
+        self.inner.reset()
+        self.n = 0
+
+    def __call__(self, t, x, ref):
+        self.n += 1
+        if self.n > 30:
+            raise ZeroDivisionError("boom")
+        u = self.inner(t, x, ref)
+        self.log = self.inner.log
+        return u
+
+
+def test_controller_that_raises_keeps_the_data_so_far():
+    r = simulate(CraneModel("chapter"), _Raises(), Circle(), 2.0)
+    assert r.status == "controller raised ZeroDivisionError: boom at t=0.300 s"
+    assert len(r) == 31 and r.time[-1] == pytest.approx(0.3)
+    assert np.all(np.isfinite(r.states))
+    with pytest.raises(ZeroDivisionError):
+        simulate(CraneModel("chapter"), _Raises(), Circle(), 2.0, on_error="raise")
+    with pytest.raises(ValueError, match="on_error"):
+        simulate(CraneModel("chapter"), PD(), Circle(), 1.0, on_error="ignore")
+
+
+def test_integrator_instability_is_reported_as_such():
+    """The same loop sampled at 50 ms: with h = 10 ms it tracks; with h = 50 ms RK4 is
+    beyond its stability limit and the state leaves the range within a second. That is
+    the integrator's, and the status says so."""
+    ref = Circle(R_d=0.8, ramp_in=3.0)
+    fine = simulate(CraneModel("chapter"), _pid(0.05), ref, 5.0, ts=0.05, h=0.01)
+    assert fine.ok, fine.status
+    coarse = simulate(CraneModel("chapter"), _pid(0.05), ref, 5.0, ts=0.05, h=0.05)
+    assert coarse.status.startswith("integrator unstable: the RK4 step h=0.05 s"), coarse.status
+    assert "diverged" in coarse.status and "use a smaller h" in coarse.status
+
+
+def test_physical_divergence_is_not_blamed_on_the_integrator():
+    """PD without an integral lets the line run out (a real loss of the load): the
+    status stays a divergence."""
+    r = simulate(CraneModel("chapter"), PD(), Circle(R_d=0.8), 100.0)
+    assert r.status.startswith("diverged: R="), r.status
+
+
+@pytest.mark.parametrize("name", registry.names())
+def test_every_channel_has_a_unit(name):
+    """sat_* and ctrl.* included: nothing is unitless by omission."""
+    r = run_spec(RunSpec(name, duration=0.05))
+    missing = sorted(k for k in r.channels if r.units.get(k) in (None, "", "?"))
+    assert not missing, missing
+    assert r.units["sat_x"] == "1"
