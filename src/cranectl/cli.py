@@ -169,6 +169,169 @@ def cmd_chapter(a) -> int:
     return 0
 
 
+def cmd_run(a) -> int:
+    """Run a controller in real time against a rig (``cranectl run``)."""
+    from .control import chapter_gains, registry
+    from .metrics import summary
+    from .plant import preset
+    from .realtime import Quantise, RealTimeLoop, RigError, RigMismatch, SimRig
+    from .realtime.state import load_controller_state, save_controller_state
+    from .reference import TRAJECTORIES
+    from .sim import hanging_state
+    from .sim.result import atomic_write
+
+    try:
+        params = preset(a.preset)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    if a.trajectory not in TRAJECTORIES:
+        raise UserError(f"unknown trajectory {a.trajectory!r}; choose one of {', '.join(TRAJECTORIES)}")
+    for name in ("duration", "ts", "R_d"):
+        v = getattr(a, name)
+        if not (math.isfinite(v) and v > 0):
+            raise UserError(f"--{name.replace('_', '-')} must be a finite number > 0, got {v!r}")
+    if a.controller in MODEL_BASED:
+        raise UserError(f"--controller {a.controller} is designed on the plant model; the real-time "
+                        f"loop runs the registry's controllers: {', '.join(registry.BUILDERS)}")
+    base = chapter_gains(a.gains)
+    ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
+                          **{k: tuple(float(v) for v in base[k]) for k in ("kp", "kd", "ki")})
+    if a.load_state:
+        load_controller_state(ctrl, a.load_state)
+    ref = TRAJECTORIES[a.trajectory](a.R_d)
+    out = prepare_out_dir(Path(a.out))
+    if a.rig == "sim":
+        rig = Quantise(SimRig(params, ts=a.ts, x0=hanging_state(ref(0.0).q)))
+    elif a.rig.startswith(("tcp://", "modbus://")):
+        from .realtime.client import connect
+
+        try:
+            rig = connect(a.rig, preset=params.name, ts=a.ts)
+        except RigMismatch as e:
+            raise UserError(f"refusing the rig: {e}") from None
+        except RigError as e:
+            raise UserError(str(e)) from None
+        except RuntimeError as e:  # pymodbus missing
+            raise UserError(str(e)) from None
+    else:
+        raise UserError(f"--rig must be sim or tcp://HOST:PORT, got {a.rig!r}")
+    try:
+        loop = RealTimeLoop(rig, ctrl, ref, a.ts, a.duration, params=params, out=out,
+                            fifo=a.fifo, cpu=a.cpu, status=None if a.quiet else True,
+                            meta={"trajectory": a.trajectory, "R_d": a.R_d, "gains": a.gains,
+                                  "seed": a.seed})
+        r = loop.run()
+    except RigMismatch as e:
+        raise UserError(f"refusing the rig: {e}") from None
+    finally:
+        rig.close()
+    res = r.result
+    print(f"{res.meta['controller']} on {res.meta['rig']} ({params.name}), {res.time[-1]:.2f} s "
+          f"in real time at {1 / a.ts:.0f} Hz ({r.scheduling}): {res.status}")
+    print(r.timing.table())
+    for e in r.events:
+        print(f"  {e}")
+    s = summary(res)
+    print("RMS tracking error [mm]: " + ", ".join(
+        f"{ax} {1e3 * s[f'rms_e_{ax}']:.2f}" for ax in ("x_w", "y_w", "R")))
+    atomic_write(out / "summary.json", lambda fh: json.dump(
+        {"status": res.status, **s, "timing": r.timing.as_dict(),
+         "events": [str(e) for e in r.events]}, fh, indent=2))
+    if a.save_state:
+        save_controller_state(ctrl, a.save_state)
+        print(f"saved the controller's state to {a.save_state}")
+    if not a.no_plot:
+        res.plot(out / "run.png")
+    print(f"wrote {out}/run.npz, run.csv, run.json, timing.json, faults.log, summary.json")
+    return 0 if res.ok else 1
+
+
+def cmd_rig_serve(a) -> int:
+    """Serve a simulated rig over Modbus TCP (``cranectl rig serve``)."""
+    from .plant import preset
+    from .realtime.server import serve
+
+    try:
+        params = preset(a.preset)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    if not (math.isfinite(a.ts) and a.ts > 0):
+        raise UserError(f"--ts must be a finite number > 0, got {a.ts!r}")
+    if not 0 <= a.port < 65536:
+        raise UserError(f"--port must be in 0..65535 (0: any free port), got {a.port}")
+    lim = params.limits
+    if a.home is None:  # the chapter's circle starts at (0, 0.5 m); else the middle
+        y0 = 0.5 if lim.y[0] <= 0.5 <= lim.y[1] else 0.0
+        home = (0.0, y0, min(0.6, (lim.R[0] + lim.R[1]) / 2))
+    else:
+        home = _floats(a.home, 3, "--home")
+    if not (lim.x[0] <= home[0] <= lim.x[1] and lim.y[0] <= home[1] <= lim.y[1]
+            and lim.R[0] <= home[2] <= lim.R[1]):
+        raise UserError(f"--home {a.home} is outside the travel of preset {params.name}")
+    if a.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"cranectl rig: binding to {a.host}: the rig is reachable from the network",
+              file=sys.stderr)
+    try:
+        serve(params.name, ts=a.ts, host=a.host, port=a.port, faults=a.faults, home=home,
+              watchdog=a.watchdog)
+    except RuntimeError as e:
+        raise UserError(str(e)) from None
+    except OSError as e:
+        raise UserError(f"cannot serve on {a.host}:{a.port}: {e.strerror or e}") from None
+    return 0
+
+
+def _add_realtime_commands(sub, names, ctrl_help) -> None:
+    from .plant import PRESETS
+    from .reference import TRAJECTORIES
+
+    r = sub.add_parser("run", help="run a controller in real time against a rig",
+                       description="Run a controller at a fixed rate against the simulated crane "
+                                   "(--rig sim) or a rig server (--rig tcp://127.0.0.1:PORT), "
+                                   f"under the safety supervisor. Controllers: {ctrl_help}.")
+    r.add_argument("--rig", default="sim", help="sim, or tcp://HOST:PORT of `cranectl rig serve`")
+    r.add_argument("--controller", default="pid+antiswing",
+                   help=f"one of: {', '.join(n for n in names if n not in MODEL_BASED)}")
+    r.add_argument("--preset", default="chapter", help=f"crane parameters: {', '.join(PRESETS)}")
+    r.add_argument("--trajectory", default="circle", help=f"one of: {', '.join(TRAJECTORIES)}")
+    r.add_argument("--duration", type=float, default=30.0, help="seconds (default %(default)s)")
+    r.add_argument("--ts", type=float, default=0.01, help="sample time [s] (default %(default)s)")
+    r.add_argument("--R-d", dest="R_d", type=float, default=0.6, help="line length [m]")
+    r.add_argument("--gains", default="lambda", help="reading of the chapter's gains (faithful, "
+                                                     "lambda, pwm); default %(default)s")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--load-state", default=None, metavar="FILE",
+                   help="start the controller from a learned state (.npz)")
+    r.add_argument("--save-state", default=None, metavar="FILE",
+                   help="save the controller's learned state at the end (.npz)")
+    r.add_argument("--fifo", action="store_true", help="ask for SCHED_FIFO real-time scheduling")
+    r.add_argument("--cpu", type=int, default=None, help="pin the loop to this CPU")
+    r.add_argument("--out", default="cranectl-out/run", help="output folder")
+    r.add_argument("--no-plot", action="store_true", help="skip run.png")
+    r.add_argument("--quiet", action="store_true", help="no status line")
+    r.set_defaults(func=cmd_run)
+
+    g = sub.add_parser("rig", help="a simulated rig in its own process")
+    gs = g.add_subparsers(dest="rig_command", metavar="RIGCOMMAND")
+    sv = gs.add_parser("serve", help="serve the simulated crane over Modbus TCP",
+                       description="Serve the simulated crane over Modbus TCP (register map: "
+                                   "cranectl.realtime.server). Binds 127.0.0.1 unless --host says "
+                                   "otherwise. Stops on Ctrl-C or SIGTERM.")
+    sv.add_argument("--host", default="127.0.0.1", help="address to bind (default %(default)s)")
+    sv.add_argument("--port", type=int, default=5020, help="TCP port; 0 picks a free one")
+    sv.add_argument("--preset", default="chapter", help=f"crane parameters: {', '.join(PRESETS)}")
+    sv.add_argument("--ts", type=float, default=0.01, help="sample time the rig reports [s]")
+    sv.add_argument("--home", default=None,
+                    help="x_w,y_w,R where the crane starts at rest [m] (default: the start of "
+                         "the circle, 0,0.5,0.6, where the travel allows)")
+    sv.add_argument("--watchdog", type=float, default=1.0,
+                    help="seconds without a command before the drives stop and the hoist holds")
+    sv.add_argument("--faults", action="store_true",
+                    help="enable the fault-injection registers (testing only)")
+    sv.set_defaults(func=cmd_rig_serve)
+    g.set_defaults(func=lambda a: (g.print_help(), 2)[1])
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .control import chapter_gains, registry
     from .plant import PRESETS
@@ -225,6 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .tune.cli import add_parser as add_tune_parser
 
     add_tune_parser(sub, PRESETS)
+    _add_realtime_commands(sub, names, ctrl_help)
     return p
 
 
