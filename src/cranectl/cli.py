@@ -257,6 +257,8 @@ def cmd_rig_serve(a) -> int:
         raise UserError(str(e)) from None
     if not (math.isfinite(a.ts) and a.ts > 0):
         raise UserError(f"--ts must be a finite number > 0, got {a.ts!r}")
+    if not (math.isfinite(a.h) and 0 < a.h <= 0.01):
+        raise UserError(f"--h must be an integration step in (0, 0.01] s, got {a.h!r}")
     if not 0 <= a.port < 65536:
         raise UserError(f"--port must be in 0..65535 (0: any free port), got {a.port}")
     lim = params.limits
@@ -273,7 +275,7 @@ def cmd_rig_serve(a) -> int:
               file=sys.stderr)
     try:
         serve(params.name, ts=a.ts, host=a.host, port=a.port, faults=a.faults, home=home,
-              watchdog=a.watchdog)
+              watchdog=a.watchdog, h=a.h)
     except RuntimeError as e:
         raise UserError(str(e)) from None
     except OSError as e:
@@ -326,6 +328,7 @@ def _add_realtime_commands(sub, names, ctrl_help) -> None:
                          "the circle, 0,0.5,0.6, where the travel allows)")
     sv.add_argument("--watchdog", type=float, default=1.0,
                     help="seconds without a command before the drives stop and the hoist holds")
+    sv.add_argument("--h", type=float, default=1e-3, help="integration step [s] (default %(default)s)")
     sv.add_argument("--faults", action="store_true",
                     help="enable the fault-injection registers (testing only)")
     sv.set_defaults(func=cmd_rig_serve)

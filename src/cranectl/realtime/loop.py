@@ -331,7 +331,8 @@ class RealTimeLoop:
                 rec["fresh"][j] = 1.0 if fresh else 0.0
                 x[:5], x[5:] = q_good, v
                 ref = ref_fn(t)
-                if not sup.faulted:
+                have = math.isfinite(q_good[0])
+                if not sup.faulted and have:
                     try:
                         u_c = ctrl(t, x, ref)
                     except Exception as e:  # a controller error is a fault, not a crash
@@ -339,8 +340,7 @@ class RealTimeLoop:
                         sup.fault(t, f"controller raised {type(e).__name__}: {e}")
                 else:
                     u_c = None
-                have = math.isfinite(q_good[0])
-                u = sup.command(t, u_c if u_c is not None else UC[max(j - 1, 0)],
+                u = sup.command(t, u_c if u_c is not None else (UC[j - 1] if j else zero_v[:3]),
                                 q_good if have else q, v if have else zero_v)
                 t_c = clock() - c0
                 w0 = clock()

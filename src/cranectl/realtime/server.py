@@ -499,7 +499,8 @@ class RigServer:
 
 
 def serve(preset="chapter", ts: float = 0.01, host: str = "127.0.0.1", port: int = 5020,
-          faults: bool = False, home=(0.0, 0.0, 0.6), watchdog: float = 1.0) -> None:
+          faults: bool = False, home=(0.0, 0.0, 0.6), watchdog: float = 1.0,
+          h: float = 1e-3) -> None:
     """Run the rig server until SIGINT/SIGTERM. Prints one line when it listens."""
     try:
         import pymodbus  # noqa: F401
@@ -508,7 +509,7 @@ def serve(preset="chapter", ts: float = 0.01, host: str = "127.0.0.1", port: int
     import logging
 
     logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-    state = RigState(preset, ts=ts, home=home, faults=faults, watchdog=watchdog)
+    state = RigState(preset, ts=ts, home=home, faults=faults, watchdog=watchdog, h=h)
 
     def ready(srv):
         print(f"cranectl rig: serving preset {state.params.name} at ts={ts} s on "
