@@ -178,7 +178,7 @@ def cmd_run(a) -> int:
     from .realtime.state import load_controller_state, save_controller_state
     from .reference import TRAJECTORIES
     from .sim import hanging_state
-    from .sim.result import atomic_write
+    from ._io import atomic_write
 
     try:
         params = preset(a.preset)
@@ -190,11 +190,11 @@ def cmd_run(a) -> int:
         v = getattr(a, name)
         if not (math.isfinite(v) and v > 0):
             raise UserError(f"--{name.replace('_', '-')} must be a finite number > 0, got {v!r}")
-    if a.controller in MODEL_BASED:
-        raise UserError(f"--controller {a.controller} is designed on the plant model; the real-time "
-                        f"loop runs the registry's controllers: {', '.join(registry.BUILDERS)}")
+    from .plant import CraneModel
+
     base = chapter_gains(a.gains)
     ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
+                          model=CraneModel(params), R_d=a.R_d,
                           **{k: tuple(float(v) for v in base[k]) for k in ("kp", "kd", "ki")})
     if a.load_state:
         load_controller_state(ctrl, a.load_state)
@@ -293,7 +293,7 @@ def _add_realtime_commands(sub, names, ctrl_help) -> None:
                                    f"under the safety supervisor. Controllers: {ctrl_help}.")
     r.add_argument("--rig", default="sim", help="sim, or tcp://HOST:PORT of `cranectl rig serve`")
     r.add_argument("--controller", default="pid+antiswing",
-                   help=f"one of: {', '.join(n for n in names if n not in MODEL_BASED)}")
+                   help=f"one of: {', '.join(names)} (default %(default)s)")
     r.add_argument("--preset", default="chapter", help=f"crane parameters: {', '.join(PRESETS)}")
     r.add_argument("--trajectory", default="circle", help=f"one of: {', '.join(TRAJECTORIES)}")
     r.add_argument("--duration", type=float, default=30.0, help="seconds (default %(default)s)")

@@ -46,7 +46,8 @@ import numpy as np
 from .._layout import COORD_NAMES, INPUT_NAMES, IR, IX, IY, STATE_NAMES
 from ..control import VelocityEstimator
 from ..control._base import check_sample_time
-from ..sim.result import SimResult, atomic_write, default_units
+from .._io import atomic_write
+from ..sim.result import SimResult, default_units
 from .rig import Measurement, RigError, measurement_to_q
 from .supervisor import SafetyLimits, Supervisor
 from .wrappers import ForcePWM

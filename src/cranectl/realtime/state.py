@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sim.result import atomic_write
+from .._io import atomic_write
 
 _META = "__cranectl_state__"
 
