@@ -171,6 +171,7 @@ def cmd_chapter(a) -> int:
 
 def cmd_run(a) -> int:
     """Run a controller in real time against a rig (``cranectl run``)."""
+    from ._io import atomic_write
     from .control import chapter_gains, registry
     from .metrics import summary
     from .plant import preset
@@ -178,7 +179,6 @@ def cmd_run(a) -> int:
     from .realtime.state import load_controller_state, save_controller_state
     from .reference import TRAJECTORIES
     from .sim import hanging_state
-    from ._io import atomic_write
 
     try:
         params = preset(a.preset)

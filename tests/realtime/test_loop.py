@@ -87,7 +87,7 @@ def test_api_emergency_stop_brings_drives_to_rest_and_holds_the_load(tmp_path):
     res = r.result
     assert r.status.startswith("fault: emergency stop: test")
     k = int(np.argmax(res["safe"] > 0))
-    assert res.time[k] == pytest.approx(0.81, abs=0.011)  # the next period after the request
+    assert res.time[k - 1] == pytest.approx(0.80)  # the next cycle after the request
     assert np.all(res["safe"][k:] == 1)
     # at rest at the end (the loop stops once the drives rest), the load held within 2 cm
     assert abs(res["x_w_dot"][-1]) < 2e-3 and abs(res["y_w_dot"][-1]) < 2e-3

@@ -23,6 +23,7 @@ from cranectl.control import PID, AntiSwingPID, Composite  # noqa: E402
 from cranectl.plant import preset  # noqa: E402
 from cranectl.realtime import RealTimeLoop, RigError, RigMismatch, SafetyLimits  # noqa: E402
 from cranectl.realtime.client import ModbusRig  # noqa: E402
+from cranectl.realtime.server import regs_to_f32  # noqa: E402
 from cranectl.reference import Circle  # noqa: E402
 from cranectl.sim import SimResult  # noqa: E402
 
@@ -49,17 +50,39 @@ def _port(p) -> int:
     return int(m.group(1))
 
 
+def _stop(p):
+    """End a server process we started, whatever state it is in; close its pipes."""
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+    for f in (p.stdout, p.stderr):
+        if f is not None:
+            f.close()
+
+
 @pytest.fixture(scope="module")
 def servers():
-    """One server process with fault injection, shared by the tests (each resets it);
-    the last test kills it. (One process: the plant's compile time is paid once.)"""
+    """One server process with fault injection, shared by the tests (each resets it).
+    (One process: the plant's compile time is paid once.)"""
     a = _serve("--faults")
     try:
         yield {"faults": (a, _port(a))}
     finally:
-        if a.poll() is None:
-            a.terminate()
-            a.wait(10)
+        _stop(a)
+
+
+@pytest.fixture
+def own_server():
+    """A server process of the test's own (for tests that kill it)."""
+    p = _serve("--faults")
+    try:
+        yield p, _port(p)
+    finally:
+        _stop(p)
 
 
 @pytest.fixture
@@ -112,26 +135,35 @@ def test_nan_is_a_fault_and_the_safe_state_follows_within_two_periods(rig, tmp_p
     res = r.result
     assert r.status.startswith("fault: non-finite measurement of x_w"), r.status
     k = _safe_from(res)
-    assert 1.0 <= res.time[k] <= 1.05
     t_fault, t_safe = rig.fault_times()
-    assert 0 <= t_safe - t_fault <= 2 * TS, (t_fault, t_safe)
+    # the cycle that read the NaN sample (the rig's time stamp of it) is the first one in
+    # the safe state, and the rig was told so in that cycle's write
+    j_fault = int(np.flatnonzero(res["t_meas"] == t_fault)[0])
+    assert j_fault == k and res.time[k] > 1.0
+    assert res["t_meas"][k] <= t_safe, (t_fault, t_safe)
+    assert k + 1 == len(res) or t_safe < res["t_meas"][k + 1], (t_fault, t_safe)
     _at_rest_and_holding(res, k)
 
 
 def test_spike_is_an_implausible_jump(rig, tmp_path):
-    r = _run(rig, tmp_path, 3.0, at=100, spike_mask=0b00010, spike_size=0.05, spike_count=1)
+    # 0.3 m in one sample: implausible however late the loop ran (v_max 1 m/s)
+    r = _run(rig, tmp_path, 3.0, at=100, spike_mask=0b00010, spike_size=-0.3, spike_count=1)
     assert "implausible jump of y_w" in r.status, r.status
     _at_rest_and_holding(r.result, _safe_from(r.result))
 
 
 def test_short_dropout_is_tolerated_a_long_one_is_a_fault(rig, tmp_path):
-    r = _run(rig, tmp_path / "short", 2.0, at=100, dropout_ms=20)
+    # 25 ms: the next two or three reads (the loop never reads faster than the period)
+    r = _run(rig, tmp_path / "short", 1.5, at=100, dropout_ms=25)
     assert r.status == "ok" and r.events == []
     assert 1 <= np.sum(r.result["fresh"] == 0) <= 3  # counted, held over, not a fault
     r = _run(rig, tmp_path / "long", 3.0, at=100, dropout_ms=400)
-    assert "samples in a row missing" in r.status, r.status
-    k = _safe_from(r.result)
-    assert 1.0 < r.result.time[k] <= 1.06
+    assert "4 samples in a row missing" in r.status, r.status
+    res = r.result
+    k = _safe_from(res)
+    # the fourth missing sample in a row (max_stale = 3) is the fault, inside the dropout
+    assert np.all(res["fresh"][k - 3:k + 1] == 0) and res["fresh"][k - 4] == 1
+    assert 1.0 < res.time[k] < 1.4
 
 
 def test_stuck_encoder_is_detected(rig, tmp_path):
@@ -146,22 +178,23 @@ def test_saturation_held_for_seconds_is_an_overload(rig, tmp_path):
     assert re.search(r"F_x saturated at 40 N for 1\.5\d s \(overload\)", r.status), r.status
     res = r.result
     k = _safe_from(res)
-    assert np.all(res["sat_x"][k - 140:k] == 1)  # held, logged every sample, not hidden
+    held = (res.time > res.time[k] - 1.45) & (res.time < res.time[k])
+    assert np.all(res["sat_x"][held] == 1)  # held, logged every sample, not hidden
 
 
 def test_payload_mass_change_is_absorbed_without_a_fault(rig, tmp_path):
-    r = _run(rig, tmp_path, 3.0, at=100, mass=2.0)
+    r = _run(rig, tmp_path, 2.5, at=100, mass=2.0)
     res = r.result
     assert r.status == "ok" and r.events == []
     before = res.window(0.5, 1.0)["F_R"].mean()
-    after = res.window(2.5)["F_R"].mean()
+    after = res.window(2.0)["F_R"].mean()
     # the hoist now holds 2.0 kg instead of 1.3 kg (F_R is negative when holding)
     assert after < before - 0.6 * 0.7 * 9.81, (before, after)
     assert np.max(np.abs(res["R"] - res["R_ref"])) < 0.05
 
 
 def test_push_on_the_payload_swings_it_and_the_loop_rides_it_out(rig, tmp_path):
-    r = _run(rig, tmp_path, 2.5, at=100, push=[1.0, 0.0, 0.0])
+    r = _run(rig, tmp_path, 2.0, at=100, push=[1.0, 0.0, 0.0])
     res = r.result
     assert r.status == "ok", r.status
     swing_before = np.max(np.abs(res.window(0.5, 1.0)["alpha"]))
@@ -176,14 +209,17 @@ def _raw(port, payload: bytes, wait=0.3) -> bytes:
         s.settimeout(wait)
         try:
             return s.recv(512)
-        except socket.timeout:
+        except TimeoutError:
             return b"<no reply>"
 
 
 def test_malformed_oversized_frames_and_bad_writes_are_rejected_and_serving_goes_on(
         servers, rig, tmp_path):
-    proc, port = servers["faults"]
-    c = rig.client
+    port = servers["faults"][1]
+    from pymodbus.client import ModbusTcpClient
+
+    c = ModbusTcpClient("127.0.0.1", port=port, timeout=2.0, retries=0)
+    assert c.connect()
     # writes to unknown or read-only addresses, split values, bad values, bad functions
     assert c.write_registers(150, [1], device_id=1).exception_code == 2
     assert c.write_registers(0, [2], device_id=1).exception_code == 2
@@ -203,7 +239,15 @@ def test_malformed_oversized_frames_and_bad_writes_are_rejected_and_serving_goes
     assert _raw(port, long_frame) == b""
     assert _raw(port, b"garbage!garbage!garbage!") == b""
     assert _raw(port, b"\x00\x03\x00\x00\x00\x06\x01") == b"<no reply>"
-    # the rejected values changed nothing, and the rig keeps serving a real run
+    # the rejected writes changed nothing: pwm_x, pwm_y zero, run mode, home where it was
+    # (pwm_R is the watchdog's holding force once nobody has commanded for a second)
+    cmd = c.read_holding_registers(200, count=7, device_id=1).registers
+    assert cmd[0:4] == [0] * 4 and cmd[6] == 0, cmd
+    home = c.read_holding_registers(320, count=6, device_id=1).registers
+    np.testing.assert_allclose(regs_to_f32(home), [0.0, 0.5, 0.6], atol=1e-7)  # the CLI's
+    c.close()
+    assert servers["faults"][0].poll() is None  # the process is still up
+    # and the rig keeps serving a real run
     r = _run(rig, tmp_path, 1.0)
     assert r.status == "ok" and r.events == []
 
@@ -236,9 +280,8 @@ def test_server_binds_loopback_by_default(servers):
     socket.create_connection(("127.0.0.1", port), timeout=1).close()
 
 
-def test_rig_process_killed_mid_run(servers, tmp_path):
-    """Last in this file: it kills the shared server."""
-    proc, port = servers["faults"]
+def test_rig_process_killed_mid_run(own_server, tmp_path):
+    proc, port = own_server
     rig = ModbusRig("127.0.0.1", port, preset="chapter", ts=TS)
     rig.inject(reset=1)
 
@@ -252,5 +295,8 @@ def test_rig_process_killed_mid_run(servers, tmp_path):
     r = loop.run()
     assert r.status.startswith("fault: connection lost"), r.status
     _intact(tmp_path, r)
-    assert 1.0 <= r.result.time[-1] <= 1.1
+    res = r.result
+    j = int(np.flatnonzero(np.isclose(res.time, 1.0))[0])  # the cycle that killed it
+    assert len(res) - 1 - j <= 3  # detected within a few cycles (at most one timeout)
+    assert res["safe"][-1] == 1 and res["fresh"][-1] == 0
     rig.close()

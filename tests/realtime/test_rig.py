@@ -9,8 +9,20 @@ import pytest
 from cranectl.control import PID, AntiSwingPID, Composite
 from cranectl.plant import CraneModel, preset
 from cranectl.realtime import (
-    ForcePWM, HardwareRig, Measurement, Noise, Quantise, RateLimit, RigInfo, RigMismatch,
-    Saturate, SimCrane, SimRig, TransportDelay, measurement_to_q, q_to_rig,
+    ForcePWM,
+    HardwareRig,
+    Measurement,
+    Noise,
+    Quantise,
+    RateLimit,
+    RigInfo,
+    RigMismatch,
+    Saturate,
+    SimCrane,
+    SimRig,
+    TransportDelay,
+    measurement_to_q,
+    q_to_rig,
 )
 from cranectl.reference import Circle
 from cranectl.sim import hanging_state, simulate

@@ -7,8 +7,17 @@ they are imported only when used.
 
 from .loop import RealTimeLoop, RunResult, TimingStats, request_realtime
 from .rig import (
-    PROTOCOL_VERSION, HardwareRig, Measurement, Rig, RigError, RigInfo, RigMismatch, SimCrane,
-    SimRig, measurement_to_q, q_to_rig,
+    PROTOCOL_VERSION,
+    HardwareRig,
+    Measurement,
+    Rig,
+    RigError,
+    RigInfo,
+    RigMismatch,
+    SimCrane,
+    SimRig,
+    measurement_to_q,
+    q_to_rig,
 )
 from .state import load_controller_state, save_controller_state
 from .supervisor import Event, SafetyLimits, Supervisor

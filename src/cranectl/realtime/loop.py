@@ -17,9 +17,10 @@ Results are the simulator's :class:`~cranectl.sim.SimResult` channels (the state
 what the loop measured: coordinates from the rig, velocities estimated) plus
 ``t_meas`` (the rig's time stamp), ``lateness``, ``compute``, ``io``, ``miss``,
 ``safe`` (1 in the safe state) and ``fresh`` (0 for a stale or missing sample). With
-``out`` set, ``run.csv`` is appended during the run in the slack of each period
-(flushed every second, fsynced by a background thread), so a crash loses at most the
-last second; at the end ``run.npz``, ``run.csv``, ``run.json``, ``timing.json`` are
+``out`` set, ``run.csv`` is appended during the run in the slack of each period and
+handed to the OS twice a second of loop time (a crash of the process loses at most the
+last half second), fsynced by a background thread every second (a crash of the machine,
+at most the last 1.5 s); at the end ``run.npz``, ``run.csv``, ``run.json``, ``timing.json`` are
 written whole and ``faults.log`` holds every fault as it happened.
 
 Real-time scheduling (``fifo=True``: SCHED_FIFO) and CPU pinning (``cpu=N``) are
@@ -43,12 +44,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_write
 from .._layout import COORD_NAMES, INPUT_NAMES, IR, IX, IY, STATE_NAMES
 from ..control import VelocityEstimator
 from ..control._base import check_sample_time
-from .._io import atomic_write
 from ..sim.result import SimResult, default_units
-from .rig import Measurement, RigError, measurement_to_q
+from .rig import RigError, measurement_to_q
 from .supervisor import SafetyLimits, Supervisor
 from .wrappers import ForcePWM
 
@@ -65,7 +66,7 @@ class TimingStats:
     stats: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @classmethod
-    def from_records(cls, rec: dict[str, np.ndarray], misses: int, skipped: int) -> "TimingStats":
+    def from_records(cls, rec: dict[str, np.ndarray], misses: int, skipped: int) -> TimingStats:
         st = {}
         for n in TIMING:
             v = rec[n]
@@ -73,7 +74,7 @@ class TimingStats:
             st[n] = ({"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)),
                       "max": float(v.max())} if v.size else
                      {"p50": float("nan"), "p99": float("nan"), "max": float("nan")})
-        return cls(int(len(rec["lateness"])), int(misses), int(skipped), st)
+        return cls(len(rec["lateness"]), int(misses), int(skipped), st)
 
     def table(self) -> str:
         lines = [f"{'[us]':10s} {'p50':>9s} {'p99':>9s} {'max':>9s}"]
@@ -269,6 +270,7 @@ class RealTimeLoop:
         j = 0  # cycles run (record index)
         k = 0  # period index
         next_status = 0.5
+        next_flush = 0.5
         safe_since = float("nan")
         rest_since = float("nan")
         # warm up outside the timed loop: the first read (connection, compiled plant) and
@@ -387,7 +389,8 @@ class RealTimeLoop:
                                            [rec["time"]] + list(channels.values()))
                     if journal is not None:
                         journal.write_some(j, deadline + 0.6 * ts, clock)
-                        if journal.done and journal.done % max(1, int(round(1.0 / ts))) == 0:
+                        if t >= next_flush:  # twice a second of loop time, however many rows
+                            next_flush = t + 0.5
                             journal.flush()
                 if self.status is not None and t >= next_status:
                     next_status = t + 0.5
@@ -420,7 +423,7 @@ class RealTimeLoop:
             for sig, h in old_handlers.items():
                 signal.signal(sig, h)
             if self.status is not None:
-                print("", file=sys.stderr)
+                print(file=sys.stderr)
         n = j
         if status == "ok" and sup.faulted:
             status = f"fault: {sup.cause}"

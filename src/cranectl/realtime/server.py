@@ -37,7 +37,9 @@ address   count  name            access  meaning
 116       4      T_FAULT         r       rig time the first injected fault was served [s]
 120       4      T_SAFE          r       rig time safe mode was first commanded after it
 200       6      PWM             rw      pwm_x, pwm_y, pwm_R in [-1, 1], 3 x f32
-                                         (pwm_R positive winds the line up)
+                                         (pwm_R positive winds the line up); reads
+                                         back what the drives apply (after a
+                                         watchdog trip: 0, 0, the holding PWM)
 206       1      MODE            rw      0 run, 1 safe state (the supervisor holds)
 ========  =====  ==============  ======  =============================================
 
@@ -55,7 +57,7 @@ Fault injection (only with ``--faults``; otherwise these addresses do not exist)
 310       6      PUSH            impulse on the payload now, world X, Y, Z [N s], 3 x f32
 316       3      DRIVE           drive gain per axis x, y, R [%] (100 healthy, 0 dead)
 319       1      RESET           1: clear every injection, crane at rest at HOME
-320       6      HOME            x_w, y_w, R of the reset position [m], 3 x f32
+320       6      HOME            x_w, y_w, R of the reset position [m], 3 x f32 (reads back)
 ========  =====  ==============  =============================================
 
 Validation: a request for an address not in the map, or one that splits a multi-register
@@ -294,6 +296,7 @@ class RigState:
                 self.crane.reset(self._rest(self.home))
                 self.crane.t = t
                 self._clear()
+                self.t_write = t  # the watchdog counts from the reset
         elif field == HOME:
             if not self.home_ok(value):
                 raise ValueError("home outside the travel")
@@ -368,18 +371,28 @@ class RigServer:
         return out
 
     def _fill(self, registers, start):
-        """Write the current configuration and measurement into the register image."""
+        """Write the rig's current state into the register image of the block that
+        begins at ``start`` (measurement, or command: the command registers read back
+        what the rig applies, so a rejected write or a reset shows)."""
         st = self.state
+        end = start + len(registers)
 
         def put(addr, vals):
-            registers[addr - start: addr - start + len(vals)] = vals
+            if start <= addr and addr + len(vals) <= end:
+                registers[addr - start: addr - start + len(vals)] = vals
 
-        put(T, f64_to_regs([st.t_meas]))
-        put(Q, f32_to_regs(st.q_meas))
-        put(STATUS, [st.status()])
-        put(SEQ, [st.seq])
-        put(T_FAULT, f64_to_regs([st.t_fault]))
-        put(T_SAFE, f64_to_regs([st.t_safe]))
+        if start <= T < end:
+            put(T, f64_to_regs([st.t_meas]))
+            put(Q, f32_to_regs(st.q_meas))
+            put(STATUS, [st.status()])
+            put(SEQ, [st.seq])
+            put(T_FAULT, f64_to_regs([st.t_fault]))
+            put(T_SAFE, f64_to_regs([st.t_safe]))
+        if start <= PWM < end:
+            put(PWM, f32_to_regs(st.crane.pwm))
+            put(MODE, [st.mode])
+        if start <= HOME < end:
+            put(HOME, f32_to_regs(st.home))
 
     async def action(self, func_code, start_address, address, count, registers, set_values):
         from pymodbus.constants import ExcCodes
@@ -393,6 +406,9 @@ class RigServer:
         if set_values is None:  # a read
             if any(T <= a < MEAS_END for a, _, _ in spans):
                 st.measure()
+                self._fill(registers, start_address)
+            elif any(PWM <= a < CMD_END or a == HOME for a, _, _ in spans):
+                st.advance()
                 self._fill(registers, start_address)
             return None
         # a write: every field writable and every value valid, or nothing happens

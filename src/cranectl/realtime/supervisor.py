@@ -93,7 +93,7 @@ class SafetyLimits:
             raise ValueError(f"SafetyLimits.max_stale must be an integer >= 0, got {self.max_stale!r}")
 
     @classmethod
-    def for_params(cls, params, **changes) -> "SafetyLimits":
+    def for_params(cls, params, **changes) -> SafetyLimits:
         """Limits from a crane's parameters: its force limits, travel and line range."""
         lim = params.limits
         base = dict(force_max=tuple(lim.u_max), travel_x=tuple(lim.x), travel_y=tuple(lim.y),
