@@ -15,9 +15,9 @@ import math
 
 import numpy as np
 
-from .._layout import IA, IB, IR, IX, IY
-from ._base import (check_gains, check_positive, check_state_dict, prefixed,
-                    unprefixed)
+from .._layout import IR
+from . import _kernels as K
+from ._base import check_gains, check_positive, check_state_dict, prefixed, unprefixed
 
 #: The chapter's anti-swing gains (section 4.6), on (alpha, beta): N/rad, N s/rad, N/(rad s).
 CHAPTER_ANTISWING = dict(kp=(2.5, 15.0), kd=(18.0, 10.0), ki=(0.01, 0.6))
@@ -38,6 +38,8 @@ class AntiSwingPID:
         self.ki = np.broadcast_to(g["ki"], 2) * s
         self.ts = check_positive("AntiSwingPID", "ts", ts)
         self.learning = False
+        #: the law's parameters as its kernel takes them (:func:`_kernels.antiswing_law`)
+        self.kernel_params = np.concatenate([self.kp, self.kd, self.ki, [self.ts]])
         self.reset()
 
     def reset(self) -> None:
@@ -51,13 +53,15 @@ class AntiSwingPID:
         check_state_dict("AntiSwingPID", self.state_dict(), d)
         self.integral = np.array(d["integral"], dtype=float)
 
+    LOG = ("A2", "B2")
+
     def __call__(self, t, x, ref):
-        ang = x[[IA, IB]]
-        rate = x[[5 + IA, 5 + IB]]
-        f = self.kp * ang + self.kd * rate + self.ki * self.integral
-        self.integral = self.integral + ang * self.ts
-        self.log = {"A2": f[0], "B2": f[1]}
-        return np.array([f[0], f[1], 0.0])
+        f, lg = np.empty(3), np.empty(2)
+        integral = self.integral.copy()
+        K.antiswing_law(self.kernel_params, integral, np.asarray(x, dtype=float), f, lg)
+        self.integral = integral
+        self.log = {"A2": float(lg[0]), "B2": float(lg[1])}
+        return f
 
 
 class Composite:
@@ -140,8 +144,10 @@ def damper_rate_gain(zeta: np.ndarray, R: float, R_dot: float, r_min: float = 0.
     """Gain ``c`` [m/s per rad] of the reference shift ``delta_dot = c theta`` that gives the
     linearised swing the damping ratio ``zeta`` at line length ``R`` (see
     :class:`SwingDamper`): ``c = 2 zeta sqrt(g R) - 2 R_dot``, floored at zero."""
-    R = max(float(R), r_min)
-    return np.maximum(2.0 * zeta * np.sqrt(G0 * R) - 2.0 * float(R_dot), 0.0)
+    c = np.empty(2)
+    K.damper_gain(np.broadcast_to(np.asarray(zeta, dtype=float), 2).copy(), float(R),
+                  float(R_dot), float(r_min), c)
+    return c
 
 
 class SwingDamper:
@@ -249,6 +255,12 @@ class SwingDamper:
             self.fixed = (pg, dg)
         self.ts = float(ts)
         self.learning = False  # nothing adapts
+        pg, dg = self.fixed if self.fixed is not None else (np.zeros(2), np.zeros(2))
+        #: the law's parameters as its kernels take them (:func:`_kernels.damper_shift_law`)
+        self.kernel_params = np.concatenate([
+            self.zeta, self.kp, self.kd,
+            [float(self.lean), self.t_return, self.max_shift, self.ts,
+             float(self.fixed is not None)], pg, dg])
         self.reset()
 
     def reset(self) -> None:
@@ -266,45 +278,35 @@ class SwingDamper:
 
     def swing(self, x, ref) -> tuple[np.ndarray, np.ndarray]:
         """``theta`` (angle less the lean the reference acceleration explains) and its rate."""
-        ang = np.array([x[IA], x[IB]])
-        if self.lean:
-            ang = ang + np.array([ref.qdd[IX], ref.qdd[IY]]) / G0
-        return ang, np.array([x[5 + IA], x[5 + IB]])
+        th, thd = np.empty(2), np.empty(2)
+        K.damper_swing(self.kernel_params, np.asarray(x, dtype=float), ref.qdd, th, thd)
+        return th, thd
 
     def rate_gain(self, x) -> np.ndarray:
         return damper_rate_gain(self.zeta, x[IR], x[5 + IR])
 
+    FORCE_LOG = ("A2", "B2", "theta_a", "theta_b")
+    SHIFT_LOG = ("shift_x", "shift_y", "theta_a", "theta_b", "c_a", "c_b")
+
     def __call__(self, t, x, ref):
-        """Force mode: ``[A_2, B_2, 0]``. Reference mode: zero force (use
-        :meth:`shift_reference` through :class:`DampedComposite`)."""
-        th, thd = self.swing(x, ref)
+        """Force mode: ``[A_2, B_2, 0]`` (:func:`_kernels.damper_force_law`). Reference
+        mode: zero force (use :meth:`shift_reference` through :class:`DampedComposite`)."""
         if self.composition == "force":
-            if self.fixed is not None:
-                P, D = self.fixed
-            else:
-                c = self.rate_gain(x)
-                w2 = G0 / max(float(x[IR]), 0.05)
-                P, D = self.kd * c, -self.kp * c / w2
-            f = P * th + D * thd
-            self.log = {"A2": f[0], "B2": f[1], "theta_a": th[0], "theta_b": th[1]}
-            return np.array([f[0], f[1], 0.0])
+            f, lg = np.empty(3), np.empty(4)
+            K.damper_force_law(self.kernel_params, np.asarray(x, dtype=float), ref.qdd, f, lg)
+            self.log = dict(zip(self.FORCE_LOG, lg.tolist()))
+            return f
         return np.zeros(3)
 
     def shift_reference(self, x, ref):
-        """The shifted reference sample (reference mode) and advance ``delta`` by one sample."""
-        th, thd = self.swing(x, ref)
-        c = self.rate_gain(x)
-        rate = c * th - self.shift / self.t_return
-        q, qd, qdd = ref.q.copy(), ref.qd.copy(), ref.qdd.copy()
-        q[IX] += self.shift[0]
-        q[IY] += self.shift[1]
-        qd[IX] += rate[0]
-        qd[IY] += rate[1]
-        qdd[IX] += c[0] * thd[0]
-        qdd[IY] += c[1] * thd[1]
-        self.log = {"shift_x": self.shift[0], "shift_y": self.shift[1],
-                    "theta_a": th[0], "theta_b": th[1], "c_a": c[0], "c_b": c[1]}
-        self.shift = np.clip(self.shift + rate * self.ts, -self.max_shift, self.max_shift)
+        """The shifted reference sample (reference mode) and advance ``delta`` by one sample
+        (:func:`_kernels.damper_shift_law`)."""
+        q, qd, qdd, lg = np.empty(5), np.empty(5), np.empty(5), np.empty(6)
+        shift = self.shift.copy()
+        K.damper_shift_law(self.kernel_params, shift, np.asarray(x, dtype=float), ref.q, ref.qd,
+                           ref.qdd, q, qd, qdd, lg)
+        self.shift = shift
+        self.log = dict(zip(self.SHIFT_LOG, lg.tolist()))
         return type(ref)(q, qd, qdd)
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._layout import ACTUATED, NX
+from . import _kernels as K
 from ._base import check_positive, check_state_dict
 
 
@@ -72,6 +73,10 @@ class LQI:
         self.ts = check_positive("LQI", "ts", ts)
         self.u_max = None if u_max is None else np.broadcast_to(np.asarray(u_max, float), 3)
         self.learning = False  # a fixed design; the integral integrates regardless
+        umax = np.full(3, np.inf) if self.u_max is None else np.asarray(self.u_max, float)
+        #: the law's parameters as its kernel takes them (:func:`_kernels.lqi_law`)
+        self.kernel_params = np.concatenate([self.Kx.ravel(), self.Ki.ravel(), self.u0, umax,
+                                             [self.ts]])
         self.reset()
 
     def reset(self) -> None:
@@ -85,15 +90,13 @@ class LQI:
         check_state_dict("LQI", self.state_dict(), d)
         self.integral = np.array(d["integral"], dtype=float)
 
+    LOG = ("int_x", "int_y", "int_R")
+
     def __call__(self, t, x, ref):
-        xd = np.concatenate([ref.q, ref.qd])
-        e = x - xd
-        u = self.u0 - self.Kx @ e - self.Ki @ self.integral
-        ea = e[list(ACTUATED)]
-        grow = np.ones(3, dtype=bool)
-        if self.u_max is not None:  # clamping anti-windup, as in PID
-            beyond = np.abs(u) > self.u_max
-            grow = ~(beyond & (np.sign(-self.Ki @ ea) == np.sign(u)))
-        self.integral = self.integral + np.where(grow, ea * self.ts, 0.0)
-        self.log = {"int_x": self.integral[0], "int_y": self.integral[1], "int_R": self.integral[2]}
+        # clamping anti-windup, as in PID (:func:`_kernels.lqi_law`)
+        u, lg = np.empty(3), np.empty(3)
+        integral = self.integral.copy()
+        K.lqi_law(self.kernel_params, integral, np.asarray(x, dtype=float), ref.q, ref.qd, u, lg)
+        self.integral = integral
+        self.log = dict(zip(self.LOG, lg.tolist()))
         return u

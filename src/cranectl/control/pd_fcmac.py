@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._layout import IA, IB, IR, IX, IY
+from ..fcmac._kernels import ROBUST_CODES as K_ROBUST
+from . import _kernels as K
 from ._base import check_gains, check_positive, check_state_dict, tracking_errors
 from .pid import CHAPTER_KD, CHAPTER_KP
 
@@ -89,6 +91,7 @@ def make_networks(kind: str = "fcmac", law: str = "full", n_rules: int = 20, k_w
 AXES = ("x", "y", "R")
 
 
+
 class PDFCMAC:
     """PD with FCMAC compensation (4.14). ``networks`` are three objects with
     ``__call__(x) -> y (1,)``, ``learn(x, r, dt)``, ``reset()`` and ``norms()``."""
@@ -111,6 +114,81 @@ class PDFCMAC:
         self.record = record
         self.name = name
         self.log: dict[str, float] = {}
+        self._fused = self._fused_plan()
+
+    def _fused_plan(self):
+        """``(L, p)`` of :func:`_kernels.pdfcmac_law` when the three networks are fuzzy
+        CMACs (one output; 5, 5 and 3 inputs), else None (the generic path)."""
+        from ..fcmac import FCMAC
+
+        if not all(type(n) is FCMAC for n in self.nets):
+            return None
+        cfgs = [n.config for n in self.nets]
+        if [c.n_inputs for c in cfgs] != list(K.FCMAC_INPUTS) or any(c.n_outputs != 1 for c in cfgs):
+            return None
+        L = np.array([c.n_rules for c in cfgs], dtype=np.int64)
+        p = [self.K, self.Lam, [self.ts]]
+        for c in cfgs:
+            p.append([c.k_w, c.k_c, c.k_b, c.sigma_min, float(c.law == "full"),
+                      float(K_ROBUST[c.robust]), c.sigma_mod, c.deadzone, c.w_max])
+            p += [c._lo, c._inv_range]
+        return L, np.concatenate([np.asarray(a, dtype=float) for a in p])
+
+    @property
+    def fused(self) -> bool:
+        """True when the law runs as one compiled kernel (three fuzzy CMACs)."""
+        return self._fused is not None
+
+    def log_names(self) -> tuple[str, ...]:
+        """The logged channels of the fused law, in order."""
+        names = ["f_hat_x", "f_hat_y", "f_hat_R", "r_x", "r_y", "r_R"]
+        names += [f"norm_{k}_{a}" for a in AXES for k in ("W", "c", "sigma")]
+        if self.record:
+            L = self._fused[0]
+            for a, nl in zip(AXES, L):
+                for i in range(int(nl)):
+                    names += [f"W_{a}_{i}", f"phi_{a}_{i}"]
+        return tuple(names)
+
+    def kernel_state(self) -> np.ndarray:
+        """The three fuzzy CMACs' parameters as one flat array: per subsystem W, c, sigma."""
+        return np.concatenate([a.ravel() for n in self.nets
+                               for a in (n.params.W, n.params.c, n.params.sigma)])
+
+    def set_kernel_state(self, s: np.ndarray, phis: np.ndarray | None = None) -> None:
+        """Give the networks the parameters in ``s`` (the layout of :meth:`kernel_state`;
+        ``s`` must not be written afterwards: the networks' parameters are snapshots)."""
+        from ..fcmac import FCMACParams
+
+        o = q = 0
+        for net in self.nets:
+            L, n = net.config.n_rules, net.config.n_inputs
+            W = s[o:o + L].reshape(1, L)
+            c = s[o + L:o + L + L * n].reshape(L, n)
+            sg = s[o + L + L * n:o + L + 2 * L * n].reshape(L, n)
+            net._params = FCMACParams(W, c, sg)
+            net._cache = None
+            if phis is not None:
+                phi = phis[q:q + L]
+                phi.flags.writeable = False
+                net._last_phi = phi
+            o += L + 2 * L * n
+            q += L
+
+    def _call_fused(self, x, ref):
+        L, p = self._fused
+        s = self.kernel_state()
+        s_new = np.empty_like(s)
+        phis = np.empty(int(L.sum()))
+        names = self.log_names()
+        u, lg = np.empty(3), np.empty(len(names))
+        x = np.asarray(x, dtype=float)
+        if K.pdfcmac_law(L, p, s, s_new, x, ref.q, ref.qd, bool(self.learning),
+                         bool(self.record), u, lg, phis):
+            raise ValueError(f"PDFCMAC {self.name}: the compensator needs a finite state, got {x!r}")
+        self.set_kernel_state(s_new, phis)
+        self.log = dict(zip(names, lg.tolist()))
+        return u
 
     def reset(self) -> None:
         for n in self.nets:
@@ -152,6 +230,8 @@ class PDFCMAC:
         return ed + self.Lam * e, e
 
     def __call__(self, t, x, ref):
+        if self._fused is not None:  # three fuzzy CMACs: the compiled law
+            return self._call_fused(x, ref)
         r, e = self.filtered_error(x, ref)
         ins = subsystem_inputs(x, e)
         f_hat = np.array([float(net(s)[0]) for net, s in zip(self.nets, ins)])

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._base import check_gains, check_positive, check_state_dict, tracking_errors
+from . import _kernels as K
+from ._base import check_gains, check_positive, check_state_dict
 
 #: The chapter's gains (section 4.6) on (x_w, y_w, R), read as newtons.
 CHAPTER_KP = (5.0, 5.0, 1.0)  # N/m
@@ -55,6 +56,8 @@ class PD:
         self.ts = check_positive("PD", "ts", ts)
         self.learning = False  # nothing to learn; the switch is part of the contract
         self.log: dict[str, float] = {}
+        #: the law's parameters as its kernel takes them (:func:`_kernels.pd_law`)
+        self.kernel_params = np.concatenate([self.kp, self.kd])
 
     def reset(self) -> None:
         self.log = {}
@@ -66,8 +69,9 @@ class PD:
         check_state_dict("PD", {}, d)
 
     def __call__(self, t, x, ref):
-        e, ed = tracking_errors(x, ref)
-        return -self.kp * e - self.kd * ed
+        u = np.empty(3)
+        K.pd_law(self.kernel_params, np.asarray(x, dtype=float), ref.q, ref.qd, u)
+        return u
 
 
 class PID:
@@ -91,6 +95,9 @@ class PID:
         self.ts = check_positive("PID", "ts", ts)
         self.u_max = None if u_max is None else np.broadcast_to(np.asarray(u_max, float), 3).copy()
         self.learning = False  # the integral is not learning: it integrates regardless
+        umax = np.full(3, np.inf) if self.u_max is None else self.u_max
+        #: the law's parameters as its kernel takes them (:func:`_kernels.pid_law`)
+        self.kernel_params = np.concatenate([self.kp, self.kd, self.ki, umax, [self.ts]])
         self.reset()
 
     def reset(self) -> None:
@@ -104,15 +111,14 @@ class PID:
         check_state_dict("PID", self.state_dict(), d)
         self.integral = np.array(d["integral"], dtype=float)
 
+    LOG = ("int_x", "int_y", "int_R")
+
     def __call__(self, t, x, ref):
-        e, ed = tracking_errors(x, ref)
-        u = -self.kp * e - self.kd * ed - self.ki * self.integral
-        grow = np.ones(3, dtype=bool)
-        if self.u_max is not None:
-            # integrating e moves u by -ki*e: block it where u is beyond the limit and
-            # the step would push it further out
-            beyond = np.abs(u) > self.u_max
-            grow = ~(beyond & (np.sign(-self.ki * e) == np.sign(u)))
-        self.integral = self.integral + np.where(grow, e * self.ts, 0.0)
-        self.log = {"int_x": self.integral[0], "int_y": self.integral[1], "int_R": self.integral[2]}
+        # integrating e moves u by -ki*e: the kernel blocks it where u is beyond the limit
+        # and the step would push it further out
+        u, lg = np.empty(3), np.empty(3)
+        integral = self.integral.copy()
+        K.pid_law(self.kernel_params, integral, np.asarray(x, dtype=float), ref.q, ref.qd, u, lg)
+        self.integral = integral
+        self.log = dict(zip(self.LOG, lg.tolist()))
         return u

@@ -90,7 +90,11 @@ def _update(W, c, sigma, s, r, dt, y, phi, k_w, k_c, k_b, sigma_min, full, robus
 
 
 _jit = njit(cache=True)
+#: The forward pass and the learning step as the compiled controller kernels call them
+#: (compiled, or the plain-Python functions without Numba).
+forward_kernel = _jit(_forward) if _jit is not None else _forward
+update_kernel = _jit(_update) if _jit is not None else _update
 #: (forward, update) compiled, or None.
-KERNELS = (_jit(_forward), _jit(_update)) if _jit is not None else None
+KERNELS = (forward_kernel, update_kernel) if _jit is not None else None
 
-__all__ = ["KERNELS", "ROBUST_CODES"]
+__all__ = ["KERNELS", "ROBUST_CODES", "forward_kernel", "update_kernel"]

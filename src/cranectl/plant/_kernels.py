@@ -70,8 +70,13 @@ def friction_into(qd, fr, out):
 @kernel
 def solve_spd_into(A, b, out):
     """Solve A x = b for a symmetric positive definite 5x5 A by Cholesky."""
+    return solve_spd_ws(A, b, out, np.zeros((5, 5)))
+
+
+@kernel
+def solve_spd_ws(A, b, out, L):
+    """:func:`solve_spd_into` with the Cholesky factor's storage ``L`` (5 x 5) given."""
     n = 5
-    L = np.zeros((n, n))
     for j in range(n):
         s = A[j, j]
         for k in range(j):
@@ -98,7 +103,12 @@ def solve_spd_into(A, b, out):
 @kernel
 def payload_force_into(q, fp, out):
     """Generalised force J(q)^T fp (5) of a world force fp (3) [N] on the payload."""
-    J = np.empty((3, 5))
+    return payload_force_ws(q, fp, out, np.empty((3, 5)))
+
+
+@kernel
+def payload_force_ws(q, fp, out, J):
+    """:func:`payload_force_into` with the Jacobian's storage ``J`` (3 x 5) given."""
     payload_jacobian_into(q, J)
     for j in range(5):
         out[j] = J[0, j] * fp[0] + J[1, j] * fp[1] + J[2, j] * fp[2]
@@ -109,28 +119,35 @@ def payload_force_into(q, fp, out):
 def deriv_ext_into(x, u, fp, p, fr, out):
     """x_dot for state x (10), actuator forces u = [F_x, F_y, F_R] (3) and a world force
     fp (3) on the payload (skipped when zero)."""
+    return deriv_ws(x, u, fp, p, fr, out, np.empty((5, 5)), np.zeros((5, 5)), np.empty((4, 5)),
+                    np.empty((3, 5)))
+
+
+@kernel
+def deriv_ws(x, u, fp, p, fr, out, M, L, v, J):
+    """:func:`deriv_ext_into` with its storage given (no allocation): M, L (5 x 5),
+    v (4 x 5), J (3 x 5)."""
     q = x[:5]
     qd = x[5:]
-    M = np.empty((5, 5))
     mass_matrix_into(q, p, M)
-    h = np.empty(5)
+    h = v[0]
     bias_into(q, qd, p, h)
-    F = np.empty(5)
+    F = v[1]
     friction_into(qd, fr, F)
-    rhs = np.empty(5)
+    rhs = v[2]
     rhs[0] = u[0] - h[0] - F[0]
     rhs[1] = u[1] - h[1] - F[1]
     rhs[2] = -h[2]
     rhs[3] = -h[3]
     rhs[4] = u[2] - h[4] - F[4]
     if fp[0] != 0.0 or fp[1] != 0.0 or fp[2] != 0.0:
-        Q = np.empty(5)
-        payload_force_into(q, fp, Q)
+        Q = v[3]
+        payload_force_ws(q, fp, Q, J)
         for i in range(5):
             rhs[i] += Q[i]
     for i in range(5):
         out[i] = qd[i]
-    solve_spd_into(M, rhs, out[5:])
+    solve_spd_ws(M, rhs, out[5:], L)
     return out
 
 
@@ -151,17 +168,21 @@ def rk4_ext_into(x, u, fp, p, fr, h, n, y):
     k3 = np.empty(10)
     k4 = np.empty(10)
     tmp = np.empty(10)
+    M = np.empty((5, 5))
+    L = np.zeros((5, 5))
+    v = np.empty((4, 5))
+    J = np.empty((3, 5))
     for _ in range(n):
-        deriv_ext_into(y, u, fp, p, fr, k1)
+        deriv_ws(y, u, fp, p, fr, k1, M, L, v, J)
         for i in range(10):
             tmp[i] = y[i] + 0.5 * h * k1[i]
-        deriv_ext_into(tmp, u, fp, p, fr, k2)
+        deriv_ws(tmp, u, fp, p, fr, k2, M, L, v, J)
         for i in range(10):
             tmp[i] = y[i] + 0.5 * h * k2[i]
-        deriv_ext_into(tmp, u, fp, p, fr, k3)
+        deriv_ws(tmp, u, fp, p, fr, k3, M, L, v, J)
         for i in range(10):
             tmp[i] = y[i] + h * k3[i]
-        deriv_ext_into(tmp, u, fp, p, fr, k4)
+        deriv_ws(tmp, u, fp, p, fr, k4, M, L, v, J)
         for i in range(10):
             y[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return y
@@ -176,7 +197,8 @@ def rk4_hold(x, u, p, fr, h, n):
 
 _NAMES = ("mass_matrix_into", "bias_into", "coriolis_matrix_into", "gravity_into",
           "energy_into", "payload_into", "payload_jacobian_into", "friction_into",
-          "solve_spd_into", "payload_force_into", "deriv_ext_into", "deriv_into",
+          "solve_spd_into", "solve_spd_ws", "payload_force_into", "payload_force_ws",
+          "deriv_ext_into", "deriv_ws", "deriv_into",
           "rk4_ext_into", "rk4_hold")
 
 _PY_GLOBALS.update({k: v for k, v in globals().items() if not k.startswith("__")})

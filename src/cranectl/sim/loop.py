@@ -18,6 +18,7 @@ from .._layout import COORD_NAMES, INPUT_NAMES, NX, STATE_NAMES
 from ..control._base import check_sample_time
 from ..plant import CraneModel
 from ..reference import Reference
+from . import _fast
 from .checks import check_reference_sample, check_x0, classify_stop, out_of_range, plan_run
 from .result import SimResult, controller_units, default_units
 
@@ -44,7 +45,27 @@ def hanging_state(q0=(0.0, 0.0, 0.0, 0.0, 0.8)) -> np.ndarray:
     return x
 
 
-ENGINES = ("auto", "python")
+ENGINES = ("auto", "python", "compiled")
+
+
+def _bounds(lim) -> np.ndarray:
+    """The ranges of :func:`cranectl.sim.checks.out_of_range` (travel, line, angles) as a
+    (5, 2) array in the order of ``_fast.CHECKED``, for the compiled loop."""
+    m = lim.margin
+    return np.array([[lim.x[0] - m, lim.x[1] + m], [lim.y[0] - m, lim.y[1] + m],
+                     [max(lim.R[0] - m, 1e-3), lim.R[1] + m],
+                     [-lim.angle_max, lim.angle_max], [-lim.angle_max, lim.angle_max]])
+
+
+def compiled_engine_for(model: CraneModel, controller, sensor=None):
+    """The compiled loop's plan for this run (:mod:`cranectl.sim._fast`), or None when
+    the run needs the per-sample loop: a controller the compiled loop does not know, a
+    sensor, a plant with its own kernels, or Numba off."""
+    from ..plant._kernels import COMPILED, KERNELS
+
+    if not COMPILED or sensor is not None or model._k is not KERNELS:
+        return None
+    return _fast.plan(controller)
 
 
 def payload_forces(payload_force, N: int, ts: float) -> np.ndarray | None:
@@ -86,7 +107,11 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     ``t -> (3,)`` or an ``(N_samples, 3)`` array, held over each control sample (ZOH) and
     acting as the generalised force J(q)^T F (logged as ``Fp_X``, ``Fp_Y``, ``Fp_Z``).
     The controller's declared sample time must be ``ts`` (:func:`check_sample_time`).
-    ``engine="python"`` runs the per-sample loop below (``"auto"``, the default, too).
+    ``engine="python"`` runs the per-sample loop below, calling the controller object
+    every sample; ``"compiled"`` runs the whole loop in compiled code
+    (:mod:`cranectl.sim._fast`: the same law kernels, the same arithmetic, no return
+    to the interpreter between samples) and refuses a run it cannot take; ``"auto"``
+    (the default) takes the compiled loop when it can (:func:`compiled_engine_for`).
 
     The run is checked before anything is allocated (:func:`cranectl.sim.checks.plan_run`:
     at least one sample, at most ``max_steps`` RK4 steps, enough memory). A reference
@@ -111,6 +136,14 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     else:
         x = check_x0(x0)
     controller.reset()
+    fast = None if engine == "python" else compiled_engine_for(model, controller, sensor)
+    if engine == "compiled" and fast is None:
+        raise ValueError(f"engine='compiled' cannot run controller "
+                         f"{getattr(controller, 'name', type(controller).__name__)!r}"
+                         f"{' with a sensor' if sensor is not None else ''}; use engine='auto'")
+    if fast is not None:
+        return _simulate_compiled(fast, model, controller, reference, duration, ts, h, n_sub, N,
+                                  x, FP, saturate, progress, meta, on_error)
 
     T = np.empty(N + 1)
     X = np.empty((N + 1, NX))
@@ -167,10 +200,83 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         if progress is not None and k % 200 == 0:
             progress(k / N)
     n = k + 1
-    if n >= 2 and status == "ok":  # the last sample holds the force it was reached with
-        U[n - 1], UC[n - 1] = U[n - 2], UC[n - 2]
     if progress is not None:
         progress(1.0)
+    names: dict[str, None] = {}
+    for row in rows:  # union of the names, in first-seen order
+        for name in row:
+            names.setdefault(name)
+    nan = float("nan")
+    LOG = np.array([[row.get(name, nan) for name in names] for row in rows[:n]],
+                   dtype=float).reshape(len(rows[:n]), len(names))
+    return _assemble(model, controller, T, X, REF, U, UC, n, status, tuple(names), LOG,
+                     len(rows), FP, saturate, u_max, duration, ts, h, meta, wall0, "python")
+
+
+def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub, N, x, FP,
+                       saturate, progress, meta, on_error):
+    """:func:`simulate` on the compiled loop: the same stops, statuses and channels."""
+    wall0 = _time.perf_counter()
+    lim = model.params.limits
+    u_max = np.asarray(lim.u_max, dtype=float)
+    RQ, RQD, RQDD, n_ref, bad_ref = _fast.reference_table(reference, N, ts,
+                                                          check_reference_sample)
+    # a reference sample that is not finite stops the run at that sample
+    N_run = N if bad_ref is None else n_ref
+    X, U, UC, LOG, k, code, phis = _fast.run(pl, model, RQ, RQD, RQDD, x, N_run, n_sub, h, FP,
+                                             saturate, _bounds(lim), progress)
+    T = np.arange(N + 1) * ts
+    REF = np.concatenate([RQ, RQD], axis=1)
+    status = "ok"
+    if code == _fast.OK:
+        n, n_rows = N_run + 1, N_run
+        if bad_ref is not None:
+            status = bad_ref
+            REF[N_run] = np.nan
+    elif code < 0 or code == _fast.CTRL_FAILED:
+        n, n_rows = k + 1, k
+        if code < 0:
+            msg = (f"controller {controller.name!r}: the law's kernel refused its input "
+                   f"(error code {-code})")
+            if on_error == "raise":
+                raise ValueError(msg)
+            status = f"controller raised ValueError: {msg} at t={k * ts:.3f} s"
+        else:
+            status = (f"controller returned non-finite or ill-shaped forces {UC[k].copy()!r} "
+                      f"at t={k * ts:.3f} s")
+        UC[k] = U[k] = 0.0
+    else:
+        n, n_rows = k + 2, k + 1
+        t = k * ts
+        if code == _fast.NONFINITE:
+            status = f"diverged: non-finite state at t={t + ts:.3f} s"
+        else:
+            j = code - 3
+            name = _fast.CHECKED[j][1]
+            v, (lo, hi) = X[k + 1, _fast.CHECKED[j][0]], _bounds(lim)[j]
+            status = f"diverged: {name}={v:.4g} outside [{lo:.4g}, {hi:.4g}] at t={t + ts:.3f} s"
+        T[k + 1] = t + ts
+        status = classify_stop(model, X, U, k + 1, ts, n_sub, status, FP)
+        ref = reference(t + ts)
+        if check_reference_sample(ref, t + ts) is None:
+            REF[k + 1, :5], REF[k + 1, 5:] = ref.q, ref.qd
+        else:
+            REF[k + 1] = np.nan
+    pl.write_back(pl.ps, pl.os, phis, LOG[n_rows - 1] if n_rows >= 1 else None)
+    if progress is not None:
+        progress(1.0)
+    names = pl.names if n_rows else ()  # channels exist once the controller has run
+    return _assemble(model, controller, T, X, REF, U, UC, n, status, names, LOG[:n_rows],
+                     n_rows, FP, saturate, u_max, duration, ts, h, meta, wall0, "compiled")
+
+
+def _assemble(model, controller, T, X, REF, U, UC, n, status, names, LOG, n_rows, FP, saturate,
+              u_max, duration, ts, h, meta, wall0, engine):
+    """The result of a run from its arrays: ``n`` samples, the controller's channels
+    ``names`` logged in the first ``n_rows`` rows of ``LOG`` (one row per sample the
+    controller ran)."""
+    if n >= 2 and status == "ok":  # the last sample holds the force it was reached with
+        U[n - 1], UC[n - 1] = U[n - 2], UC[n - 2]
     ch = {name: X[:n, i] for i, name in enumerate(STATE_NAMES)}
     for i, name in enumerate(COORD_NAMES):
         ch[name + "_ref"] = REF[:n, i]
@@ -181,29 +287,24 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         ch["sat_" + name[2:]] = (np.abs(UC[:n, i]) > u_max[i]).astype(float) if saturate \
             else np.zeros(n)
     if FP is not None:
-        m = min(n - 1, N)  # samples whose force was applied; the last one holds it
+        m = min(n - 1, len(FP))  # samples whose force was applied; the last one holds it
         for i, axis in enumerate("XYZ"):
             arr = np.zeros(n)
             arr[:m] = FP[:m, i]
             if m >= 1:
                 arr[m:] = FP[m - 1, i]
             ch["Fp_" + axis] = arr
-    names: dict[str, None] = {}
-    for row in rows:  # union of the names, in first-seen order
-        for name in row:
-            names.setdefault(name)
-    nan = float("nan")
-    for name in names:  # a channel missing at a sample is NaN there
+    m = min(n_rows, n)
+    for j, name in enumerate(names):  # a channel missing at a sample is NaN there
         arr = np.full(n, np.nan)
-        m = min(len(rows), n)
-        arr[:m] = [row.get(name, nan) for row in rows[:m]]
+        arr[:m] = LOG[:m, j]
         if m == n - 1 and m >= 1:  # the last sample holds the last computed value
             arr[m] = arr[m - 1]
         ch["ctrl." + name] = arr
     info = dict(meta or {})
     info.update(preset=model.params.name, params=model.params.as_dict(), ts=ts, h=h,
                 controller=getattr(controller, "name", type(controller).__name__),
-                duration=duration, wall_time_s=_time.perf_counter() - wall0)
+                duration=duration, wall_time_s=_time.perf_counter() - wall0, engine=engine)
     units = default_units()
     if FP is not None:
         units.update({"Fp_X": "N", "Fp_Y": "N", "Fp_Z": "N"})

@@ -1,0 +1,324 @@
+"""The controllers' laws, written once, as compiled kernels over flat arrays.
+
+Every law of the registry's controllers is a function here: position PD and PID,
+the anti-swing PID (4.9), the LQR with integral action, PD with FCMAC compensation
+(4.14) with both learning laws (through :mod:`cranectl.fcmac._kernels`), and the swing
+damper in both compositions. The Controller classes (:mod:`cranectl.control.pid`,
+:mod:`.antiswing`, :mod:`.lqr`, :mod:`.pd_fcmac`) are thin wrappers that call these
+kernels once per sample, and the compiled closed loop (:mod:`cranectl.sim._fast`) calls
+the very same kernels from inside its sample loop: there is one implementation of each
+law, and the per-sample Python loop and the compiled loop run the same arithmetic.
+
+Conventions: ``x`` is the measured state (10), ``rq``, ``rqd``, ``rqdd`` the reference
+sample's positions, velocities and accelerations (5 each); ``p`` a law's parameters
+and ``s`` its state (flat float arrays, layouts in each docstring); outputs go to
+``u`` (3 forces [N]) and ``log`` (the law's logged channels, in the order its class
+names them). Kernels are compiled with Numba's on-disk cache (``cache=True``) through
+the package's switch :func:`cranectl._compile.njit`; without Numba they are the plain
+Python functions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._compile import njit
+from ..fcmac._kernels import forward_kernel, update_kernel
+
+_jit = njit(cache=True)
+COMPILED = _jit is not None
+
+#: Overflow guard of the FCMAC forward pass (the value of ``cranectl.fcmac.S_CLIP``).
+S_CLIP = 1.0e6
+#: Gravity constant of the swing damper's gain rule (``antiswing.G0``).
+G0 = 9.81
+#: Line-length floor of the damper's gain rule [m].
+R_MIN = 0.05
+
+
+def _k(f):
+    return _jit(f) if _jit is not None else f
+
+
+@_k
+def sgn(v):
+    """numpy.sign for a float (0 at 0)."""
+    if v > 0.0:
+        return 1.0
+    if v < 0.0:
+        return -1.0
+    return 0.0
+
+
+@_k
+def pd_law(p, x, rq, rqd, u):
+    """``u = -K_p e - K_d e_dot`` on (x_w, y_w, R); ``p = [kp(3), kd(3)]``."""
+    for a in range(3):
+        i = 4 if a == 2 else a
+        e = x[i] - rq[i]
+        ed = x[5 + i] - rqd[i]
+        u[a] = -p[a] * e - p[3 + a] * ed
+
+
+@_k
+def pid_law(p, s, x, rq, rqd, u, log):
+    """PID with clamping anti-windup. ``p = [kp(3), kd(3), ki(3), u_max(3) (inf: none),
+    ts]``, ``s = integral(3)`` (advanced in place), ``log = [int_x, int_y, int_R]``."""
+    ts = p[12]
+    for a in range(3):
+        i = 4 if a == 2 else a
+        e = x[i] - rq[i]
+        ed = x[5 + i] - rqd[i]
+        v = -p[a] * e - p[3 + a] * ed - p[6 + a] * s[a]
+        u[a] = v
+        grow = True
+        if abs(v) > p[9 + a] and sgn(-p[6 + a] * e) == sgn(v):
+            grow = False
+        s[a] = s[a] + (e * ts if grow else 0.0)
+        log[a] = s[a]
+
+
+@_k
+def antiswing_law(p, s, x, f, log):
+    """The anti-swing PID (4.9): ``f = [A_2, B_2, 0]``. ``p = [kp(2), kd(2), ki(2), ts]``,
+    ``s = integral(2)`` of (alpha, beta), ``log = [A2, B2]``."""
+    ts = p[6]
+    for a in range(2):
+        ang = x[2 + a]
+        rate = x[7 + a]
+        v = p[a] * ang + p[2 + a] * rate + p[4 + a] * s[a]
+        s[a] = s[a] + ang * ts
+        f[a] = v
+        log[a] = v
+    f[2] = 0.0
+
+
+@_k
+def lqi_law(p, s, x, rq, rqd, u, log):
+    """LQR with integral action: ``u = u_0 - K_x (x - x_d) - K_i int e``, clamping
+    anti-windup. ``p = [K_x (3 x 10, row-major), K_i (3 x 3), u_0(3), u_max(3), ts]``,
+    ``s = integral(3)``, ``log = [int_x, int_y, int_R]``."""
+    e = np.empty(10)
+    for j in range(5):
+        e[j] = x[j] - rq[j]
+        e[5 + j] = x[5 + j] - rqd[j]
+    ts = p[45]
+    for a in range(3):
+        acc = 0.0
+        for j in range(10):
+            acc += p[10 * a + j] * e[j]
+        ai = 0.0
+        for j in range(3):
+            ai += p[30 + 3 * a + j] * s[j]
+        u[a] = p[39 + a] - acc - ai
+    ki_e = np.empty(3)
+    for a in range(3):
+        acc = 0.0
+        for j in range(3):
+            jj = 4 if j == 2 else j
+            acc += p[30 + 3 * a + j] * e[jj]
+        ki_e[a] = acc
+    for a in range(3):
+        i = 4 if a == 2 else a
+        grow = True
+        if abs(u[a]) > p[42 + a] and sgn(-ki_e[a]) == sgn(u[a]):
+            grow = False
+        s[a] = s[a] + (e[i] * ts if grow else 0.0)
+        log[a] = s[a]
+
+
+# ------------------------------------------------------------------ PD + fuzzy CMAC
+
+#: Inputs per subsystem (X, Y, R) of (4.12).
+FCMAC_INPUTS = (5, 5, 3)
+#: Per-network configuration entries in ``p`` before ``lo`` and ``inv``.
+FCMAC_CFG = 9
+
+
+@_k
+def _norm(a):
+    acc = 0.0
+    for i in range(a.size):
+        acc += a[i] * a[i]
+    return math.sqrt(acc)
+
+
+@_k
+def pdfcmac_law(L, p, s, s_new, x, rq, rqd, learning, record, u, log, phis):
+    """PD with fuzzy CMAC compensation (4.14), three subsystems (X, Y, R) of (4.12).
+
+    ``L`` (int, 3): rules per subsystem. ``p = [K(3), Lambda(3), ts]`` then per
+    subsystem ``[k_w, k_c, k_b, sigma_min, full, robust, sigma_mod, deadzone, w_max,
+    lo(n), inv(n)]`` (``n`` = 5, 5, 3; ``inv = 1/(hi - lo)``). ``s`` holds per subsystem
+    ``W (1 x L), c (L x n), sigma (L x n)``; the learned parameters after the sample go to
+    ``s_new`` (a copy of ``s`` when ``learning`` is false). ``log = [f_hat(3), r(3),
+    |W|, |c|, |sigma| per subsystem, then with ``record`` per subsystem w_i, phi_i for
+    each rule (the weights before the step)]``; ``phis`` (sum of ``L``) gets the
+    subsystems' normalised firing strengths. Returns 0, or 1 for a NaN input (or a
+    non-finite one while learning, which would poison the parameters for good).
+    """
+    r = np.empty(3)
+    e = np.empty(3)
+    for a in range(3):
+        i = 4 if a == 2 else a
+        e[a] = x[i] - rq[i]
+        r[a] = (x[5 + i] - rqd[i]) + p[3 + a] * e[a]
+    dt = p[6]
+    po = 7
+    so = 0
+    lo_rec = 15
+    lo_phi = 0
+    fh = np.empty(3)
+    y = np.empty(1)
+    ra = np.empty(1)
+    for a in range(3):
+        n = 3 if a == 2 else 5
+        nl = L[a]
+        raw = np.empty(n)
+        if a == 2:
+            raw[0] = x[4]
+            raw[1] = x[9]
+            raw[2] = e[2]
+        else:
+            raw[0] = x[a]
+            raw[1] = x[2 + a]
+            raw[2] = x[5 + a]
+            raw[3] = x[7 + a]
+            raw[4] = e[a]
+        lo = p[po + FCMAC_CFG:po + FCMAC_CFG + n]
+        inv = p[po + FCMAC_CFG + n:po + FCMAC_CFG + 2 * n]
+        sc = np.empty(n)
+        for j in range(n):
+            sc[j] = (raw[j] - lo[j]) * inv[j]
+        W = s[so:so + nl].reshape((1, nl))
+        c = s[so + nl:so + nl + nl * n].reshape((nl, n))
+        sg = s[so + nl + nl * n:so + nl + 2 * nl * n].reshape((nl, n))
+        Wn = s_new[so:so + nl].reshape((1, nl))
+        cn = s_new[so + nl:so + nl + nl * n].reshape((nl, n))
+        sgn_ = s_new[so + nl + nl * n:so + nl + 2 * nl * n].reshape((nl, n))
+        phi = phis[lo_phi:lo_phi + nl]
+        lo_phi += nl
+        if learning:
+            for j in range(n):
+                if not math.isfinite(sc[j]):
+                    return 1
+            if not math.isfinite(r[a]):
+                return 1
+        if not forward_kernel(W, c, sg, sc, y, phi):
+            for j in range(n):
+                if math.isnan(sc[j]):
+                    return 1
+                sc[j] = min(max(sc[j], -S_CLIP), S_CLIP)
+            forward_kernel(W, c, sg, sc, y, phi)
+        fh[a] = y[0]
+        if record:
+            for i in range(nl):
+                log[lo_rec + 2 * i] = W[0, i]
+                log[lo_rec + 2 * i + 1] = phi[i]
+            lo_rec += 2 * nl
+        ra[0] = r[a]
+        robust = int(p[po + 5])
+        inside = robust == 2 and math.sqrt(ra[0] * ra[0]) < p[po + 7]
+        if learning and not inside:
+            update_kernel(W, c, sg, sc, ra, dt, y, phi, p[po], p[po + 1], p[po + 2], p[po + 3],
+                          p[po + 4] != 0.0, robust, p[po + 6], p[po + 7], p[po + 8], Wn, cn,
+                          sgn_)
+        else:
+            for k in range(so, so + nl + 2 * nl * n):
+                s_new[k] = s[k]
+        log[6 + 3 * a] = _norm(s_new[so:so + nl])
+        log[7 + 3 * a] = _norm(s_new[so + nl:so + nl + nl * n])
+        log[8 + 3 * a] = _norm(s_new[so + nl + nl * n:so + nl + 2 * nl * n])
+        po += FCMAC_CFG + 2 * n
+        so += nl + 2 * nl * n
+    for a in range(3):
+        u[a] = -p[a] * r[a] - fh[a]
+        log[a] = fh[a]
+        log[3 + a] = r[a]
+    return 0
+
+
+# ------------------------------------------------------------------ swing damper
+
+
+@_k
+def damper_swing(p, x, rqdd, th, thd):
+    """The damper's ``theta`` (the angles less the lean ``-x_d_dd / g`` the reference
+    acceleration explains, when ``p[6]`` (lean) is set) and its rate ``theta_dot``."""
+    lean = p[6] != 0.0
+    for a in range(2):
+        ang = x[2 + a]
+        if lean:
+            ang = ang + rqdd[a] / G0
+        th[a] = ang
+        thd[a] = x[7 + a]
+
+
+@_k
+def damper_gain(zeta, R, R_dot, r_min, c):
+    """The damper's rate gain ``c = max(2 zeta sqrt(g R) - 2 R_dot, 0)`` [m/s per rad] at
+    ``R`` floored at ``r_min``, for the two axes (``zeta[0:2]``)."""
+    R = max(R, r_min)
+    for a in range(2):
+        c[a] = max(2.0 * zeta[a] * math.sqrt(G0 * R) - 2.0 * R_dot, 0.0)
+
+
+@_k
+def damper_shift_law(p, s, x, rq, rqd, rqdd, q, qd, qdd, log):
+    """The swing damper's reference shift: the shifted reference sample goes to ``q``,
+    ``qd``, ``qdd`` and the shift ``s = delta(2)`` advances one sample. ``p = [zeta(2),
+    kp(2), kd(2), lean, t_return, max_shift, ts, fixed, p_gain(2), d_gain(2)]``;
+    ``log = [shift_x, shift_y, theta_a, theta_b, c_a, c_b]``."""
+    th = np.empty(2)
+    thd = np.empty(2)
+    c = np.empty(2)
+    damper_swing(p, x, rqdd, th, thd)
+    damper_gain(p, x[4], x[9], R_MIN, c)
+    for j in range(5):
+        q[j] = rq[j]
+        qd[j] = rqd[j]
+        qdd[j] = rqdd[j]
+    rate = np.empty(2)
+    for a in range(2):
+        rate[a] = c[a] * th[a] - s[a] / p[7]
+        q[a] += s[a]
+        qd[a] += rate[a]
+        qdd[a] += c[a] * thd[a]
+    log[0] = s[0]
+    log[1] = s[1]
+    log[2] = th[0]
+    log[3] = th[1]
+    log[4] = c[0]
+    log[5] = c[1]
+    m = p[8]
+    for a in range(2):
+        s[a] = min(max(s[a] + rate[a] * p[9], -m), m)
+
+
+@_k
+def damper_force_law(p, x, rqdd, f, log):
+    """The swing damper as the additive force of (4.7), ``f = [A_2, B_2, 0]`` (``p`` as
+    in :func:`damper_shift_law`); ``log = [A2, B2, theta_a, theta_b]``."""
+    th = np.empty(2)
+    thd = np.empty(2)
+    damper_swing(p, x, rqdd, th, thd)
+    P = np.empty(2)
+    D = np.empty(2)
+    if p[10] != 0.0:
+        P[0], P[1], D[0], D[1] = p[11], p[12], p[13], p[14]
+    else:
+        c = np.empty(2)
+        damper_gain(p, x[4], x[9], R_MIN, c)
+        w2 = G0 / max(x[4], R_MIN)
+        for a in range(2):
+            P[a] = p[4 + a] * c[a]
+            D[a] = -p[2 + a] * c[a] / w2
+    for a in range(2):
+        f[a] = P[a] * th[a] + D[a] * thd[a]
+    f[2] = 0.0
+    log[0] = f[0]
+    log[1] = f[1]
+    log[2] = th[0]
+    log[3] = th[1]

@@ -1,0 +1,285 @@
+"""The whole sampled-data closed loop, compiled: no return to the interpreter between
+samples.
+
+One compiled function (:func:`closed_loop`) runs the samples: at each it calls the
+controller's law kernels (:mod:`cranectl.control._kernels`, the same functions the
+Controller classes call from Python), saturates the forces, holds them (and the
+payload force) over the sample while the plant is integrated by the plant's RK4 kernel
+(:func:`cranectl.plant._kernels.rk4_ext_into`), checks the state against the travel,
+line and angle ranges, and logs states, forces and the controller's channels into
+preallocated arrays. The arithmetic is that of the per-sample loop in
+:mod:`cranectl.sim.loop`, term for term; ``tests/sim/test_fast.py`` checks the two
+agree.
+
+:func:`plan` maps a controller object onto the flat arrays the loop takes, or returns
+None when the controller is not one the compiled loop knows (any user controller, the
+tiled FCMAC and the Albus CMAC compensators, nested compositions): ``simulate`` then
+runs the per-sample loop.
+
+Supported: PD, PID, LQR + integral (:class:`LQI`), PD + fuzzy CMAC (both learning
+laws, every robust mode), each alone, with the anti-swing PID (4.7), (4.9), or with
+the swing damper in either composition.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._compile import njit
+from ..control import _kernels as K
+from ..plant._kernels import rk4_ext_into
+
+_jit = njit(cache=True)
+
+POS_PD, POS_PID, POS_LQI, POS_FCMAC = 0, 1, 2, 3
+OUT_NONE, OUT_ANTISWING, OUT_DAMPER_REF, OUT_DAMPER_FORCE, OUT_BARE = 0, 1, 2, 3, 4
+
+#: Status codes of :func:`closed_loop`.
+OK, CTRL_FAILED, NONFINITE = 0, 1, 2
+#: Range-checked coordinates, in the order the per-sample loop checks them.
+CHECKED = ((0, "x_w"), (1, "y_w"), (4, "R"), (2, "alpha"), (3, "beta"))
+
+
+def _k(f):
+    return _jit(f) if _jit is not None else f
+
+
+@_k
+def controller_step(kinds, L, pp, ps, pw, op, os_, learning, record, x, rq, rqd, rqdd,
+                    q2, qd2, qdd2, up, f, u, log, phis):
+    """One sample of a composed controller: the position law ``kinds[0]`` (parameters
+    ``pp``, state ``ps``, work ``pw``) and the outer law ``kinds[1]`` (``op``, ``os_``);
+    forces to ``u``, channels to ``log`` (``kinds[2]`` of them from the position law
+    first). Returns 0, or the position law's error code."""
+    pos = kinds[0]
+    outer = kinds[1]
+    npos = kinds[2]
+    lq, lqd = rq, rqd  # the position law's reference (the laws take no acceleration)
+    if outer == OUT_DAMPER_REF:
+        K.damper_shift_law(op, os_, x, rq, rqd, rqdd, q2, qd2, qdd2, log[npos:])
+        lq, lqd = q2, qd2
+    st = 0
+    if pos == POS_PD:
+        K.pd_law(pp, x, lq, lqd, up)
+    elif pos == POS_PID:
+        K.pid_law(pp, ps, x, lq, lqd, up, log[:npos])
+    elif pos == POS_LQI:
+        K.lqi_law(pp, ps, x, lq, lqd, up, log[:npos])
+    else:
+        st = K.pdfcmac_law(L, pp, ps, pw, x, lq, lqd, learning, record, up, log[:npos], phis)
+        for i in range(ps.size):
+            ps[i] = pw[i]
+    if outer == OUT_ANTISWING or outer == OUT_DAMPER_FORCE:
+        log[npos] = up[0]
+        log[npos + 1] = up[1]
+        if outer == OUT_ANTISWING:
+            K.antiswing_law(op, os_, x, f, log[npos + 2:])
+        else:
+            K.damper_force_law(op, x, rqdd, f, log[npos + 2:])
+        for a in range(3):
+            u[a] = up[a] + f[a]
+    else:
+        if outer == OUT_BARE:
+            log[npos] = up[0]
+            log[npos + 1] = up[1]
+        for a in range(3):
+            u[a] = up[a]
+    return st
+
+
+@_k
+def closed_loop(kinds, L, pp, ps, pw, op, os_, learning, record, RQ, RQD, RQDD, FP,
+                plant_p, fr, u_max, saturate, h, n_sub, bounds, X, U, UC, LOG, phis, k0, k1):
+    """Samples ``k0 .. k1 - 1`` of the closed loop from the state ``X[k0]``.
+
+    Writes ``X[k + 1]``, ``U[k]`` (applied), ``UC[k]`` (commanded) and ``LOG[k]`` (the
+    controller's channels). Returns ``(k, status)``: ``(k1, OK)`` when every sample ran;
+    otherwise the failing sample and ``CTRL_FAILED`` (a non-finite force, or the law's
+    error code, ``-code``), ``NONFINITE`` (state after the sample) or ``3 + j`` (the
+    coordinate ``CHECKED[j]`` outside ``bounds[j]``)."""
+    x = X[k0].copy()
+    q2 = np.empty(5)
+    qd2 = np.empty(5)
+    qdd2 = np.empty(5)
+    up = np.empty(3)
+    f = np.empty(3)
+    uc = np.empty(3)
+    ua = np.empty(3)
+    for k in range(k0, k1):
+        st = controller_step(kinds, L, pp, ps, pw, op, os_, learning, record, x, RQ[k],
+                             RQD[k], RQDD[k], q2, qd2, qdd2, up, f, uc, LOG[k], phis)
+        if st != 0:
+            return k, -st
+        for a in range(3):
+            UC[k, a] = uc[a]
+        for a in range(3):
+            if not np.isfinite(uc[a]):
+                return k, CTRL_FAILED
+        for a in range(3):
+            v = uc[a]
+            if saturate:
+                v = min(max(v, -u_max[a]), u_max[a])
+            U[k, a] = v
+            ua[a] = v
+        rk4_ext_into(x, ua, FP[k], plant_p, fr, h, n_sub, x)
+        for i in range(10):
+            X[k + 1, i] = x[i]
+        for i in range(10):
+            if not np.isfinite(x[i]):
+                return k, NONFINITE
+        for j in range(5):
+            v = x[CHECKED_IDX[j]]
+            if not (bounds[j, 0] <= v <= bounds[j, 1]):
+                return k, 3 + j
+    return k1, OK
+
+
+CHECKED_IDX = np.array([i for i, _ in CHECKED], dtype=np.int64)
+
+
+# ---------------------------------------------------------------------------- plans
+
+
+@dataclass
+class Plan:
+    """A controller as the compiled loop takes it."""
+
+    kinds: np.ndarray  # [position law, outer law, position log size]
+    L: np.ndarray  # rules per FCMAC subsystem (int64, 3)
+    pp: np.ndarray
+    ps: np.ndarray
+    op: np.ndarray
+    os: np.ndarray
+    learning: bool
+    record: bool
+    names: tuple[str, ...]
+    write_back: Callable  # (ps, os, phis, last log row) -> None: the state after the run
+
+
+def _position(c):
+    """(kind, L, params, state, names, setter) of a position law, or None."""
+    from ..control.lqr import LQI
+    from ..control.pd_fcmac import PDFCMAC
+    from ..control.pid import PD, PID
+
+    none = np.zeros(3, dtype=np.int64)
+    t = type(c)
+    if t is PD:
+        return POS_PD, none, c.kernel_params, np.zeros(0), (), lambda s, phis: None
+    if t is PID or t is LQI:
+
+        def put(s, phis, c=c):
+            c.integral = s.copy()
+
+        return (POS_PID if t is PID else POS_LQI), none, c.kernel_params, c.integral.copy(), \
+            c.LOG, put
+    if t is PDFCMAC and c.fused:
+
+        def put(s, phis, c=c):
+            c.set_kernel_state(s.copy(), phis.copy())
+
+        return POS_FCMAC, c._fused[0], c._fused[1], c.kernel_state(), c.log_names(), put
+    return None
+
+
+def plan(ctrl) -> Plan | None:
+    """The compiled loop's form of ``ctrl``, or None when it has none."""
+    from ..control.antiswing import AntiSwingPID, Composite, DampedComposite
+
+    t = type(ctrl)
+    if t is Composite:
+        pos, outer_obj = ctrl.position, ctrl.antiswing
+        if outer_obj is None:
+            outer, op, os_, onames = OUT_BARE, np.zeros(0), np.zeros(0), ("A1", "B1")
+        elif type(outer_obj) is AntiSwingPID:
+            outer, op, os_ = OUT_ANTISWING, outer_obj.kernel_params, outer_obj.integral.copy()
+            onames = ("A1", "B1") + AntiSwingPID.LOG
+        else:
+            return None
+    elif t is DampedComposite:
+        pos, outer_obj = ctrl.position, ctrl.damper
+        op, os_ = outer_obj.kernel_params, outer_obj.shift.copy()
+        if outer_obj.composition == "reference":
+            outer, onames = OUT_DAMPER_REF, outer_obj.SHIFT_LOG
+        else:
+            outer, onames = OUT_DAMPER_FORCE, ("A1", "B1") + outer_obj.FORCE_LOG
+    else:
+        pos, outer_obj, outer = ctrl, None, OUT_NONE
+        op, os_, onames = np.zeros(0), np.zeros(0), ()
+    p = _position(pos)
+    if p is None:
+        return None
+    kind, L, pp, ps, pnames, put = p
+    names = tuple(pnames) + tuple(onames)
+    if len(set(names)) != len(names):  # a composite's log would merge channels
+        return None
+
+    def write_back(ps_end, os_end, phis, row):
+        put(ps_end, phis)
+        if outer == OUT_ANTISWING:
+            outer_obj.integral = os_end.copy()
+        elif outer in (OUT_DAMPER_REF, OUT_DAMPER_FORCE):
+            outer_obj.shift = os_end.copy()
+        if row is not None:
+            ctrl.log = dict(zip(names, row.tolist()))
+
+    record = bool(getattr(pos, "record", False))
+    return Plan(np.array([kind, outer, len(pnames)], dtype=np.int64), L, pp, ps.copy(), op,
+                os_.copy(), bool(getattr(pos, "learning", False)), record, names, write_back)
+
+
+def supports(ctrl) -> bool:
+    """True when the compiled loop can run ``ctrl``."""
+    return plan(ctrl) is not None
+
+
+def reference_table(reference, N: int, ts: float, check=None):
+    """The reference's positions, velocities and accelerations at the sample times
+    ``k ts``, k = 0..N, as three (N + 1, 5) arrays, and ``(k, message)`` of the first
+    sample ``check(sample, t)`` refuses (``(N + 1, None)`` when none): the table stops
+    there."""
+    RQ = np.zeros((N + 1, 5))
+    RQD = np.zeros((N + 1, 5))
+    RQDD = np.zeros((N + 1, 5))
+    for k in range(N + 1):
+        r = reference(k * ts)
+        try:
+            RQ[k], RQD[k], RQDD[k] = r
+        except (TypeError, ValueError):
+            return RQ, RQD, RQDD, k, check(r, k * ts) if check else "bad reference"
+    ok = np.isfinite(RQ).all(axis=1) & np.isfinite(RQD).all(axis=1) & np.isfinite(RQDD).all(axis=1)
+    if not ok.all():
+        k = int(np.argmin(ok))
+        return RQ, RQD, RQDD, k, check(reference(k * ts), k * ts) if check else "bad reference"
+    return RQ, RQD, RQDD, N + 1, None
+
+
+def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, saturate: bool,
+        bounds: np.ndarray, progress=None, chunk: int = 2000):
+    """Run the compiled loop over N samples. Returns ``(X, U, UC, LOG, k_end, status,
+    phis)`` with the arrays of N + 1 rows (``phis``: the FCMACs' last firing strengths)."""
+    X = np.empty((N + 1, 10))
+    X[0] = x0
+    U = np.zeros((N + 1, 3))
+    UC = np.zeros((N + 1, 3))
+    LOG = np.zeros((N + 1, len(pl.names)))
+    FPa = np.zeros((max(N, 1), 3)) if FP is None else np.ascontiguousarray(FP, dtype=float)
+    pw = np.empty_like(pl.ps)
+    phis = np.zeros(int(pl.L.sum()))
+    u_max = np.asarray(model.params.limits.u_max, dtype=float)
+    k, status = 0, OK
+    step = N if progress is None else max(1, chunk)
+    while k < N:
+        k1 = min(N, k + step)
+        k, status = closed_loop(pl.kinds, pl.L, pl.pp, pl.ps, pw, pl.op, pl.os, pl.learning,
+                                pl.record, RQ, RQD, RQDD, FPa, model._p, model._fr, u_max,
+                                bool(saturate), float(h), int(n_sub), bounds, X, U, UC, LOG,
+                                phis, k, k1)
+        if status != OK:
+            break
+        if progress is not None:
+            progress(k / N)
+    return X, U, UC, LOG, k, status, phis

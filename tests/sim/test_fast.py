@@ -1,0 +1,181 @@
+"""The compiled closed loop against the per-sample Python loop, and the fixed-step RK4
+against an adaptive integrator at tight tolerance.
+
+The two loops share the law kernels, so these tests check everything around the laws:
+the composition of the parts, saturation, the zero-order hold of forces and payload
+force, the state after the run, the logging of every channel and the handling of a
+run that diverges.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cranectl.control import (
+    PD,
+    PID,
+    AntiSwingPID,
+    Composite,
+    DampedComposite,
+    SwingDamper,
+    registry,
+)
+from cranectl.plant import CraneModel, _kernels, preset
+from cranectl.reference import Circle, PointToPoint
+from cranectl.sim import simulate
+from cranectl.sim.loop import compiled_engine_for
+
+pytestmark = pytest.mark.skipif(not _kernels.COMPILED, reason="Numba not active")
+
+MODEL = CraneModel("chapter")
+REF = Circle(R_d=0.6)
+#: Registry entries the compiled loop must run (every composition of PD, PID, LQR + I,
+#: the fuzzy CMAC, the anti-swing PID and the swing damper).
+MUST_COMPILE = ("pd", "pd+antiswing", "pid", "pid+antiswing", "pd+fcmac", "pd+fcmac+antiswing",
+                "pd+fcmac41+antiswing", "pd+damper", "pd+fcmac+damper", "lqr+i")
+#: Entries that take the per-sample loop (other compensator networks).
+PYTHON_ONLY = ("pd+albus+antiswing", "pd+tiled", "pd+tiled+antiswing", "pd+tiled+damper")
+
+
+def _build(name, **kw):
+    return registry.build(name, ts=0.01, u_max=MODEL.params.limits.u_max, model=MODEL, R_d=0.6,
+                          **kw)
+
+
+#: Every registry entry with a compiled form, whatever else the registry holds.
+COMPILED_NAMES = [n for n in registry.names() if compiled_engine_for(MODEL, _build(n))]
+
+
+def _same(a, b, tol=1e-9):
+    assert a.status == b.status
+    assert list(a.channels) == list(b.channels)
+    np.testing.assert_array_equal(a.time, b.time)
+    for k in a.channels:
+        x, y = a[k], b[k]
+        assert x.shape == y.shape, k
+        bad = ~((np.abs(x - y) <= tol) | (np.isnan(x) & np.isnan(y)))
+        assert not bad.any(), f"{k}: first difference at sample {np.argmax(bad)}, " \
+                              f"{x[bad][0]!r} vs {y[bad][0]!r}"
+
+
+def _pair(make, duration, model=MODEL, ref=REF, **kw):
+    c1, c2 = make(), make()
+    a = simulate(model, c1, ref, duration, engine="python", **kw)
+    b = simulate(model, c2, ref, duration, engine="compiled", **kw)
+    return a, b, c1, c2
+
+
+def test_the_compiled_loop_runs_what_it_should():
+    """Every registry entry but the tiled and Albus compensators has a compiled form;
+    ``auto`` picks it, ``compiled`` refuses what it cannot run."""
+    for name in MUST_COMPILE:
+        assert name in COMPILED_NAMES, name
+    for name in PYTHON_ONLY:
+        assert compiled_engine_for(MODEL, _build(name)) is None, name
+    with pytest.raises(ValueError, match="engine='compiled' cannot run controller 'pd\\+tiled'"):
+        simulate(MODEL, _build("pd+tiled"), REF, 0.1, engine="compiled")
+    with pytest.raises(ValueError, match="with a sensor"):
+        simulate(MODEL, _build("pd"), REF, 0.1, engine="compiled", sensor=lambda x: x)
+    res = simulate(MODEL, _build("pd+fcmac+antiswing"), REF, 0.2)
+    assert res.ok and res.meta["engine"] == "compiled"
+    res = simulate(MODEL, _build("pd+tiled"), REF, 0.2)
+    assert res.meta["engine"] == "python"
+
+
+@pytest.mark.parametrize("name", COMPILED_NAMES)
+def test_compiled_loop_equals_the_per_sample_loop(name):
+    """Every state, force and logged channel of a 20 s run within 1e-9, and the
+    controller's state and log after it."""
+    a, b, c1, c2 = _pair(lambda: _build(name), 20.0)
+    assert a.ok, a.status
+    _same(a, b)
+    s1, s2 = c1.state_dict(), c2.state_dict()
+    assert list(s1) == list(s2)
+    for k in s1:
+        np.testing.assert_allclose(s2[k], s1[k], rtol=0, atol=1e-9, err_msg=k)
+    assert c1.log.keys() == c2.log.keys()
+    np.testing.assert_allclose(list(c2.log.values()), list(c1.log.values()), atol=1e-9)
+
+
+def test_chapter_run_of_100_s_is_the_same():
+    """The chapter's composition, 100 s: the per-sample path and the compiled loop."""
+    a, b, _, _ = _pair(lambda: _build("pd+fcmac+antiswing"), 100.0)
+    assert a.ok and len(a) == 10001
+    _same(a, b)
+
+
+@pytest.mark.parametrize("name", ["pd+fcmac41+antiswing", "pid+antiswing", "pd+fcmac+damper"])
+def test_saturation_payload_force_and_a_point_to_point_move(name):
+    """Forces saturated for a while (stiff gains), a payload force held per sample, a
+    different reference: still the same run."""
+    rng = np.random.default_rng(3)
+    fp = rng.normal(0.0, 2.0, (400, 3))
+    a, b, _, _ = _pair(lambda: _build(name, kp=(400.0, 400.0, 300.0), kd=(300.0, 300.0, 80.0)),
+                       4.0, ref=PointToPoint(start=(0.0, 0.0, 0.6), goal=(0.4, 0.3, 0.4),
+                                             duration=2.0, t0=0.2),
+                       payload_force=fp, x0=[-0.3, 0.2, 0, 0, 0.6, 0, 0, 0, 0, 0])
+    assert a.ok, a.status
+    assert a["sat_x"].sum() > 5  # saturation did act
+    _same(a, b)
+
+
+def test_learning_off_and_record_on():
+    def make():
+        c = _build("pd+fcmac+antiswing", record=True)
+        c.learning = False
+        return c
+
+    a, b, _, _ = _pair(make, 3.0)
+    assert "ctrl.phi_R_19" in a.channels
+    _same(a, b)
+
+
+def test_a_diverging_run_stops_alike():
+    """A rate gain too high for the sample time (unsaturated): both loops stop at the
+    same sample with the same status, keeping what was computed."""
+    def make():
+        return DampedComposite(PD(kd=(2000.0, 2000.0, 10.0), ts=0.01),
+                               SwingDamper(composition="force", ts=0.01))
+
+    a, b, _, _ = _pair(make, 30.0, saturate=False,
+                       x0=[0.0, 0.5, 0.05, 0.0, 0.6, 0, 0, 0, 0, 0])
+    assert a.status.startswith("diverged"), a.status
+    _same(a, b)
+
+
+def test_a_controller_failing_stops_alike():
+    """Forces that overflow at the first sample: the same status and channels."""
+    class Bad(PID):
+        pass  # a subclass: the compiled loop does not know it
+
+    def make():
+        return Composite(PID(kp=(1.5e308,) * 3, kd=(1.5e308,) * 3, ts=0.01), AntiSwingPID(ts=0.01))
+
+    a, b, _, _ = _pair(make, 1.0, x0=[-0.7, 0.5, 0, 0, 0.6, -0.9, 0, 0, 0, 0])
+    assert a.status.startswith("controller returned non-finite"), a.status
+    _same(a, b)
+    assert compiled_engine_for(MODEL, Bad(ts=0.01)) is None
+
+
+def test_rk4_at_the_default_step_against_solve_ivp_over_100_s():
+    """Free swing without friction, forces held: RK4 at h = 1 ms against DOP853 at
+    rtol 1e-12 over 100 s; position error below 1e-6 m."""
+    from scipy.integrate import solve_ivp
+
+    m = CraneModel(preset("chapter").without_friction())
+    x0 = np.array([0.0, 0.0, 0.15, -0.1, 0.6, 0.05, -0.03, 0.0, 0.1, 0.0])
+    u = np.array([0.0, 0.0, -1.0 * m.params.M_c * m.params.g])
+    T, dt = 100.0, 10.0
+    ref = solve_ivp(lambda t, x: m.derivative(t, x, u), (0.0, T), x0, method="DOP853",
+                    rtol=1e-12, atol=1e-13, t_eval=np.arange(dt, T + dt / 2, dt))
+    x = x0.copy()
+    errs = []
+    for k in range(int(T / dt)):
+        x = m.step(x, u, 1e-3, round(dt / 1e-3))
+        pay_rk4 = m.payload(x)[0]
+        pay_ivp = m.payload(ref.y[:, k])[0]
+        errs.append(max(np.abs(x[[0, 1, 4]] - ref.y[[0, 1, 4], k]).max(),
+                        np.abs(pay_rk4 - pay_ivp).max()))
+    assert abs(x[0] - x0[0]) > 1.0  # it moved: the comparison is not of two rests
+    assert max(errs) < 1e-6, errs
