@@ -193,9 +193,21 @@ def cmd_run(a) -> int:
     from .plant import CraneModel
 
     base = chapter_gains(a.gains)
-    ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
-                          model=CraneModel(params), R_d=a.R_d,
-                          **{k: tuple(float(v) for v in base[k]) for k in ("kp", "kd", "ki")})
+    if a.config is not None:
+        import warnings
+
+        from .control.config import load_config
+
+        cfg = load_config(a.config)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ctrl = registry.build("", ts=a.ts, config=cfg)
+        for w in caught:
+            print(f"cranectl: warning: {w.message}", file=sys.stderr)
+    else:
+        ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
+                              model=CraneModel(params), R_d=a.R_d,
+                              **{k: tuple(float(v) for v in base[k]) for k in ("kp", "kd", "ki")})
     if a.load_state:
         load_controller_state(ctrl, a.load_state)
     ref = TRAJECTORIES[a.trajectory](a.R_d)
@@ -294,6 +306,9 @@ def _add_realtime_commands(sub, names, ctrl_help) -> None:
     r.add_argument("--rig", default="sim", help="sim, or tcp://HOST:PORT of `cranectl rig serve`")
     r.add_argument("--controller", default="pid+antiswing",
                    help=f"one of: {', '.join(names)} (default %(default)s)")
+    r.add_argument("--config", default=None, metavar="FILE",
+                   help="build the controller from a TOML controller configuration "
+                        "(overrides --controller and --gains)")
     r.add_argument("--preset", default="chapter", help=f"crane parameters: {', '.join(PRESETS)}")
     r.add_argument("--trajectory", default="circle", help=f"one of: {', '.join(TRAJECTORIES)}")
     r.add_argument("--duration", type=float, default=30.0, help="seconds (default %(default)s)")
