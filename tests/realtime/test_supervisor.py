@@ -141,12 +141,47 @@ def test_stuck_encoder_under_full_force_is_a_fault():
     assert not sup2.faulted
 
 
-def test_stuck_swing_encoder_while_the_axis_travels():
-    sup, log, _ = _sup(stuck_travel=0.05)
-    for k in range(40):
+def _accelerate(sup, accel, angle, n=400, v0=0.0, axis=0):
+    """The trolley (axis 0: x_w, 1: y_w) at constant acceleration from v0 while the
+    swing encoder of that axis reads ``angle`` throughout."""
+    for k in range(n):
         t = k * TS
-        sup.check(t, t, np.array([0.002 * k, 0, 0.01, 0, 0.6]), True)  # alpha frozen
-    assert sup.faulted and "alpha encoder stuck" in log[-1].cause
+        q = np.array([0.0, 0.0, 0.0, 0.0, 0.6])
+        q[axis] = v0 * t + 0.5 * accel * t * t
+        q[2 + axis] = angle
+        sup.check(t, t, q, True)
+        if sup.faulted:
+            return t
+    return None
+
+
+def test_stuck_swing_encoder_while_the_axis_changes_speed():
+    # speeding up at 0.2 m/s^2 needs the payload to lag by about 1.2 deg: a frozen 0.57 deg
+    # (the wrong sign, too) cannot be right; caught once the window (2 s) has passed
+    sup, log, _ = _sup(stuck_window=2.0, stuck_dv=0.1)
+    t = _accelerate(sup, 0.2, 0.01)
+    assert t is not None and 2.0 <= t <= 2.1
+    assert "alpha encoder stuck" in log[-1].cause
+    sup, log, _ = _sup()
+    assert _accelerate(sup, -0.2, 0.0, axis=1) is not None
+    assert "beta encoder stuck" in log[-1].cause
+
+
+def test_a_still_swing_encoder_is_no_fault_where_physics_allows_it():
+    # constant speed over any distance: the payload hangs still
+    sup, _, _ = _sup()
+    assert _accelerate(sup, 0.0, 0.0, v0=0.25, n=280) is None  # 0.7 m in 2.8 s
+    # constant acceleration with the angle that produces it, -g tan(a0) = accel
+    a0 = 0.01
+    sup, _, _ = _sup()
+    assert _accelerate(sup, -9.81 * math.tan(a0), a0, n=300) is None  # 0.44 m in 3 s
+    # the slow sweep of a circle at 0.2 rad/s: the swing stays within one encoder step
+    sup, _, _ = _sup()
+    for k in range(1500):
+        t = k * TS
+        q = np.array([0.5 * math.sin(0.2 * t), 0.5 * math.cos(0.2 * t), 0.0, 0.0, 0.6])
+        sup.check(t, t, q, True)
+    assert not sup.faulted
 
 
 def test_safe_state_holds_the_load_and_brakes_then_reset():

@@ -205,7 +205,8 @@ class RealTimeLoop:
             limits = SafetyLimits.for_params(params) if params is not None else SafetyLimits()
         self.out = Path(out) if out is not None else None
         self._faults_fh = None
-        self.supervisor = Supervisor(limits, ts, controller=controller, log=self._log_event)
+        self.supervisor = Supervisor(limits, ts, controller=controller, log=self._log_event,
+                                     g=params.g if params is not None else 9.81)
         self.estimator = VelocityEstimator(ts=ts, tau=velocity_tau)
         self.spin = min(1e-3, 0.25 * self.ts) if spin is None else float(spin)
         self.fifo, self.cpu = fifo, cpu

@@ -16,8 +16,9 @@ It enforces:
   time stamp) or missing samples, tolerated ``max_stale`` in a row (the controller then
   sees the last good sample) and a fault beyond; a dead connection; an actuated axis
   pushed at ``stuck_force`` of its limit for ``stuck_time`` without its encoder
-  changing (stuck encoder or jammed axis); a swing encoder that does not change while
-  its axis travels ``stuck_travel`` (stuck angle encoder);
+  changing (stuck encoder or jammed axis); a swing encoder that does not change for
+  ``stuck_window`` s while its axis changes speed by more than the frozen angle explains
+  (stuck angle encoder, below);
 - **emergency stop** from :meth:`estop` (the API; the loop calls it on Ctrl-C and
   SIGTERM) and on any fault.
 
@@ -71,7 +72,8 @@ class SafetyLimits:
     max_stale: int = 3  # stale or missing samples in a row before a fault
     stuck_force: float = 0.6  # fraction of force_max
     stuck_time: float = 0.5  # s
-    stuck_travel: float = 0.05  # m an axis travels with its swing encoder unchanged
+    stuck_window: float = 2.0  # s a swing encoder may read one value while its axis ...
+    stuck_dv: float = 0.1  # m/s ... changes speed by more than this beyond what it explains
     saturation_time: float = 3.0  # s
     hold_tau: float = 0.5  # s, low-pass of the hoist force held in the safe state
     kp_hold: float = 300.0  # N/m, hoist position hold in the safe state
@@ -84,7 +86,7 @@ class SafetyLimits:
             lo, hi = getattr(self, n)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise ValueError(f"SafetyLimits.{n} must be a finite range lo < hi, got {(lo, hi)!r}")
-        for n in ("swing_max", "brake_decel", "k_brake", "stuck_time", "stuck_travel",
+        for n in ("swing_max", "brake_decel", "k_brake", "stuck_time", "stuck_window", "stuck_dv",
                   "saturation_time", "hold_tau", "stuck_force"):
             v = getattr(self, n)
             if not (math.isfinite(v) and v > 0):
@@ -119,9 +121,11 @@ class Supervisor:
 
     RUN, SAFE = 0, 1
 
-    def __init__(self, limits: SafetyLimits, ts: float, controller=None, log=None):
+    def __init__(self, limits: SafetyLimits, ts: float, controller=None, log=None,
+                 g: float = 9.81):
         self.limits = limits
         self.ts = float(ts)
+        self.g = float(g)  # m/s^2, for the stuck swing-encoder check
         self.controller = controller
         self.log = log
         L = limits
@@ -144,7 +148,11 @@ class Supervisor:
         self._stuck_since = np.full(3, np.nan)
         self._q_changed = np.full(5, np.nan)  # coordinate value at its last change
         self._t_changed = np.full(5, np.nan)  # and the time of that change
-        self._travel_at_angle = np.zeros(2)  # axis position at the last angle change
+        # positions of x_w, y_w over the last stuck_window (ring buffer, rig time stamps)
+        self._win_n = max(3, int(round(limits.stuck_window / self.ts)) + 1)
+        self._win = np.zeros((self._win_n, 3))  # t_meas, x_w, y_w
+        self._win_i = 0
+        self._win_count = 0
         self._F_hold = 0.0
         self._hold_init = False
         self._R_hold = float("nan")
@@ -247,15 +255,14 @@ class Supervisor:
         self._stale = 0
         self._t_last = t_meas
         # stuck detection bookkeeping
-        first = not math.isfinite(self._q_last[0])
         for i in range(5):
             if q[i] != self._q_changed[i]:
                 self._q_changed[i] = q[i]
                 self._t_changed[i] = t
-                if i == IA or first:
-                    self._travel_at_angle[0] = q[IX]
-                if i == IB or first:
-                    self._travel_at_angle[1] = q[IY]
+        w = self._win[self._win_i]
+        w[0], w[1], w[2] = t_meas, q[IX], q[IY]
+        self._win_i = (self._win_i + 1) % self._win_n
+        self._win_count += 1
         self._q_last[:] = q
         if self.mode == self.RUN:
             self._check_ranges(t, q)
@@ -275,11 +282,37 @@ class Supervisor:
                 self.fault(t, f"swing {_NAMES[i]}={math.degrees(q[i]):.1f} deg beyond "
                               f"{math.degrees(L.swing_max):.1f} deg")
                 return
-        for k, i in enumerate((IA, IB)):
-            axis = IX if i == IA else IY
-            if abs(q[axis] - self._travel_at_angle[k]) > L.stuck_travel:
-                self.fault(t, f"{_NAMES[i]} encoder stuck: unchanged while {_NAMES[axis]} "
-                              f"travelled {abs(q[axis] - self._travel_at_angle[k]):.3f} m")
+        if self._win_count >= self._win_n:
+            self._check_swing_encoders(t, q)
+
+    def _check_swing_encoders(self, t, q):
+        """A swing encoder is stuck if it read one value ``a0`` over the whole window while
+        its axis changed speed by more than that angle explains.
+
+        Why: the rope is the only horizontal force on the payload, so its acceleration is
+        ``-g tan(a)`` (alpha for x, beta for y, the package's convention). Averaged over a
+        window of a pendulum period or more, the trolley's speed changes as the payload's
+        does, so an angle frozen at ``a0`` for the window allows a change of speed
+        between the window's halves of ``-g tan(a0) W / 2``; a trolley speeding up or slowing
+        down by ``stuck_dv`` more than that must have moved the encoder. Travel at constant
+        speed (any distance) and the slow sweep of a circle, whose swing stays within an
+        encoder step, are not faults."""
+        L = self.limits
+        n, i0 = self._win_n, self._win_i  # i0: the oldest sample
+        old, mid, new = self._win[i0], self._win[(i0 + n // 2) % n], self._win[(i0 - 1) % n]
+        if not (new[0] > mid[0] > old[0]):
+            return
+        span = new[0] - old[0]
+        for ang, col in ((IA, 1), (IB, 2)):
+            if t - self._t_changed[ang] < L.stuck_window:
+                continue
+            dv = (new[col] - mid[col]) / (new[0] - mid[0]) - (mid[col] - old[col]) / (mid[0] - old[0])
+            explained = -self.g * math.tan(q[ang]) * span / 2
+            if abs(dv - explained) > L.stuck_dv:
+                axis = _NAMES[IX if ang == IA else IY]
+                self.fault(t, f"{_NAMES[ang]} encoder stuck: {q[ang]:.4f} rad for "
+                              f"{t - self._t_changed[ang]:.1f} s while {axis} changed speed by "
+                              f"{dv:+.3f} m/s ({explained:+.3f} m/s explained)")
                 return
 
     # ---- commands --------------------------------------------------------------
