@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import re
 import sys
 
 import sympy as sp
@@ -89,7 +90,7 @@ def _function(name, args, outputs, doc):
         lines.append(f"    {s} = {pr.doprint(e)}")
     for (target, _), e in zip(outputs, red):
         lines.append(f"    {target} = {pr.doprint(e)}")
-    if name.endswith("_into"):
+    if name.endswith("_into") and "out" in args:
         lines.append("    return out")
     return "\n".join(lines).replace("math.", "")
 
@@ -118,6 +119,17 @@ def generate() -> str:
     outs = [(f"out[{i}]", bias[i] + G[i]) for i in range(5)]
     parts.append("\n\n" + _function("bias_into", ["q", "qd", "p", "out"], outs,
                                      "C(q, qd) qd + G(q)."))
+    # M and the bias together, sharing their trigonometry (the integrator's hot path);
+    # double angles expanded so that only sin and cos of alpha and beta are evaluated
+    outs = [(f"M[{i}, {j}]", M[i, j]) for i in range(5) for j in range(5)]
+    outs += [(f"h[{i}]", sp.expand_trig(bias[i] + G[i])) for i in range(5)]
+    code = _function("mass_bias_into", ["x", "p", "M", "h"], outs,
+                     "M(q) into M, C(q, qd) qd + G(q) into h; x = [q, qd].")
+    code = re.sub(r"\bqd\[(\d)\]", lambda m: f"x[{5 + int(m.group(1))}]", code)
+    parts.append("\n\n" + re.sub(r"\bq\[(\d)\]", r"x[\1]", code))
+    zero = [(i, j) for i in range(5) for j in range(5) if sp.simplify(M[i, j]) == 0]
+    parts.append("\n\n#: Entries of M(q) that are identically zero (the block solve relies on "
+                 f"them).\nMASS_ZEROS = {tuple(zero)!r}")
     outs = [("out[0]", d["T"]), ("out[1]", d["V"])]
     parts.append("\n\n" + _function("energy_into", ["q", "qd", "p", "out"], outs,
                                      "[kinetic, potential] energy."))

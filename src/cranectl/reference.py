@@ -1,5 +1,11 @@
 """Reference trajectories. Each returns, at time t, the desired position, velocity and
-acceleration of all five coordinates (the angles' references are zero)."""
+acceleration of all five coordinates (the angles' references are zero).
+
+The trajectories' arithmetic is written once, as compiled kernels over a parameter
+vector (``_circle_into``, ``_p2p_into``); ``__call__`` evaluates one sample and
+``table(N, ts)`` all the samples ``k ts`` of a run (what the compiled closed loop
+takes), with the same kernel.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +15,13 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from ._layout import IR, IX, IY
+from ._compile import njit
+
+_jit = njit(cache=True)
+
+
+def _k(f):
+    return _jit(f) if _jit is not None else f
 
 
 class RefSample(NamedTuple):
@@ -31,27 +43,104 @@ def _finite(name, v, positive=False, nonneg=False):
         raise ValueError(f"{name} must be >= 0, got {v!r}")
 
 
+@_k
+def _rise(tt, T):
+    """Quintic smoothstep on [0, T]: value, integral, derivative."""
+    if T <= 0:
+        if tt >= 0:
+            return 1.0, tt, 0.0
+        return 0.0, 0.0, 0.0
+    u = min(max(tt / T, 0.0), 1.0)
+    val = u * u * u * (10 - 15 * u + 6 * u * u)
+    integ = T * (u * u * u * u * (2.5 - 3 * u + u * u)) + max(tt - T, 0.0)
+    der = 30 * u * u * ((1 - u) * (1 - u)) / T if 0 < u < 1 else 0.0
+    return val, integ, der
+
+
+@_k
+def _smooth_speed_k(t, T_in, T_end, T_out):
+    v1, i1, d1 = _rise(t, T_in)
+    if math.isnan(T_end) or t <= T_end - T_out:
+        return v1, i1, d1
+    # past the start of the ramp-out: subtract a rising profile started at T_end - T_out
+    t0 = T_end - T_out
+    v2, i2, d2 = _rise(t - t0, T_out)
+    return v1 - v2, i1 - i2, d1 - d2
+
+
 def _smooth_speed(t, T_in, T_end, T_out):
     """Speed profile s(t) in [0, 1] that rises from 0 to 1 over [0, T_in] and falls to 0
     over [T_end - T_out, T_end] with the quintic smoothstep (continuous acceleration),
     and its integral S(t) and derivative s'(t)."""
+    return _smooth_speed_k(float(t), float(T_in), math.nan if T_end is None else float(T_end),
+                           float(T_out))
 
-    def rise(tt, T):  # smoothstep value, integral, derivative on [0, T]
-        if T <= 0:
-            return (1.0, tt, 0.0) if tt >= 0 else (0.0, 0.0, 0.0)
-        u = min(max(tt / T, 0.0), 1.0)
-        val = u**3 * (10 - 15 * u + 6 * u * u)
-        integ = T * (u**4 * (2.5 - 3 * u + u * u)) + max(tt - T, 0.0)
-        der = 30 * u * u * (1 - u) ** 2 / T if 0 < u < 1 else 0.0
-        return val, integ, der
 
-    v1, i1, d1 = rise(t, T_in)
-    if T_end is None or t <= T_end - T_out:
-        return v1, i1, d1
-    # past the start of the ramp-out: subtract a rising profile started at T_end - T_out
-    t0 = T_end - T_out
-    v2, i2, d2 = rise(t - t0, T_out)
-    return v1 - v2, i1 - i2, d1 - d2
+@_k
+def _circle_into(par, t, q, qd, qdd):
+    """The circle at t; ``par = [radius, omega, R_d, c_x, c_y, ramp_in, t_stop (nan:
+    never), ramp_out]``; q, qd, qdd (5 each, zero outside x_w, y_w, R) are filled."""
+    A, omega, R_d, cx, cy, T_in, t_stop, T_out = (par[0], par[1], par[2], par[3], par[4],
+                                                   par[5], par[6], par[7])
+    s, S, ds = _smooth_speed_k(t, T_in, t_stop, T_out)
+    if not math.isnan(t_stop) and t >= t_stop:
+        s, ds = 0.0, 0.0
+        S = _smooth_speed_k(t_stop, T_in, t_stop, T_out)[1]
+    ph, w, dw = omega * S, omega * s, omega * ds
+    sp, cp = math.sin(ph), math.cos(ph)
+    for i in range(5):
+        q[i] = 0.0
+        qd[i] = 0.0
+        qdd[i] = 0.0
+    q[0], q[1], q[4] = cx + A * sp, cy + A * cp, R_d
+    qd[0], qd[1] = A * cp * w, -A * sp * w
+    qdd[0] = A * (cp * dw - sp * w * w)
+    qdd[1] = A * (-sp * dw - cp * w * w)
+
+
+@_k
+def _p2p_into(par, t, q, qd, qdd):
+    """The point-to-point move at t; ``par = [start (3), goal (3), duration, t0]``."""
+    T = par[6]
+    u = min(max((t - par[7]) / T, 0.0), 1.0)
+    s = u * u * u * (10 - 15 * u + 6 * u * u)
+    inside = 0.0 < u < 1.0
+    ds = 30 * u * u * ((1 - u) * (1 - u)) / T if inside else 0.0
+    dds = 60 * u * (1 - 3 * u + 2 * u * u) / (T * T) if inside else 0.0
+    for i in range(5):
+        q[i] = 0.0
+        qd[i] = 0.0
+        qdd[i] = 0.0
+    for a in range(3):
+        i = 4 if a == 2 else a
+        d = par[3 + a] - par[a]
+        q[i] = par[a] + d * s
+        qd[i] = d * ds
+        qdd[i] = d * dds
+
+
+@_k
+def _circle_table(par, N, ts, Q, QD, QDD):
+    for k in range(N + 1):
+        _circle_into(par, k * ts, Q[k], QD[k], QDD[k])
+
+
+@_k
+def _p2p_table(par, N, ts, Q, QD, QDD):
+    for k in range(N + 1):
+        _p2p_into(par, k * ts, Q[k], QD[k], QDD[k])
+
+
+def _sample(kernel, par, t) -> RefSample:
+    q, qd, qdd = np.empty(5), np.empty(5), np.empty(5)
+    kernel(par, float(t), q, qd, qdd)
+    return RefSample(q, qd, qdd)
+
+
+def _table(kernel, par, N: int, ts: float):
+    Q, QD, QDD = np.empty((N + 1, 5)), np.empty((N + 1, 5)), np.empty((N + 1, 5))
+    kernel(par, int(N), float(ts), Q, QD, QDD)
+    return Q, QD, QDD
 
 
 @dataclass(frozen=True)
@@ -96,22 +185,18 @@ class Circle:
         # the ramps each lose half their duration of travel against full speed
         return self.laps * self.period + 0.5 * (self.ramp_in + self.ramp_out)
 
+    @property
+    def _par(self) -> np.ndarray:
+        ts = math.nan if self.t_stop is None else self.t_stop
+        return np.array([self.radius, self.omega, self.R_d, self.center[0], self.center[1],
+                         self.ramp_in, ts, self.ramp_out], dtype=float)
+
     def __call__(self, t: float) -> RefSample:
-        s, S, ds = _smooth_speed(t, self.ramp_in, self.t_stop, self.ramp_out)
-        if self.t_stop is not None and t >= self.t_stop:
-            s, ds = 0.0, 0.0
-            _, S, _ = _smooth_speed(self.t_stop, self.ramp_in, self.t_stop, self.ramp_out)
-        ph, w, dw = self.omega * S, self.omega * s, self.omega * ds
-        A = self.radius
-        sp, cp = math.sin(ph), math.cos(ph)
-        q = np.zeros(5)
-        qd = np.zeros(5)
-        qdd = np.zeros(5)
-        q[IX], q[IY], q[IR] = self.center[0] + A * sp, self.center[1] + A * cp, self.R_d
-        qd[IX], qd[IY] = A * cp * w, -A * sp * w
-        qdd[IX] = A * (cp * dw - sp * w * w)
-        qdd[IY] = A * (-sp * dw - cp * w * w)
-        return RefSample(q, qd, qdd)
+        return _sample(_circle_into, self._par, t)
+
+    def table(self, N: int, ts: float):
+        """Positions, velocities, accelerations at ``k ts``, k = 0..N: three (N+1, 5)."""
+        return _table(_circle_table, self._par, N, ts)
 
 
 @dataclass(frozen=True)
@@ -138,22 +223,16 @@ class PointToPoint:
     def t_stop(self) -> float:
         return self.t0 + self.duration
 
+    @property
+    def _par(self) -> np.ndarray:
+        return np.array([*self.start, *self.goal, self.duration, self.t0], dtype=float)
+
     def __call__(self, t: float) -> RefSample:
-        T = self.duration
-        u = min(max((t - self.t0) / T, 0.0), 1.0)
-        s = u**3 * (10 - 15 * u + 6 * u * u)
-        inside = 0.0 < u < 1.0
-        ds = 30 * u * u * (1 - u) ** 2 / T if inside else 0.0
-        dds = 60 * u * (1 - 3 * u + 2 * u * u) / T**2 if inside else 0.0
-        a, b = np.array(self.start), np.array(self.goal)
-        q = np.zeros(5)
-        qd = np.zeros(5)
-        qdd = np.zeros(5)
-        idx = [IX, IY, IR]
-        q[idx] = a + (b - a) * s
-        qd[idx] = (b - a) * ds
-        qdd[idx] = (b - a) * dds
-        return RefSample(q, qd, qdd)
+        return _sample(_p2p_into, self._par, t)
+
+    def table(self, N: int, ts: float):
+        """Positions, velocities, accelerations at ``k ts``, k = 0..N: three (N+1, 5)."""
+        return _table(_p2p_table, self._par, N, ts)
 
 
 TRAJECTORIES = {

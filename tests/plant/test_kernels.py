@@ -38,3 +38,28 @@ def test_compiled_and_python_kernels_agree(name, friction):
         _close(np.r_[nb.payload(x)], np.r_[py.payload(x)], "payload")
         _close(nb.derivative(0.0, x, u), py.derivative(0.0, x, u), "derivative")
         _close(nb.step(x, u, 1e-3, 5), py.step(x, u, 1e-3, 5), "rk4_hold")
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_structured_mass_solve_and_merged_mass_bias(name):
+    """The block solve of M x = b (D block diagonal, as derived) agrees with a general
+    solver, M's zeros are exact where the derivation says, and the merged M + bias pass
+    equals M and C qd + G computed apart."""
+    from cranectl.plant import _generated as gen
+
+    m = CraneModel(preset(name))
+    rng = np.random.default_rng(7)
+    for x in random_states(rng, 200):
+        q, qd = x[:5], x[5:]
+        M = m.mass_matrix(q)
+        for i, j in gen.MASS_ZEROS:
+            assert M[i, j] == 0.0
+        assert {(2, 3), (2, 4), (3, 4)} <= set(gen.MASS_ZEROS)
+        b = rng.normal(0.0, 10.0, 5)
+        for k in (KERNELS, PY_KERNELS):
+            got = k.solve_mass_into(M, b, np.empty(5))
+            _close(got, np.linalg.solve(M, b), "block solve")
+            M2, h2 = np.empty((5, 5)), np.empty(5)
+            k.mass_bias_into(x, m._p, M2, h2)
+            _close(M2, M, "merged M")
+            _close(h2, k.bias_into(q, qd, m._p, np.empty(5)), "merged bias")

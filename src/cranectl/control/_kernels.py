@@ -135,6 +135,8 @@ def lqi_law(p, s, x, rq, rqd, u, log):
 FCMAC_INPUTS = (5, 5, 3)
 #: Per-network configuration entries in ``p`` before ``lo`` and ``inv``.
 FCMAC_CFG = 9
+#: Scratch floats :func:`pdfcmac_law` needs.
+FCMAC_WORK = 21
 
 
 @_k
@@ -146,7 +148,7 @@ def _norm(a):
 
 
 @_k
-def pdfcmac_law(L, p, s, s_new, x, rq, rqd, learning, record, u, log, phis):
+def pdfcmac_law(L, p, s, s_new, x, rq, rqd, learning, record, u, log, phis, w):
     """PD with fuzzy CMAC compensation (4.14), three subsystems (X, Y, R) of (4.12).
 
     ``L`` (int, 3): rules per subsystem. ``p = [K(3), Lambda(3), ts]`` then per
@@ -156,11 +158,12 @@ def pdfcmac_law(L, p, s, s_new, x, rq, rqd, learning, record, u, log, phis):
     ``s_new`` (a copy of ``s`` when ``learning`` is false). ``log = [f_hat(3), r(3),
     |W|, |c|, |sigma| per subsystem, then with ``record`` per subsystem w_i, phi_i for
     each rule (the weights before the step)]``; ``phis`` (sum of ``L``) gets the
-    subsystems' normalised firing strengths. Returns 0, or 1 for a NaN input (or a
+    subsystems' normalised firing strengths; ``w`` is scratch storage (at least
+    :data:`FCMAC_WORK` floats). Returns 0, or 1 for a NaN input (or a
     non-finite one while learning, which would poison the parameters for good).
     """
-    r = np.empty(3)
-    e = np.empty(3)
+    r = w[0:3]
+    e = w[3:6]
     for a in range(3):
         i = 4 if a == 2 else a
         e[a] = x[i] - rq[i]
@@ -170,13 +173,13 @@ def pdfcmac_law(L, p, s, s_new, x, rq, rqd, learning, record, u, log, phis):
     so = 0
     lo_rec = 15
     lo_phi = 0
-    fh = np.empty(3)
-    y = np.empty(1)
-    ra = np.empty(1)
+    fh = w[6:9]
+    y = w[9:10]
+    ra = w[10:11]
     for a in range(3):
         n = 3 if a == 2 else 5
         nl = L[a]
-        raw = np.empty(n)
+        raw = w[11:11 + n]
         if a == 2:
             raw[0] = x[4]
             raw[1] = x[9]
@@ -189,7 +192,7 @@ def pdfcmac_law(L, p, s, s_new, x, rq, rqd, learning, record, u, log, phis):
             raw[4] = e[a]
         lo = p[po + FCMAC_CFG:po + FCMAC_CFG + n]
         inv = p[po + FCMAC_CFG + n:po + FCMAC_CFG + 2 * n]
-        sc = np.empty(n)
+        sc = w[16:16 + n]
         for j in range(n):
             sc[j] = (raw[j] - lo[j]) * inv[j]
         W = s[so:so + nl].reshape((1, nl))

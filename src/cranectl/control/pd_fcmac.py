@@ -184,7 +184,7 @@ class PDFCMAC:
         u, lg = np.empty(3), np.empty(len(names))
         x = np.asarray(x, dtype=float)
         if K.pdfcmac_law(L, p, s, s_new, x, ref.q, ref.qd, bool(self.learning),
-                         bool(self.record), u, lg, phis):
+                         bool(self.record), u, lg, phis, np.empty(K.FCMAC_WORK)):
             raise ValueError(f"PDFCMAC {self.name}: the compensator needs a finite state, got {x!r}")
         self.set_kernel_state(s_new, phis)
         self.log = dict(zip(names, lg.tolist()))

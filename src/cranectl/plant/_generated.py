@@ -131,6 +131,69 @@ def bias_into(q, qd, p, out):
     return out
 
 
+def mass_bias_into(x, p, M, h):
+    """M(q) into M, C(q, qd) qd + G(q) into h; x = [q, qd]."""
+    t0 = p[2] + p[1]
+    t1 = cos(x[2])
+    t2 = cos(x[3])
+    t3 = p[2]*t2
+    t4 = x[4]*t3
+    t5 = t1*t4
+    t6 = sin(x[2])
+    t7 = sin(x[3])
+    t8 = p[2]*t7
+    t9 = -x[4]*t6*t8
+    t10 = t3*t6
+    t11 = t2*t2
+    t12 = p[2]*x[4]*x[4]
+    t13 = 2*x[8]*x[9]
+    t14 = x[7]*x[7]
+    t15 = x[4]*t14
+    t16 = t2*t6
+    t17 = x[4]*x[8]*x[8]
+    t18 = x[4]*t7
+    t19 = x[8]*t18
+    t20 = 2*t19
+    t21 = x[7]*x[9]
+    t22 = (1/2)*t21
+    t23 = p[3]*t2
+    t24 = p[2]*x[4]
+    M[0, 0] = p[0] + t0
+    M[0, 1] = 0
+    M[0, 2] = t5
+    M[0, 3] = t9
+    M[0, 4] = t10
+    M[1, 0] = 0
+    M[1, 1] = t0
+    M[1, 2] = 0
+    M[1, 3] = t4
+    M[1, 4] = t8
+    M[2, 0] = t5
+    M[2, 1] = 0
+    M[2, 2] = t11*t12
+    M[2, 3] = 0
+    M[2, 4] = 0
+    M[3, 0] = t9
+    M[3, 1] = t4
+    M[3, 2] = 0
+    M[3, 3] = t12
+    M[3, 4] = 0
+    M[4, 0] = t10
+    M[4, 1] = t8
+    M[4, 2] = 0
+    M[4, 3] = 0
+    M[4, 4] = p[2]
+    h[0] = p[2]*(2*x[7]*x[9]*t1*t2 - x[7]*t1*t20 - t13*t6*t7 - t15*t16 - t16*t17)
+    h[1] = p[2]*x[8]*(2*x[9]*t2 - t19)
+    h[2] = t24*(-x[7]*t2*t20 + t11*t21 + t22*(2*t11 - 1) + t22 + t23*t6)
+    h[3] = t24*(p[3]*t1*t7 + t13 + t14*t18*t2)
+    h[4] = -p[2]*(t1*t23 + t11*t15 + t17)
+
+
+#: Entries of M(q) that are identically zero (the block solve relies on them).
+MASS_ZEROS = ((0, 1), (1, 0), (1, 2), (2, 1), (2, 3), (2, 4), (3, 2), (3, 4), (4, 2), (4, 3))
+
+
 def energy_into(q, qd, p, out):
     """[kinetic, potential] energy."""
     t0 = qd[0]*qd[0]

@@ -5,7 +5,7 @@ One compiled function (:func:`closed_loop`) runs the samples: at each it calls t
 controller's law kernels (:mod:`cranectl.control._kernels`, the same functions the
 Controller classes call from Python), saturates the forces, holds them (and the
 payload force) over the sample while the plant is integrated by the plant's RK4 kernel
-(:func:`cranectl.plant._kernels.rk4_ext_into`), checks the state against the travel,
+(:func:`cranectl.plant._kernels.rk4_ws`), checks the state against the travel,
 line and angle ranges, and logs states, forces and the controller's channels into
 preallocated arrays. The arithmetic is that of the per-sample loop in
 :mod:`cranectl.sim.loop`, term for term; ``tests/sim/test_fast.py`` checks the two
@@ -30,7 +30,7 @@ import numpy as np
 
 from .._compile import njit
 from ..control import _kernels as K
-from ..plant._kernels import rk4_ext_into
+from ..plant._kernels import rk4_ws
 
 _jit = njit(cache=True)
 
@@ -49,7 +49,7 @@ def _k(f):
 
 @_k
 def controller_step(kinds, L, pp, ps, pw, op, os_, learning, record, x, rq, rqd, rqdd,
-                    q2, qd2, qdd2, up, f, u, log, phis):
+                    q2, qd2, qdd2, up, f, u, log, phis, work):
     """One sample of a composed controller: the position law ``kinds[0]`` (parameters
     ``pp``, state ``ps``, work ``pw``) and the outer law ``kinds[1]`` (``op``, ``os_``);
     forces to ``u``, channels to ``log`` (``kinds[2]`` of them from the position law
@@ -69,7 +69,8 @@ def controller_step(kinds, L, pp, ps, pw, op, os_, learning, record, x, rq, rqd,
     elif pos == POS_LQI:
         K.lqi_law(pp, ps, x, lq, lqd, up, log[:npos])
     else:
-        st = K.pdfcmac_law(L, pp, ps, pw, x, lq, lqd, learning, record, up, log[:npos], phis)
+        st = K.pdfcmac_law(L, pp, ps, pw, x, lq, lqd, learning, record, up, log[:npos], phis,
+                           work)
         for i in range(ps.size):
             ps[i] = pw[i]
     if outer == OUT_ANTISWING or outer == OUT_DAMPER_FORCE:
@@ -108,9 +109,13 @@ def closed_loop(kinds, L, pp, ps, pw, op, os_, learning, record, RQ, RQD, RQDD, 
     f = np.empty(3)
     uc = np.empty(3)
     ua = np.empty(3)
+    work = np.empty(K.FCMAC_WORK)
+    Kw = np.empty((7, 10))
+    Mw = np.empty((5, 5))
+    Jw = np.empty((3, 5))
     for k in range(k0, k1):
         st = controller_step(kinds, L, pp, ps, pw, op, os_, learning, record, x, RQ[k],
-                             RQD[k], RQDD[k], q2, qd2, qdd2, up, f, uc, LOG[k], phis)
+                             RQD[k], RQDD[k], q2, qd2, qdd2, up, f, uc, LOG[k], phis, work)
         if st != 0:
             return k, -st
         for a in range(3):
@@ -124,7 +129,7 @@ def closed_loop(kinds, L, pp, ps, pw, op, os_, learning, record, RQ, RQD, RQDD, 
                 v = min(max(v, -u_max[a]), u_max[a])
             U[k, a] = v
             ua[a] = v
-        rk4_ext_into(x, ua, FP[k], plant_p, fr, h, n_sub, x)
+        rk4_ws(x, ua, FP[k], plant_p, fr, h, n_sub, x, Kw, Mw, Jw)
         for i in range(10):
             X[k + 1, i] = x[i]
         for i in range(10):
@@ -241,6 +246,11 @@ def reference_table(reference, N: int, ts: float, check=None):
     ``k ts``, k = 0..N, as three (N + 1, 5) arrays, and ``(k, message)`` of the first
     sample ``check(sample, t)`` refuses (``(N + 1, None)`` when none): the table stops
     there."""
+    from ..reference import Circle, PointToPoint
+
+    if type(reference) in (Circle, PointToPoint):  # the same kernel, every sample at once
+        RQ, RQD, RQDD = reference.table(N, ts)
+        return RQ, RQD, RQDD, N + 1, None  # finite by construction
     RQ = np.zeros((N + 1, 5))
     RQD = np.zeros((N + 1, 5))
     RQDD = np.zeros((N + 1, 5))
