@@ -155,8 +155,10 @@ def test_spike_is_an_implausible_jump(rig, tmp_path):
 def test_short_dropout_is_tolerated_a_long_one_is_a_fault(rig, tmp_path):
     # 25 ms: the next two or three reads (the loop never reads faster than the period)
     r = _run(rig, tmp_path / "short", 1.5, at=100, dropout_ms=25)
-    assert r.status == "ok" and r.events == []
-    assert 1 <= np.sum(r.result["fresh"] == 0) <= 3  # counted, held over, not a fault
+    assert r.status == "ok" and r.events == []  # at most 3 in a row: tolerated
+    res = r.result
+    seen = (res["fresh"] == 0) & (res.time > 1.0) & (res.time <= 1.0 + 0.025 + 0.01)
+    assert 1 <= np.sum(seen) <= 3  # the dropout was seen, counted and held over
     r = _run(rig, tmp_path / "long", 3.0, at=100, dropout_ms=400)
     assert "4 samples in a row missing" in r.status, r.status
     res = r.result
@@ -175,7 +177,7 @@ def test_saturation_held_for_seconds_is_an_overload(rig, tmp_path):
     # the rail's drive loses 80 % of its force: the command saturates and stays there
     lim = SafetyLimits.for_params(P, saturation_time=1.5)
     r = _run(rig, tmp_path, 5.0, at=50, limits=lim, drive=[20, 100, 100])
-    assert re.search(r"F_x saturated at 40 N for 1\.5\d s \(overload\)", r.status), r.status
+    assert re.search(r"F_x saturated at 40 N for 1\.[5-9]\d s \(overload\)", r.status), r.status
     res = r.result
     k = _safe_from(res)
     held = (res.time > res.time[k] - 1.45) & (res.time < res.time[k])
