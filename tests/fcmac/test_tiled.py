@@ -245,8 +245,8 @@ def test_compiled_kernels_agree_with_their_source():
     b.load_state_dict(a.state_dict())
     geo = a._geom
     kw, kc, kb, smin, full = a._gains
-    bufs = [(np.zeros((8, 5), np.int64), np.zeros(8, np.int64), np.zeros(8), np.zeros(1))
-            for _ in range(2)]
+    bufs = [(np.zeros((8, 5), np.int64), np.zeros(8, np.int64), np.zeros(8), np.zeros(1),
+             np.zeros((2, 8, 5))) for _ in range(2)]
     for _ in range(200):
         s = rng.uniform(-0.1, 1.1, 5)
         r = rng.normal(0, 1, 1)

@@ -132,7 +132,9 @@ _HB = 12345
 
 def _select(s, m, p, shifts, nb, layer, memsize, blk, idx):
     """Quantise, clip and select: blocks ``blk[q, j]`` and weight indices ``idx[q]`` of the
-    active field of every layer; ``s`` is clipped to [0, 1] in place."""
+    active field of every layer; ``s`` is clipped to [0, 1] in place. The element
+    ``e_j`` is computed once per input; with ``0 <= d_q < p``,
+    ``(e + d_q) // p = e // p + (e mod p + d_q >= p)``, so the layers need no division."""
     l, n = blk.shape
     for j in range(n):
         v = s[j]
@@ -141,26 +143,29 @@ def _select(s, m, p, shifts, nb, layer, memsize, blk, idx):
         elif v > 1.0:
             v = 1.0
         s[j] = v
+        e = int(math.floor(m * v))
+        if e > m - 1:
+            e = m - 1
+        b0 = e // p
+        rem = e - b0 * p
+        for q in range(l):
+            blk[q, j] = b0 + 1 if rem + shifts[q] >= p else b0
     for q in range(l):
         a = 0
         for jj in range(n):
-            j = n - 1 - jj
-            e = int(math.floor(m * s[j]))
-            if e > m - 1:
-                e = m - 1
-            b = (e + shifts[q]) // p
-            blk[q, j] = b
-            a = a * nb + b
+            a = a * nb + blk[q, n - 1 - jj]
         a += q * layer
         if memsize > 0:
             a = ((_HA * (a % _P31) + _HB) % _P31) % memsize
         idx[q] = a
 
 
-def _forward(W, C, S, s, m, p, shifts, nb, layer, memsize, blk, idx, phi, y):
+def _forward(W, C, S, s, m, p, shifts, nb, layer, memsize, blk, idx, phi, y, du):
     """Layers L1-L5 at scaled input ``s`` (clipped in place): fills ``blk``, ``idx``, the
-    normalised firing ``phi`` of the ``l`` active fields and ``y = W varphi``. Returns
-    False if the firing is not finite (non-finite parameters)."""
+    normalised firing ``phi`` of the ``l`` active fields, ``y = W varphi``, and
+    ``du[0, q, j] = (s_j - c) / sigma``, ``du[1, q, j] = 1 / sigma`` of the active blocks
+    (the learning step's factors). Returns False if the firing is not finite
+    (non-finite parameters)."""
     _select(s, m, p, shifts, nb, layer, memsize, blk, idx)
     l, n = blk.shape
     mx = -math.inf
@@ -168,7 +173,10 @@ def _forward(W, C, S, s, m, p, shifts, nb, layer, memsize, blk, idx, phi, y):
         acc = 0.0
         for j in range(n):
             b = blk[q, j]
-            d = (s[j] - C[q, j, b]) / S[q, j, b]
+            inv = 1.0 / S[q, j, b]
+            d = (s[j] - C[q, j, b]) * inv
+            du[0, q, j] = d
+            du[1, q, j] = inv
             acc += d * d
         phi[q] = -acc  # log alpha_q
         if phi[q] > mx:
@@ -190,11 +198,15 @@ def _forward(W, C, S, s, m, p, shifts, nb, layer, memsize, blk, idx, phi, y):
     return True
 
 
-def _learn(W, C, S, s, r, dt, blk, idx, phi, y, k_w, k_c, k_b, sigma_min, full):
+def _learn(W, C, S, s, r, dt, blk, idx, phi, y, du, k_w, k_c, k_b, sigma_min, full):
     """One Euler step of the law, in place, on the active fields (``blk``, ``idx``,
-    ``phi``, ``y`` from :func:`_forward` at the current parameters). ``k_c``, ``k_b`` and
-    ``sigma_min`` here are already multiplied by the block width (squared for the
-    gains). Premise gradients use the weights before the step."""
+    ``phi``, ``y``, ``du`` from :func:`_forward` at the current parameters). ``k_c``,
+    ``k_b`` and ``sigma_min`` here are already multiplied by the block width (squared for
+    the gains). Premise gradients use the weights before the step::
+
+        t = dt rg (s - c) / sigma^2 = dt rg d / sigma,   c += k_c t,   sigma += k_b t d
+
+    with ``rg = 2 varphi_q sum_p r_p (w_p - y_p)`` and ``d = (s - c) / sigma``."""
     l, n = blk.shape
     P = W.shape[0]
     if full:
@@ -205,11 +217,10 @@ def _learn(W, C, S, s, r, dt, blk, idx, phi, y, k_w, k_c, k_b, sigma_min, full):
             rg *= 2.0 * dt * phi[q]
             for j in range(n):
                 b = blk[q, j]
-                inv = 1.0 / S[q, j, b]
-                u = s[j] - C[q, j, b]
-                t = u * inv * inv * rg
+                d = du[0, q, j]
+                t = d * du[1, q, j] * rg
                 C[q, j, b] += k_c * t
-                sg = S[q, j, b] + k_b * t * u * inv
+                sg = S[q, j, b] + k_b * t * d
                 S[q, j, b] = sg if sg > sigma_min else sigma_min
     for q in range(l):
         k = idx[q]
@@ -218,13 +229,13 @@ def _learn(W, C, S, s, r, dt, blk, idx, phi, y, k_w, k_c, k_b, sigma_min, full):
             W[o, k] += g * r[o]
 
 
-def _step(W, C, S, s, r, dt, m, p, shifts, nb, layer, memsize, blk, idx, phi, y,
+def _step(W, C, S, s, r, dt, m, p, shifts, nb, layer, memsize, blk, idx, phi, y, du,
           k_w, k_c, k_b, sigma_min, full):
     """Forward pass then learning step (the compiled loop's per-sample call); ``y`` is the
     output before the step."""
-    ok = _forward(W, C, S, s, m, p, shifts, nb, layer, memsize, blk, idx, phi, y)
+    ok = _forward(W, C, S, s, m, p, shifts, nb, layer, memsize, blk, idx, phi, y, du)
     if ok:
-        _learn(W, C, S, s, r, dt, blk, idx, phi, y, k_w, k_c, k_b, sigma_min, full)
+        _learn(W, C, S, s, r, dt, blk, idx, phi, y, du, k_w, k_c, k_b, sigma_min, full)
     return ok
 
 
@@ -397,6 +408,7 @@ class TiledFCMAC:
         self._phi = np.zeros(l)
         self._y = np.zeros(config.n_outputs)
         self._s = np.zeros(n)
+        self._du = np.zeros((2, l, n))
         h = config.block_width
         self._gains = (float(config.k_w), float(config.k_c * h * h), float(config.k_b * h * h),
                        float(config.sigma_min * h), config.law == "full")
@@ -422,7 +434,7 @@ class TiledFCMAC:
             return
         self._s[:] = s
         if not _forward(self.W, self.c, self.sigma, self._s, *self._geom, self._blk,
-                        self._idx, self._phi, self._y):
+                        self._idx, self._phi, self._y, self._du):
             raise ValueError("tiled FCMAC firing is not finite (non-finite parameters)")
         self._key = key
 
@@ -445,7 +457,7 @@ class TiledFCMAC:
         self._eval(self._scale(x_raw))
         k_w, k_c, k_b, s_min, full = self._gains
         _learn(self.W, self.c, self.sigma, self._s, r, float(dt) * _sign, self._blk, self._idx,
-               self._phi, self._y, k_w, k_c, k_b, s_min, full)
+               self._phi, self._y, self._du, k_w, k_c, k_b, s_min, full)
         self._last_phi = self._phi.copy()
         self._last_idx = self._idx.copy()
         self._key = None
@@ -529,8 +541,9 @@ class TiledFCMAC:
         return dW, dc, ds
 
     def norms(self) -> dict[str, float]:
-        """Frobenius norms of ``W``, ``c`` and ``sigma``."""
-        return {k: float(np.linalg.norm(a)) for k, a in
+        """Frobenius norms of ``W``, ``c`` and ``sigma`` (summed by ``einsum``, not BLAS:
+        a threaded BLAS dot on a large table costs milliseconds on a busy machine)."""
+        return {k: math.sqrt(float(np.einsum("i,i->", a.ravel(), a.ravel()))) for k, a in
                 (("W", self.W), ("c", self.c), ("sigma", self.sigma))}
 
     @property
