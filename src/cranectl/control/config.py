@@ -37,8 +37,11 @@ import numpy as np
 
 from .._layout import IA, IB, IR, IX, IY
 from .antiswing import COMPOSITIONS, AntiSwingPID, Composite, DampedComposite, SwingDamper
+from .ensemble import SwitchingConfig
 
-POSITION_KINDS = ("pd", "pid", "pd+fcmac")
+POSITION_KINDS = ("pd", "pid", "pd+fcmac", "pd+switching")
+#: Compensator network structures: the dense Gaussian FCMAC or the tiled one of Section 4.2.
+NETWORK_KINDS = ("fcmac", "tiled")
 ANTISWING_KINDS = ("none", "chapter", "damper")
 
 #: The names a compensator network may take as inputs, and where each comes from:
@@ -99,7 +102,7 @@ class PositionConfig:
     """The position law on (x_w, y_w, R), (4.14): ``u = -K_p e - K_d e_dot [- K_i int e]
     [- f_hat] + u_ff``."""
 
-    kind: str = "pd+fcmac"  # pd | pid | pd+fcmac
+    kind: str = "pd+fcmac"  # pd | pid | pd+fcmac | pd+switching (see [switching])
     kp: tuple[float, float, float] = (400.0, 400.0, 10.0)  # N/m
     kd: tuple[float, float, float] = (80.0, 80.0, 10.0)  # N s/m
     ki: tuple[float, float, float] = (0.0, 0.0, 0.0)  # N/(m s), PID only
@@ -112,8 +115,8 @@ class PositionConfig:
              kd=_vec(o, "kd", self.kd, 3, nonneg=True),
              ki=_vec(o, "ki", self.ki, 3, nonneg=True),
              feedforward=_vec(o, "feedforward", self.feedforward, 3))
-        if self.kind == "pd+fcmac" and min(self.kd) <= 0:
-            raise ConfigError(f"position.kd must be > 0 on every axis for pd+fcmac "
+        if self.kind in ("pd+fcmac", "pd+switching") and min(self.kd) <= 0:
+            raise ConfigError(f"position.kd must be > 0 on every axis for {self.kind} "
                               f"(Lambda = K_d^-1 K_p), got {self.kd!r}")
 
 
@@ -133,6 +136,10 @@ class NetworkConfig:
     init: str = "uniform"  # uniform (the chapter's) | fixed_width
     init_width: float = 0.3  # scaled units, for init = fixed_width
     robust: str = "none"  # none | sigma | deadzone | projection
+    network: str = "fcmac"  # fcmac (dense Gaussian rules) | tiled (Section 4.2 grid)
+    resolution: int = 16  # tiled: elements per input, m
+    block: int = 8  # tiled: elements per block, p
+    n_layers: int = 8  # tiled: shifted layers, l
 
     def __post_init__(self):
         from ..fcmac._fcmac import INITS, LAWS, ROBUST
@@ -161,10 +168,25 @@ class NetworkConfig:
         _choice(o, "law", self.law, LAWS)
         _choice(o, "init", self.init, INITS)
         _choice(o, "robust", self.robust, ROBUST)
+        _choice(o, "network", self.network, NETWORK_KINDS)
+        if self.network == "tiled":
+            if self.robust != "none":
+                raise ConfigError(f"{o}: robust={self.robust!r} is not offered by the tiled "
+                                  f"network; use robust = \"none\"")
+            try:
+                self.fcmac_config()
+            except ValueError as e:
+                raise ConfigError(f"{o}: {e}") from None
 
     def fcmac_config(self):
-        from ..fcmac import FCMACConfig
+        """The network's own config: an FCMACConfig, or a TiledConfig when tiled."""
+        from ..fcmac import FCMACConfig, TiledConfig
 
+        if self.network == "tiled":
+            return TiledConfig(n_inputs=len(self.inputs), n_outputs=1, lo=self.lo, hi=self.hi,
+                               resolution=self.resolution, block=self.block,
+                               n_layers=self.n_layers, law=self.law, k_w=self.k_w,
+                               k_c=self.k_c, k_b=self.k_b, w_init=self.w_init)
         return FCMACConfig(n_inputs=len(self.inputs), n_outputs=1, n_rules=self.n_rules,
                            lo=self.lo, hi=self.hi, law=self.law, k_w=self.k_w, k_c=self.k_c,
                            k_b=self.k_b, robust=self.robust, init=self.init,
@@ -272,12 +294,14 @@ class ControllerConfig:
     compensator: CompensatorConfig = field(default_factory=CompensatorConfig)
     antiswing: AntiSwingConfig = field(default_factory=AntiSwingConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    switching: SwitchingConfig = field(default_factory=SwitchingConfig)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError(f"name must be a non-empty string, got {self.name!r}")
         for f, cls in (("position", PositionConfig), ("compensator", CompensatorConfig),
-                       ("antiswing", AntiSwingConfig), ("limits", LimitsConfig)):
+                       ("antiswing", AntiSwingConfig), ("limits", LimitsConfig),
+                       ("switching", SwitchingConfig)):
             if not isinstance(getattr(self, f), cls):
                 raise ConfigError(f"{f} must be a {cls.__name__}, got {getattr(self, f)!r}")
 
@@ -341,7 +365,7 @@ def check_effect(cfg: ControllerConfig, t_learn: float = 10.0) -> list[str]:
       of the travel) the output can change by at most ``k_w r t_learn``; below 1 % of
       the axis's force span the compensator stays at its initial output (PD alone).
     """
-    if cfg.position.kind != "pd+fcmac":
+    if cfg.position.kind not in ("pd+fcmac", "pd+switching"):
         return []
     out = []
     lim = cfg.limits
@@ -505,11 +529,50 @@ class Actuation:
         return c
 
 
-def _networks(comp: CompensatorConfig):
-    from ..fcmac import FCMAC
+def _network(net: NetworkConfig, seed: int):
+    from ..fcmac import FCMAC, TiledFCMAC
 
-    return [SelectInputs(FCMAC(getattr(comp, a).fcmac_config(), seed=comp.seed + k),
-                         getattr(comp, a).inputs) for k, a in enumerate(("x", "y", "R"))]
+    cls = TiledFCMAC if net.network == "tiled" else FCMAC
+    return cls(net.fcmac_config(), seed=seed)
+
+
+def _networks(comp: CompensatorConfig):
+    return [SelectInputs(_network(getattr(comp, a), comp.seed + k), getattr(comp, a).inputs)
+            for k, a in enumerate(("x", "y", "R"))]
+
+
+def _switching(p: PositionConfig, comp: CompensatorConfig, sw: SwitchingConfig, ts: float):
+    """PD with the switching ensemble: every candidate structure of ``sw`` built on each
+    axis's network config (inputs, ranges, law, gains, initial weight), the structure
+    replaced by the candidate's."""
+    from ..fcmac import AlbusCMAC, AlbusConfig
+    from .ensemble import DEFAULT_CANDIDATES, PDSwitching
+
+    axes = [getattr(comp, a) for a in ("x", "y", "R")]
+    cands = {}
+    for name in sw.candidates:
+        kind, opts = DEFAULT_CANDIDATES[name]
+        nets = []
+        for k, net in enumerate(axes):
+            if kind == "albus":
+                if net.w_init != 0:
+                    raise ConfigError(f"switching.candidates: albus starts at zero weights; "
+                                      f"compensator w_init={net.w_init!r} needs it dropped")
+                nets.append(AlbusCMAC(AlbusConfig(n_inputs=len(net.inputs), n_outputs=1,
+                                                  lo=net.lo, hi=net.hi, k_w=net.k_w, **opts),
+                                      seed=comp.seed + k))
+            else:
+                o = {"network": "tiled" if kind == "tiled" else "fcmac", **opts}
+                if kind == "tiled":
+                    o["robust"] = "none"
+                nets.append(_network(replace(net, **o), comp.seed + k))
+        cands[name] = nets
+    sels = [SelectInputs(None, net.inputs) for net in axes]
+
+    def inputs(x, e):
+        return [s.gather(x, e) for s in sels]
+
+    return PDSwitching(p.kp, p.kd, ts=ts, candidates=cands, inputs=inputs, **sw.options())
 
 
 def build_controller(cfg: ControllerConfig, ts: float = 0.01, warn: bool = True, record=False):
@@ -530,6 +593,8 @@ def build_controller(cfg: ControllerConfig, ts: float = 0.01, warn: bool = True,
     elif p.kind == "pid":
         u_lim = np.maximum(np.abs(cfg.limits.u_min), np.abs(cfg.limits.u_max))
         pos = PID(p.kp, p.kd, p.ki, ts=ts, u_max=u_lim)
+    elif p.kind == "pd+switching":
+        pos = _switching(p, cfg.compensator, cfg.switching, ts)
     else:
         sels = _networks(cfg.compensator)
         inner = PDFCMAC(p.kp, p.kd, ts=ts, networks=[s.net for s in sels], name="pd+fcmac",
@@ -585,7 +650,7 @@ def dumps(cfg: ControllerConfig) -> str:
             if is_dataclass(v):
                 table(f"{prefix}.{f.name}", v)
 
-    for sect in ("position", "compensator", "antiswing", "limits"):
+    for sect in ("position", "compensator", "antiswing", "limits", "switching"):
         table(sect, getattr(cfg, sect))
     return "\n".join(lines)
 
@@ -625,6 +690,8 @@ def loads(text: str) -> ControllerConfig:
         top["antiswing"] = AntiSwingConfig(**_from(AntiSwingConfig, d["antiswing"], "antiswing"))
     if "limits" in top:
         top["limits"] = LimitsConfig(**_from(LimitsConfig, d["limits"], "limits"))
+    if "switching" in top:
+        top["switching"] = SwitchingConfig(**_from(SwitchingConfig, d["switching"], "switching"))
     return ControllerConfig(**top)
 
 

@@ -20,6 +20,9 @@ l = 8) and Albus's crisp CMAC; the chapter's 20-rule network drives first.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
 from ._base import check_gains, check_positive, check_state_dict, tracking_errors
@@ -35,6 +38,53 @@ DEFAULT_CANDIDATES: dict[str, tuple[str, dict]] = {
     "tiled32": ("tiled", {"resolution": 32, "block": 8, "n_layers": 8}),
     "albus": ("albus", {"memory_size": 4096}),
 }
+
+
+@dataclass(frozen=True)
+class SwitchingConfig:
+    """The ``[switching]`` section of a controller configuration (used when
+    ``position.kind = "pd+switching"``): which candidate structures run in parallel (names
+    of :data:`DEFAULT_CANDIDATES`; each built with the compensator's inputs, ranges, law and
+    gains of its axis, only the structure changed), the index and the rule."""
+
+    candidates: tuple[str, ...] = tuple(DEFAULT_CANDIDATES)  # names of DEFAULT_CANDIDATES
+    initial: str = "dense20"  # the candidate driving at the start
+    alpha: float = 1.0  # weight of the instantaneous squared error (N^-2 ... 1)
+    beta: float = 1.0  # weight of the discounted integral
+    lam: float = 0.1  # 1/s, forgetting rate of the integral
+    hysteresis: float = 0.1  # 1, a challenger must be this fraction better
+    dwell: float = 2.0  # s, minimum time between switches
+
+    def __post_init__(self):
+        from .config import ConfigError
+
+        c = tuple(self.candidates) if isinstance(self.candidates, (list, tuple)) else None
+        if not c or len(set(c)) != len(c):
+            raise ConfigError(f"switching.candidates must be a non-empty list of distinct "
+                              f"names, got {self.candidates!r}")
+        for n in c:
+            if n not in DEFAULT_CANDIDATES:
+                raise ConfigError(f"switching.candidates: unknown structure {n!r}; choose from "
+                                  f"{', '.join(DEFAULT_CANDIDATES)}")
+        object.__setattr__(self, "candidates", c)
+        if self.initial not in c:
+            raise ConfigError(f"switching.initial must be one of the candidates "
+                              f"({', '.join(c)}), got {self.initial!r}")
+        for name, lo, hi in (("alpha", 0.0, math.inf), ("beta", 0.0, math.inf),
+                             ("lam", 0.0, math.inf), ("hysteresis", 0.0, 1.0),
+                             ("dwell", 0.0, math.inf)):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            strict = name in ("beta", "lam")
+            if not ok or v < lo or (strict and v <= lo) or (name == "hysteresis" and v >= hi):
+                rng = {"hysteresis": "in [0, 1)", "beta": "> 0", "lam": "> 0"}.get(name, ">= 0")
+                raise ConfigError(f"switching.{name} must be a finite number {rng}, got {v!r}")
+            object.__setattr__(self, name, float(v))
+
+    def options(self) -> dict:
+        """Keyword options of :class:`~cranectl.fcmac._switching.SwitchingEnsemble`."""
+        return {"alpha": self.alpha, "beta": self.beta, "lam": self.lam,
+                "hysteresis": self.hysteresis, "dwell": self.dwell, "initial": self.initial}
 
 
 def candidate_networks(spec: dict[str, tuple[str, dict]] | None = None, law: str = "full",
@@ -65,7 +115,7 @@ class PDSwitching:
     """
 
     def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ts: float = 0.01, candidates=None,
-                 learn: bool = True, name: str = "pd+switching", **switching):
+                 learn: bool = True, name: str = "pd+switching", inputs=None, **switching):
         from ..fcmac._switching import SwitchingEnsemble
 
         g = check_gains("PDSwitching", kp=kp, kd=kd)
@@ -80,6 +130,8 @@ class PDSwitching:
         self.ensemble = SwitchingEnsemble(cands, self.K, self.ts, **switching)
         self.learning = bool(learn)
         self.name = name
+        #: ``(x, e) -> [s_x, s_y, s_R]``, the networks' inputs (default (4.12))
+        self.inputs = inputs if inputs is not None else subsystem_inputs
         self.log: dict[str, float] = {}
 
     def reset(self) -> None:
@@ -100,7 +152,7 @@ class PDSwitching:
     def __call__(self, t, x, ref):
         e, ed = tracking_errors(x, ref)
         r = ed + self.Lam * e
-        ins = subsystem_inputs(x, e)
+        ins = self.inputs(x, e)
         ens = self.ensemble
         f_hat, F = ens.step(t, ins, r, learning=self.learning)
         u = -self.K * r - f_hat
@@ -115,4 +167,4 @@ class PDSwitching:
         return u
 
 
-__all__ = ["DEFAULT_CANDIDATES", "PDSwitching", "candidate_networks"]
+__all__ = ["DEFAULT_CANDIDATES", "PDSwitching", "SwitchingConfig", "candidate_networks"]

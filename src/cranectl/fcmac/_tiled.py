@@ -283,6 +283,9 @@ class TiledConfig:
         membership of ``exp(-1)`` at the block's edges).
     sigma_min
         Width floor as a fraction of the block width (default 0.1).
+    w_init
+        Every weight's initial value (default 0); ``varphi`` sums to 1, so the output
+        starts at exactly ``w_init`` everywhere.
     """
 
     n_inputs: int
@@ -299,6 +302,7 @@ class TiledConfig:
     k_b: float = 0.1
     init_width: float = 0.5
     sigma_min: float = 0.1
+    w_init: float = 0.0
     _lo: np.ndarray = field(init=False, repr=False, compare=False)
     _inv_range: np.ndarray = field(init=False, repr=False, compare=False)
     _shifts: np.ndarray = field(init=False, repr=False, compare=False)
@@ -319,6 +323,9 @@ class TiledConfig:
         _check_nonneg(self, "k_b")
         _check_positive(self, "init_width")
         _check_positive(self, "sigma_min")
+        if not (isinstance(self.w_init, (int, float)) and not isinstance(self.w_init, bool)
+                and math.isfinite(self.w_init)):
+            raise ValueError(f"TiledConfig.w_init must be a finite number, got {self.w_init!r}")
         if self.memory_size is not None:
             _check_int(self, "memory_size", 1)
         elif self.n_fields > MAX_DENSE:
@@ -373,14 +380,15 @@ class TiledParams:
 
 
 def init_params(config: TiledConfig) -> TiledParams:
-    """``W = 0``; every block's Gaussian centred on its block, width ``init_width h``."""
+    """``W = w_init``; every block's Gaussian centred on its block, width ``init_width h``."""
     l, n, nb = config.n_layers, config.n_inputs, config.n_blocks
     p, m = config.block, config.resolution
     b = np.arange(nb, dtype=float)
     c = ((b[None, :] + 0.5) * p - config._shifts[:, None]) / m  # (l, nb)
     c = np.repeat(c[:, None, :], n, axis=1).copy()
     sigma = np.full((l, n, nb), config.init_width * config.block_width)
-    return TiledParams(np.zeros((config.n_outputs, config.n_weights)), c, sigma)
+    return TiledParams(np.full((config.n_outputs, config.n_weights), float(config.w_init)), c,
+                       sigma)
 
 
 # ---------------------------------------------------------------------------- object
