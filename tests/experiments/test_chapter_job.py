@@ -136,6 +136,7 @@ def test_interrupted_run_leaves_no_half_written_report(tmp_path, monkeypatch):
     monkeypatch.setattr(chapter, "reading_checks", lambda setup: {})
     monkeypatch.setattr(chapter, "targets", lambda m, rd: [])
     monkeypatch.setattr(chapter, "analyse", lambda runs, setup: {})
+    monkeypatch.setattr(chapter, "compare_structures", lambda setup: None)
     with pytest.raises(KeyboardInterrupt):
         chapter.run_job(chapter.quick_setup(), out, overwrite=True)
     assert (out / "REPORT.md").read_text() == "the old report"

@@ -30,6 +30,7 @@ from .readings import reading_checks
 from .runs import (COMPARED, ROLES, RunSpec, build_controller, lqi_baseline, run_all, run_one,
                    run_specs, scaled_key)
 from .setup import READINGS, ChapterSetup, gains, quick_setup
+from .structure import compare_structures
 
 
 @dataclass
@@ -52,6 +53,8 @@ class ChapterResults:
     compared: tuple = COMPARED
     antiswing: dict = field(default_factory=lambda: dict(CHAPTER_ANTISWING))
     baseline_tolerances: dict = field(default_factory=lambda: dict(LQI_TOLERANCES))
+    #: the structure comparison (:func:`.structure.compare_structures`), or None
+    structure: dict | None = None
 
     @property
     def readings(self) -> tuple[str, ...]:
@@ -106,7 +109,8 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
         verdicts={rd: judge(metrics, rd, setup) for rd in setup.readings},
         checks=reading_checks(setup),
         goals={rd: targets(metrics, rd) for rd in setup.readings},
-        analysis=analyse(runs, setup), versions=versions())
+        analysis=analyse(runs, setup), versions=versions(),
+        structure=compare_structures(setup) if setup.structure else None)
     if progress:
         progress(0.7)
     tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.partial-"))

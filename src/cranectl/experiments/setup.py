@@ -54,6 +54,7 @@ class ChapterSetup:
     residual_after: float = 5.0  # s after the reference stops
     workers: int = 2
     frames: int = 48  # animation frames
+    structure: bool = True  # also run the short structure comparison (experiments/structure.py)
 
     def __post_init__(self):
         for r in self.readings:

@@ -304,6 +304,8 @@ def write(out: Path, results, animation=True, progress=None):
            "metrics": results.metrics, "claims": results.verdicts,
            "targets": results.goals or {}, "reading_checks": results.checks or {},
            "analysis": extra, "run_time_s": results.t_runs}
+    if getattr(results, "structure", None):
+        doc["structure"] = {k: v for k, v in results.structure.items() if k != "switching_run"}
     atomic_write(out / "metrics.json", lambda fh: json.dump(doc, fh, indent=2, default=_num))
     tables = {rd: metrics_table(results, rd) for rd in setup.readings}
     atomic_write(out / "metrics.md", lambda fh: fh.write("\n\n".join(
@@ -313,6 +315,9 @@ def write(out: Path, results, animation=True, progress=None):
         sections.append(_readings_section(results))
     for rd in setup.readings:
         sections.append(_section(rd, results, tables[rd], extra[rd]))
+    comparison = getattr(results, "structure", None)
+    if comparison:
+        sections.append(structure_section(out, comparison))
     report = _report(results, sections, gif)
     atomic_write(out / "REPORT.md", lambda fh: fh.write(report))
     if progress:
@@ -498,3 +503,91 @@ def _report(results, sections, gif):
     if gif:
         lines += [f"![animation]({gif})", ""]
     return "\n".join(lines + sections)
+
+
+# ---- the structure comparison (Section 4.6's open question) ----------------------------
+
+
+def fig_switching(res, names, path, title):
+    """Which candidate drove, and every candidate's index J_i (log scale)."""
+    plt = _plt()
+    res = _thin(res)
+    fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True,
+                           gridspec_kw={"height_ratios": [1, 2]})
+    ax[0].step(res.time, res["ctrl.driver"], where="post", color="k", lw=1.2)
+    ax[0].set_yticks(range(len(names)))
+    ax[0].set_yticklabels(names, fontsize=8)
+    ax[0].set_ylabel("driving")
+    for i, n in enumerate(names):
+        ax[1].semilogy(res.time, np.maximum(res[f"ctrl.J_{n}"], 1e-12), lw=1, label=n,
+                       color=f"C{i}")
+    ax[1].set_ylabel("index J_i [N^2]")
+    ax[1].set_xlabel("time [s]")
+    ax[1].legend(fontsize=8, ncol=3)
+    for a in ax:
+        a.grid(alpha=0.3)
+    _finish(fig, path, title)
+
+
+def structure_section(out: Path, comparison: dict) -> str:
+    """The structure comparison of the job (computed by the experiment in short runs) as
+    a Markdown section, with a figure of the switching ensemble; the prose follows from
+    the rows."""
+    rows = comparison["rows"]
+    singles = [s for s in rows if s != "switching"]
+    sw = rows.get("switching")
+    fig_switching(comparison["switching_run"], sw["names"], out / "structure_switching.png",
+                  "Switching ensemble: driver and performance indices")
+
+    def err(r):  # one tracking number: RMS over the three axes' RMS errors [m]
+        return math.sqrt(sum(r[f"rms_e_{a}"] ** 2 for a in ("x_w", "y_w", "R")) / 3)
+
+    ok = [s for s in singles if rows[s]["ok"]]
+    t0, t1 = comparison["window"]
+    lines = ["## The compensator's structure (Section 4.6's open question)", "",
+             f"Each structure alone and the switching ensemble of all six (Narendra and "
+             f"Balakrishnan's multiple models: every candidate learns from its own "
+             f"identification error e_i = K r + f_hat_driver - f_hat_i, the one with the "
+             f"smallest J_i = e_i^2 + int exp(-0.1 (t - tau)) e_i^2 drives, hysteresis 10 %, "
+             f"dwell 2 s), with PD (4.14) and no anti-swing law, {comparison['reading']} gains, "
+             f"in short runs inside this job ({comparison['laps']:g} lap(s), "
+             f"{comparison['duration']:.0f} s); metrics over t = {t0:.1f} ... {t1:.1f} s "
+             f"(learning included). The full answer over payloads, line lengths and seeds is "
+             f"`python benchmarks/bench_structure.py`.", "",
+             "| structure | status | e_x [mm] | e_y [mm] | e_R [mm] | peak swing [deg] | "
+             "corr x | corr R | gap x [N] | gap R [N] | us/sample | memory [kB] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for s, r in rows.items():
+        lines.append(
+            f"| {s} | {r['status'] if not r['ok'] else 'ok'} | {_fmt(r['rms_e_x_w'], 1e3, 1)} | "
+            f"{_fmt(r['rms_e_y_w'], 1e3, 1)} | {_fmt(r['rms_e_R'], 1e3, 1)} | "
+            f"{_fmt(r['peak_swing_deg'], 1, 2)} | {_fmt(r['corr_x'], 1, 2)} | "
+            f"{_fmt(r['corr_R'], 1, 2)} | {_fmt(r['gap_x'], 1, 2)} | {_fmt(r['gap_R'], 1, 2)} | "
+            f"{r['us_per_sample']:.0f} | {r['param_kB']:.1f} |")
+    lines.append("")
+    if ok and sw is not None and sw["ok"]:
+        best = min(ok, key=lambda s: err(rows[s]))
+        worst = max(singles, key=lambda s: err(rows[s]) if rows[s]["ok"] else math.inf)
+        e_sw, e_b = err(sw), err(rows[best])
+        e_w = err(rows[worst]) if rows[worst]["ok"] else math.inf
+        shares = ", ".join(f"{n} {100 * v:.0f} %" for n, v in sw["shares"].items() if v > 0)
+        cheapest = min(singles, key=lambda s: rows[s]["us_per_sample"])
+        lines += [
+            f"On this run the best single structure (after the fact, by the RMS of the three "
+            f"axes' tracking errors) is **{best}** ({1e3 * e_b:.1f} mm) and the worst "
+            f"**{worst}** ({'diverged' if math.isinf(e_w) else f'{1e3 * e_w:.1f} mm'}); the "
+            f"switching ensemble reaches {1e3 * e_sw:.1f} mm, "
+            f"{e_sw / e_b:.2f} times the best"
+            + (f"; the worst's error is {e_w / e_sw:.2f} times the ensemble's"
+               if math.isfinite(e_w) else "") + ". "
+            f"It switched {len(sw['switches'])} time(s); the drivers' shares of the run: "
+            f"{shares}. Its cost: {sw['us_per_sample']:.0f} us of controller time per sample "
+            f"against {rows[cheapest]['us_per_sample']:.0f} us for {cheapest} "
+            f"({sw['us_per_sample'] / rows[cheapest]['us_per_sample']:.1f}x), and "
+            f"{sw['param_kB']:.0f} kB of learned parameters against "
+            f"{rows['dense20']['param_kB']:.1f} kB for the chapter's 20 rules.", ""]
+    else:
+        lines += ["The ensemble or every single structure diverged in this run: no "
+                  "comparison is drawn.", ""]
+    lines += ["![switching](structure_switching.png)", ""]
+    return "\n".join(lines)

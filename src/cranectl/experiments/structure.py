@@ -1,0 +1,138 @@
+"""The structure comparison of the chapter job: the open question of Section 4.6 (which
+number of rules, which resolution) asked in short runs inside the job.
+
+Each compensator structure of :data:`cranectl.control.ensemble.DEFAULT_CANDIDATES`
+(dense FCMAC with 10, 20, 50 rules; tiled FCMAC at m = 16 and 32; Albus's CMAC) alone,
+and the switching ensemble of all six, each with PD (4.14) and no anti-swing law, on
+the experiment's circle under the ``lambda`` gain reading (the first reading of the
+setup when it has no ``lambda``): the loop in which the compensator decides the
+tracking. The runs are short (one lap, or the setup's laps when fewer, then a 5 s
+ramp-out and 5 s hold) so the job stays fast; the full answer over a scenario set
+(payloads, line lengths, seeds) is ``benchmarks/bench_structure.py``.
+
+Per run: RMS tracking error per axis over the last full-speed lap (the whole lap of a
+one-lap run, learning included), peak swing, the estimate against the true uncertainty
+f(s) (:func:`.analysis.true_uncertainty`) over the same window, the controller's wall
+time per sample and its learned parameters' memory; for the ensemble which candidate
+drove when.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+
+import numpy as np
+
+from .setup import ChapterSetup, gains
+
+STRUCTURES = ("dense10", "dense20", "dense50", "tiled16", "tiled32", "albus")
+
+
+def structure_setup(setup: ChapterSetup) -> tuple[ChapterSetup, str]:
+    """The short setup of the comparison and its gain reading."""
+    rd = "lambda" if "lambda" in setup.readings else setup.readings[0]
+    short = replace(setup, laps=min(1.0, setup.laps), ramp_out=min(5.0, setup.ramp_out),
+                    hold=min(5.0, setup.hold))
+    return short, rd
+
+
+class _Timed:
+    def __init__(self, inner):
+        self.inner, self.name, self.ts = inner, inner.name, inner.ts
+        self.learning = inner.learning
+        self.wall = 0.0
+        self.calls = 0
+        self.log = {}
+
+    def reset(self):
+        self.inner.reset()
+        self.wall, self.calls, self.log = 0.0, 0, {}
+
+    def __call__(self, t, x, ref):
+        t0 = time.perf_counter()
+        u = self.inner(t, x, ref)
+        self.wall += time.perf_counter() - t0
+        self.calls += 1
+        self.log = self.inner.log
+        return u
+
+
+def build(structure: str, setup: ChapterSetup, reading: str):
+    """PD (4.14) with one structure, or ``"switching"`` for the ensemble of all."""
+    from ..control.ensemble import DEFAULT_CANDIDATES, PDSwitching, candidate_networks
+    from ..control.pd_fcmac import PDFCMAC
+
+    g = gains(reading, setup)
+    if structure == "switching":
+        return PDSwitching(g["kp"], g["kd"], ts=setup.ts,
+                           candidates=candidate_networks(k_w=setup.k_w, seed=setup.seed))
+    nets = candidate_networks({structure: DEFAULT_CANDIDATES[structure]}, k_w=setup.k_w,
+                              seed=setup.seed)[structure]
+    return PDFCMAC(g["kp"], g["kd"], ts=setup.ts, networks=nets, name=f"pd+{structure}")
+
+
+def run_structure(args) -> tuple[str, dict, object]:
+    """One run and its row (module docstring)."""
+    from ..metrics import summary
+    from ..plant import CraneModel, preset
+    from ..sim import simulate
+    from .analysis import compare_estimate, true_uncertainty
+
+    structure, setup, reading = args
+    ctrl = build(structure, setup, reading)
+    learned = sum(np.asarray(v).nbytes for k, v in ctrl.state_dict().items()
+                  if k in ctrl.learned_keys)
+    timed = _Timed(ctrl)
+    model = CraneModel(preset(setup.preset))
+    ref = setup.reference()
+    res = simulate(model, timed, ref, setup.duration, ts=setup.ts, h=setup.h,
+                   meta={"structure": structure, "reading": reading})
+    t0, t1 = setup.last_lap()
+    if t0 < 0:  # less than a lap: the whole full-speed part
+        t0 = 0.0
+    row = {"structure": structure, "status": res.status, "ok": res.ok,
+           "us_per_sample": 1e6 * timed.wall / max(timed.calls, 1),
+           "param_kB": learned / 1e3}
+    lap = summary(res, t0, t1)
+    for a in ("x_w", "y_w", "R"):
+        row[f"rms_e_{a}"] = lap[f"rms_e_{a}"]
+    row["peak_swing_deg"] = float(np.degrees(max(np.max(np.abs(res["alpha"])),
+                                                 np.max(np.abs(res["beta"])))))
+    w = res.window(t0, t1)
+    g = gains(reading, setup)
+    f = true_uncertainty(model, w, ref, g["kp"] / g["kd"])
+    for a, v in compare_estimate(w, f).items():
+        row[f"corr_{a}"] = v["corr"]
+        row[f"gap_{a}"] = v["rms_gap"]
+        row[f"rms_f_{a}"] = v["rms_f"]
+    if structure == "switching":
+        ens = ctrl.ensemble
+        d = res["ctrl.driver"][:-1]
+        row["shares"] = {n: float(np.mean(d == i)) for i, n in enumerate(ens.names)}
+        row["switches"] = [list(s) for s in ens.switches]
+        row["names"] = list(ens.names)
+    return structure, row, res
+
+
+def compare_structures(setup: ChapterSetup, workers: int | None = None) -> dict:
+    """Run every structure and the ensemble (in ``setup.workers`` processes); returns
+    ``{"setup": ..., "reading": ..., "rows": {structure: row}, "switching_run": SimResult,
+    "window": (t0, t1)}``."""
+    short, rd = structure_setup(setup)
+    jobs = [(s, short, rd) for s in STRUCTURES + ("switching",)]
+    workers = setup.workers if workers is None else workers
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            out = list(ex.map(run_structure, jobs))
+    else:
+        out = [run_structure(j) for j in jobs]
+    rows = {s: row for s, row, _ in out}
+    sw = next(res for s, _, res in out if s == "switching")
+    t0, t1 = short.last_lap()
+    return {"reading": rd, "laps": short.laps, "duration": short.duration,
+            "window": (max(t0, 0.0), t1), "rows": rows, "switching_run": sw}
+
+
+__all__ = ["STRUCTURES", "build", "compare_structures", "run_structure", "structure_setup"]
