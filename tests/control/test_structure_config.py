@@ -9,8 +9,14 @@ import numpy as np
 import pytest
 
 from cranectl.control._base import check_controller
-from cranectl.control.config import (ConfigError, ControllerConfig, PositionConfig,
-                                     build_controller, dumps, loads)
+from cranectl.control.config import (
+    ConfigError,
+    ControllerConfig,
+    PositionConfig,
+    build_controller,
+    dumps,
+    loads,
+)
 from cranectl.control.ensemble import PDSwitching
 from cranectl.fcmac import FCMAC, AlbusCMAC, TiledFCMAC
 

@@ -160,7 +160,7 @@ def test_switching_controller_in_closed_loop_logs_driver_and_switches():
     assert len(ens.switches) >= 1  # the run exercises the rule (it switched at 4.2 s)
     assert int(sw.sum()) == len(ens.switches) == int(res["ctrl.n_switches"][-1])
     for t, a, b in ens.switches:
-        k = int(round(t / 0.01))
+        k = round(t / 0.01)
         assert ens.names[int(drv[k])] == a and ens.names[int(drv[k + 1])] == b
     # the applied estimate is the driver's
     for k in range(0, len(res) - 1, 97):

@@ -89,12 +89,13 @@ class SwitchingConfig:
 
 def candidate_networks(spec: dict[str, tuple[str, dict]] | None = None, law: str = "full",
                        k_w: float = 10.0, seed: int = 0,
-                       ranges: InputRanges = InputRanges()) -> dict[str, list]:
+                       ranges: InputRanges | None = None) -> dict[str, list]:
     """``{name: [net_x, net_y, net_R]}`` for the candidate structures ``spec`` (default
     :data:`DEFAULT_CANDIDATES`), each built as the single-network controller builds it
     (same seeds, so a dense candidate is the very network of ``pd+fcmac`` with that many
     rules)."""
     spec = DEFAULT_CANDIDATES if spec is None else spec
+    ranges = InputRanges() if ranges is None else ranges
     out = {}
     for name, (kind, opts) in spec.items():
         o = dict(opts)

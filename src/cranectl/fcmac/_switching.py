@@ -59,7 +59,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["SwitchingEnsemble", "network_state", "load_network_state"]
+__all__ = ["SwitchingEnsemble", "load_network_state", "network_state"]
 
 
 def network_state(net) -> dict[str, np.ndarray]:
