@@ -15,13 +15,83 @@ import json
 import math
 import os
 import sys
-import tempfile
 from dataclasses import replace
 from pathlib import Path
 
 
 class UserError(Exception):
     """A mistake in what the user asked for."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``cranectl: error: ...``, exit status 2)."""
+
+    def error(self, message):
+        print(f"cranectl: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return v
+
+
+def _workers(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return v
+
+
+class _Interrupts:
+    """SIGINT and SIGTERM raise KeyboardInterrupt and are remembered, so that an
+    interrupt a library swallows (Numba's first compilation does) still stops the job
+    at its next progress step (:meth:`check`), before anything is written."""
+
+    def __init__(self):
+        self.signum = None
+        self._old = {}
+
+    def _handler(self, signum, frame):
+        self.signum = signum
+        raise KeyboardInterrupt
+
+    def check(self):
+        if self.signum is not None:
+            raise KeyboardInterrupt
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.signum = None
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old = signal.getsignal(sig)
+                if old is signal.SIG_IGN:  # e.g. nohup or a background job: respect it
+                    continue
+                self._old[sig] = old
+                signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old.clear()
+        return False
+
+
+INTERRUPTS = _Interrupts()
 
 
 def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
@@ -55,26 +125,33 @@ def _param_overrides(params, items):
 
 def prepare_out_dir(path: Path, overwrite: bool = True) -> Path:
     """Create the output folder and check that it can be written."""
-    path = Path(path)
+    from ._io import OutputError, check_output_dir
+
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=path, prefix=".write-test-")
-        os.close(fd)
-        os.unlink(probe)
+        check_output_dir(path, "simulate", files=())
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OutputError as e:
+        raise UserError(str(e)) from None
     except OSError as e:
         raise UserError(f"output folder {str(path)!r} is not writable: {e.strerror or e}") from None
-    return path
+    return Path(path)
 
 
 def _progress_bar(total_label: str, enabled: bool):
+    """A progress callback taking the fraction done: a bar with the time left when
+    ``enabled``; in any case it stops the job if an interrupt arrived."""
     if not enabled:
-        return None
+        def check(frac):
+            INTERRUPTS.check()
+
+        return check
     from tqdm import tqdm
 
     bar = tqdm(total=1000, desc=total_label, leave=False, file=sys.stderr,
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining} left")
 
     def update(frac):
+        INTERRUPTS.check()
         bar.n = int(frac * 1000)
         bar.refresh()
         if frac >= 1.0:
@@ -83,12 +160,19 @@ def _progress_bar(total_label: str, enabled: bool):
     return update
 
 
+#: RK4 steps above which ``simulate`` says how long the run is before it starts.
+LONG_RUN_STEPS = 20_000_000
+SIMULATE_FILES = ("run.npz", "run.csv", "run.json", "run.png", "summary.json")
+
+
 def cmd_simulate(a) -> int:
     from .control import registry
     from .metrics import summary
     from .plant import CraneModel, preset
     from .reference import TRAJECTORIES
-    from .sim import check_steps, simulate
+    from ._io import OutputError, check_output_dir, write_manifest
+    from .sim import simulate
+    from .sim.checks import plan_run, reference_out_of_range
 
     try:
         params = preset(a.preset)
@@ -99,9 +183,21 @@ def cmd_simulate(a) -> int:
         raise UserError(f"unknown trajectory {a.trajectory!r}; choose one of {', '.join(TRAJECTORIES)}")
     if not (math.isfinite(a.R_d) and a.R_d > 0):
         raise UserError(f"--R-d (line length) must be > 0, got {a.R_d!r}")
-    check_steps(a.ts, a.h)
+    lo, hi = params.limits.R
+    if not lo <= a.R_d <= hi:
+        raise UserError(f"--R-d {a.R_d:g} m is outside the line range [{lo:g}, {hi:g}] m of the "
+                        f"{params.name!r} preset")
     if not (math.isfinite(a.duration) and a.duration > 0):
         raise UserError(f"--duration must be a positive number of seconds, got {a.duration!r}")
+    plan = plan_run(a.duration, a.ts, a.h)
+    ref = TRAJECTORIES[a.trajectory](a.R_d)
+    bad = reference_out_of_range(ref, a.duration, params.limits)
+    if bad:
+        raise UserError(f"--trajectory {a.trajectory} with --R-d {a.R_d:g}: {bad}")
+    try:
+        out = check_output_dir(a.out, "simulate", files=SIMULATE_FILES)
+    except OutputError as e:
+        raise UserError(str(e)) from None
     from .control import chapter_gains
 
     base = chapter_gains(a.gains)
@@ -124,12 +220,19 @@ def cmd_simulate(a) -> int:
     else:
         ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
                               model=CraneModel(params), R_d=a.R_d, **gains)
-    ref = TRAJECTORIES[a.trajectory](a.R_d)
-    out = prepare_out_dir(Path(a.out))
+    if plan.steps > LONG_RUN_STEPS and not a.quiet:
+        print(f"cranectl: a long run: {plan.n_samples} samples, {plan.steps:.3g} RK4 steps, "
+              f"about {plan.bytes_needed / 1e6:.0f} MB; the bar shows the time left",
+              file=sys.stderr)
     res = simulate(CraneModel(params), ctrl, ref, a.duration, ts=a.ts, h=a.h,
                    progress=_progress_bar("simulate", not a.quiet),
                    meta={"trajectory": a.trajectory, "R_d": a.R_d, "seed": a.seed,
                          "gains": {k: list(v) for k, v in gains.items()}})
+    INTERRUPTS.check()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UserError(f"output folder {str(out)!r} cannot be created: {e.strerror or e}") from None
     res.save(out / "run.npz")
     res.save(out / "run.csv")
     res.plot(out / "run.png")
@@ -138,6 +241,10 @@ def cmd_simulate(a) -> int:
 
     atomic_write(out / "summary.json", lambda fh: json.dump(
         {"status": res.status, **s, "wall_time_s": res.meta["wall_time_s"]}, fh, indent=2))
+    from ._io import read_manifest
+
+    prev = read_manifest(out)
+    write_manifest(out, "simulate", list(SIMULATE_FILES) + (prev["files"] if prev else []))
     print(f"{res.meta['controller']} on {params.name}, {a.trajectory}, "
           f"{res.time[-1]:.2f} s simulated in {res.meta['wall_time_s']:.2f} s: {res.status}")
     print("RMS tracking error [mm]: " + ", ".join(
@@ -148,20 +255,23 @@ def cmd_simulate(a) -> int:
 
 
 def cmd_chapter(a) -> int:
+    from ._io import OutputError, check_output_dir
     from .experiments import chapter
     from .plant import preset
 
     try:
+        check_output_dir(a.out, "chapter", overwrite=a.overwrite)
+    except OutputError as e:
+        raise UserError(str(e)) from None
+    try:
         preset(a.preset)
         setup = (chapter.quick_setup if a.quick else chapter.ChapterSetup)(preset=a.preset,
                                                                             seed=a.seed)
+        if a.workers is not None:
+            setup = replace(setup, workers=a.workers)
     except ValueError as e:
         raise UserError(str(e)) from None
     out = Path(a.out)
-    prepare_out_dir(out.parent)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not a.overwrite:
-        raise UserError(f"output folder {str(out)!r} exists and is not empty; pass --overwrite "
-                        f"or choose another --out")
     s = chapter.run_job(setup, out, overwrite=a.overwrite, animation=not a.no_animation,
                         progress=_progress_bar("chapter", not a.quiet))
     print(s["headline"])
@@ -359,7 +469,7 @@ def build_parser() -> argparse.ArgumentParser:
     gtext = {rd: ",".join(f"{v:g}" for v in chapter_gains(rd)["kp"]) for rd in ("faithful", "lambda")}
     names = list(docs)
     ctrl_help = "; ".join(f"{n}: {d}" for n, d in docs.items())
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="cranectl",
         description="Adaptive anti-swing control of 3D overhead cranes.",
         epilog=f"presets: {', '.join(PRESETS)}.  controllers: {', '.join(names)}.",
@@ -388,17 +498,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", default=None, metavar="FILE",
                    help="build the controller from a TOML controller configuration "
                         "(overrides --controller and the gains)")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--out", default="cranectl-out/simulate", help="output folder")
+    s.add_argument("--seed", type=_seed, default=0, help="random seed, an integer >= 0")
+    s.add_argument("--out", default="cranectl-out/simulate",
+                   help="output folder (its run.* and summary.json are replaced; files "
+                        "cranectl did not write are never touched)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_simulate)
 
     c = sub.add_parser("chapter", help="reproduce the chapter's experiment and judge its claims")
     c.add_argument("--out", default="cranectl-out/chapter", help="output folder")
     c.add_argument("--quick", action="store_true", help="short smoke run")
-    c.add_argument("--overwrite", action="store_true", help="replace an existing report")
+    c.add_argument("--overwrite", action="store_true",
+                   help="replace a report this command wrote before (a folder holding "
+                        "anything else is refused)")
     c.add_argument("--preset", default="chapter", help=f"crane parameters: {', '.join(PRESETS)}")
-    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--seed", type=_seed, default=0, help="random seed, an integer >= 0")
+    c.add_argument("--workers", type=_workers, default=None,
+                   help="worker processes for the runs (default: 2, or 1 with --quick)")
     c.add_argument("--no-animation", action="store_true", help="skip the GIF")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=cmd_chapter)
@@ -410,20 +526,42 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _quiet_stdout() -> None:
+    """The reader of our output has gone (``| head``): send the rest nowhere."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv=None) -> int:
+    from .sim.checks import RunTooLarge
+
     p = build_parser()
     a = p.parse_args(argv)
     if not getattr(a, "func", None):
         p.print_help()
         return 2
-    try:
-        return a.func(a)
-    except (UserError, ValueError) as e:
-        print(f"cranectl: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("cranectl: interrupted; nothing half-written was left behind", file=sys.stderr)
-        return 130
+    with INTERRUPTS:
+        try:
+            code = a.func(a)
+            sys.stdout.flush()  # here, not at exit, so that a closed pipe is seen below
+            return code
+        except (UserError, ValueError, RunTooLarge) as e:
+            print(f"cranectl: error: {e}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            import signal
+
+            term = INTERRUPTS.signum == signal.SIGTERM
+            print(f"cranectl: {'terminated' if term else 'interrupted'}; nothing "
+                  f"half-written was left behind", file=sys.stderr)
+            return 143 if term else 130
+        except BrokenPipeError:  # only our closing lines print, after the work is written
+            _quiet_stdout()
+            return 0
 
 
 if __name__ == "__main__":

@@ -49,8 +49,20 @@ def test_simulate_writes_log_figure_and_summary(tmp_path, capsys):
     (["--out", "/proc/forbidden/x"], "/proc/forbidden/x"),
     (["--duration", "-1"], "-1"),
     (["--gains", "foo"], "foo"),
+    (["--seed=-1"], "--seed"),
+    (["--seed", "x"], "--seed"),
+    (["--duration", "abc"], "--duration"),
+    (["--R-d", "1.6"], "outside the line range [0.05, 1.5]"),
+    (["--trajectory", "p2p", "--R-d", "0.22", "--duration", "10"], "asks for R=0.04986 m"),
+    (["--duration", "1e7"], "would need about"),
+    (["--duration", "1e12"], "would need about"),
+    (["--h", "1e-12"], "substeps per sample"),
+    (["--ts", "1e12"], "substeps per sample"),
+    (["--duration", "0.001"], "shorter than one sample"),
 ])
 def test_bad_input_one_line_no_traceback(args, needle, tmp_path):
+    """Each refused at once (a huge duration without allocating, absurd steps without
+    hanging), with one line naming the bad value."""
     extra = [] if "--out" in args else ["--out", str(tmp_path / "o")]
     code, out, err = run("simulate", "--quiet", "--duration", "1", *extra, *args)
     assert code == 2
@@ -59,3 +71,11 @@ def test_bad_input_one_line_no_traceback(args, needle, tmp_path):
     assert "Traceback" not in err
     assert needle in lines[0]
     assert not (tmp_path / "o" / "run.npz").exists()
+
+
+def test_integrator_instability_is_reported_by_the_command(tmp_path):
+    code, out, err = run("simulate", "--quiet", "--duration", "3", "--ts", "0.05", "--h", "0.05",
+                         "--out", str(tmp_path))
+    assert code == 1, err
+    assert "integrator unstable: the RK4 step h=0.05 s is too large" in out
+    assert "Traceback" not in err

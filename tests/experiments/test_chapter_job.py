@@ -121,9 +121,12 @@ def test_existing_folder_needs_overwrite(quick, capsys):
 def test_interrupted_run_leaves_no_half_written_report(tmp_path, monkeypatch):
     from cranectl.report import chapter_report
 
+    from cranectl._io import write_manifest
+
     out = tmp_path / "chapter"
     out.mkdir()
     (out / "REPORT.md").write_text("the old report")
+    write_manifest(out, "chapter")  # a report this job wrote before
 
     def fail(tmp, *a, **k):
         (tmp / "REPORT.md").write_text("half")
@@ -141,6 +144,7 @@ def test_interrupted_run_leaves_no_half_written_report(tmp_path, monkeypatch):
         chapter.run_job(chapter.quick_setup(), out, overwrite=True)
     assert (out / "REPORT.md").read_text() == "the old report"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["chapter"]
+    assert sorted(p.name for p in out.iterdir()) == [".cranectl-manifest.json", "REPORT.md"]
 
 
 def _tiny_runs(setup):

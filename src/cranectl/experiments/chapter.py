@@ -10,18 +10,16 @@ verdicts, targets), :mod:`.readings` (the gain readings checked) and :mod:`.anal
 
 from __future__ import annotations
 
-import os
 import platform
 import shutil
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .._io import default_mode
+from .._io import check_output_dir, new_partial_dir, publish_dir
 from ..control import CHAPTER_ANTISWING
 from ..control.registry import LQI_TOLERANCES
 from .analysis import analyse
@@ -89,15 +87,13 @@ def versions() -> dict[str, str]:
 
 def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animation: bool = True,
             progress=None) -> dict:
-    """Run the experiment and write the report into ``out_dir``. The folder is built
-    beside the target and moved into place only when complete."""
+    """Run the experiment and write the report into ``out_dir``. The destination is
+    checked before anything runs (:func:`cranectl._io.check_output_dir`: an existing
+    folder is replaced only with ``overwrite`` and only if this job wrote all it
+    holds); the folder is built beside it and moved into place only when complete."""
     from ..report import chapter_report
 
-    out_dir = Path(out_dir)
-    if out_dir.exists() and any(out_dir.iterdir()) and not overwrite:
-        raise FileExistsError(f"{out_dir} exists and is not empty; pass --overwrite or choose "
-                              f"another --out")
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    out_dir = check_output_dir(out_dir, "chapter", overwrite=overwrite)
     t0 = time.perf_counter()
     # progress: the runs take the first 60 %, the analysis and the report the rest
     step = (lambda lo, hi: (lambda f: progress(lo + (hi - lo) * f))) if progress else (
@@ -113,22 +109,18 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
         structure=compare_structures(setup) if setup.structure else None)
     if progress:
         progress(0.7)
-    tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.partial-"))
+    out_dir = check_output_dir(out_dir, "chapter", overwrite=overwrite)  # still as it was
+    tmp = new_partial_dir(out_dir)
     try:
-        os.chmod(tmp, default_mode(directory=True))
         results.t_runs = time.perf_counter() - t0
         summary_ = chapter_report.write(tmp, results, animation=animation,
                                         progress=step(0.7, 1.0))
-        if out_dir.exists():
-            trash = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.old-"))
-            os.replace(out_dir, trash / "old")
-            os.replace(tmp, out_dir)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(tmp, out_dir)
+        if progress:
+            progress(1.0)  # the last chance to stop before the report replaces the old one
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    publish_dir(tmp, out_dir, "chapter")
     summary_["wall_time_s"] = time.perf_counter() - t0
     return summary_
 

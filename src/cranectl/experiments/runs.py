@@ -10,12 +10,14 @@ for claim 4.
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 
 from ..control import registry
 from ..plant import CraneModel, preset
 from ..sim import simulate
+from ..sim.batch import _context, _worker_init
 from .setup import ChapterSetup, gains
 
 
@@ -98,21 +100,29 @@ def run_one(spec: RunSpec, setup: ChapterSetup):
     return spec, res
 
 
-def _run_one_star(args):
-    return run_one(*args)
-
-
 def run_all(setup: ChapterSetup, progress=None) -> dict[str, tuple]:
     """Run every spec, in parallel worker processes when ``setup.workers > 1``."""
     specs = run_specs(setup)
     out = {}
     jobs = [(s, setup) for s in specs]
     if setup.workers > 1:
-        with ProcessPoolExecutor(max_workers=setup.workers) as ex:
-            for i, (spec, res) in enumerate(ex.map(_run_one_star, jobs)):
+        # the workers die with this process (even on SIGKILL) and are stopped at once when
+        # it is interrupted, not after the runs they hold
+        ex = ProcessPoolExecutor(max_workers=setup.workers, mp_context=_context(),
+                                 initializer=_worker_init, initargs=(os.getpid(),))
+        try:
+            futs = [ex.submit(run_one, *j) for j in jobs]
+            for i, f in enumerate(futs):
+                spec, res = f.result()
                 out[spec.key] = (spec, res)
                 if progress:
                     progress((i + 1) / len(jobs))
+        except BaseException:
+            for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                proc.terminate()
+            ex.shutdown(wait=False, cancel_futures=True)
+            raise
+        ex.shutdown()
     else:
         for i, j in enumerate(jobs):
             spec, res = run_one(*j)

@@ -8,7 +8,7 @@ classification of a run that stopped (a physical divergence or the integrator's 
 >>> plan_run(1e12, ts=0.01, h=1e-3)
 Traceback (most recent call last):
 ...
-MemoryError: duration=1e+12 s at ts=0.01 s is 100000000000001 samples: the run would need about 23.9 PB of memory ...
+cranectl.sim.checks.RunTooLarge: duration=1e+12 s at ts=0.01 s is 100000000000001 samples: the run would need about 23.9 PB of memory ...
 """
 
 from __future__ import annotations
@@ -75,6 +75,10 @@ def available_memory() -> int | None:
     return avail
 
 
+class RunTooLarge(MemoryError):
+    """A run that would need more memory than is available (raised before allocating)."""
+
+
 @dataclass(frozen=True)
 class RunPlan:
     """What a run will do: ``n_samples`` control samples (plus the initial one),
@@ -125,7 +129,7 @@ def plan_run(duration: float, ts: float, h: float, n_log: int = DEFAULT_LOG_ENTR
     need = (N + 1) * (BYTES_PER_SAMPLE + BYTES_PER_LOG_ENTRY * max(int(n_log), 0))
     avail = available_memory() if memory is None else memory
     if avail is not None and need > MEMORY_FRACTION * avail:
-        raise MemoryError(f"duration={duration:g} s at ts={ts:g} s is {N + 1} samples: the run "
+        raise RunTooLarge(f"duration={duration:g} s at ts={ts:g} s is {N + 1} samples: the run "
                           f"would need about {_si_bytes(need)} of memory and "
                           f"{_si_bytes(avail)} is available; shorten the duration or raise ts")
     steps = N * n_sub
@@ -172,6 +176,22 @@ def check_reference(reference, times) -> None:
         bad = check_reference_sample(reference(float(t)), float(t))
         if bad:
             raise ValueError(bad)
+
+
+def reference_out_of_range(reference, duration: float, lim, n: int = 2001) -> str | None:
+    """Where the reference asks for a position outside the travel or line range (without
+    the margin), sampled at ``n`` times over [0, duration], or None."""
+    names = ("x_w", "y_w", None, None, "R")
+    for t in np.linspace(0.0, float(duration), int(n)):
+        q = np.asarray(reference(float(t)).q, dtype=float)
+        for i, name in enumerate(names):
+            if name is None:
+                continue
+            lo, hi = getattr(lim, "R" if name == "R" else name[0])
+            if not lo <= q[i] <= hi:
+                return (f"the reference asks for {name}={q[i]:.4g} m at t={t:.3f} s, outside the "
+                        f"range [{lo:g}, {hi:g}] m")
+    return None
 
 
 def out_of_range(x, lim) -> str | None:
@@ -249,6 +269,6 @@ def classify_stop(model, X, U, k: int, ts: float, n_sub: int, status: str,
             f"it); use a smaller h; {status}")
 
 
-__all__ = ["MAX_STEPS", "MAX_SUBSTEPS", "RunPlan", "available_memory", "check_reference",
+__all__ = ["MAX_STEPS", "MAX_SUBSTEPS", "RunPlan", "RunTooLarge", "available_memory", "check_reference",
            "check_reference_sample", "check_steps", "check_x0", "classify_stop",
-           "out_of_range", "plan_run", "sample_step_error"]
+           "out_of_range", "plan_run", "reference_out_of_range", "sample_step_error"]

@@ -1,0 +1,119 @@
+"""Stopping a job: SIGTERM is handled like Ctrl-C, worker processes die with the parent
+(even on SIGKILL), and an interrupt a library swallows still stops the job before it
+writes anything."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+from cranectl.cli import main
+from cranectl.plant import CraneModel
+
+
+def _children(pid):
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pid):
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def _start_chapter(out):
+    return subprocess.Popen(
+        [sys.executable, "-m", "cranectl", "chapter", "--quick", "--workers", "2", "--quiet",
+         "--no-animation", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def _workers_of(p, n=2, timeout=90.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        kids = [k for k in _children(p.pid) if _alive(k)]
+        if len(kids) >= n:
+            return kids
+        assert p.poll() is None, p.communicate()
+        time.sleep(0.2)
+    raise AssertionError("the job started no workers")
+
+
+def _gone(pids, timeout=10.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if not any(_alive(k) for k in pids):
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_sigterm_stops_the_job_like_ctrl_c_and_its_workers_with_it(tmp_path):
+    p = _start_chapter(tmp_path / "chapter")
+    kids = _workers_of(p)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert "terminated; nothing half-written was left behind" in err and "Traceback" not in err
+    assert _gone(kids)
+    assert list(tmp_path.iterdir()) == []  # no report, no .partial- folder
+
+
+def test_workers_die_when_the_parent_is_killed(tmp_path):
+    p = _start_chapter(tmp_path / "chapter")
+    kids = _workers_of(p)
+    p.kill()
+    p.communicate(timeout=60)
+    try:
+        assert _gone(kids), [k for k in kids if _alive(k)]
+    finally:
+        for k in kids:  # do not leave them to the next test if the check failed
+            if _alive(k):
+                os.kill(k, signal.SIGKILL)
+
+
+def test_an_interrupt_a_library_swallows_still_stops_the_job(tmp_path, monkeypatch):
+    """What Numba's first compilation does to a Ctrl-C, done on purpose: the interrupt
+    is raised inside a call that catches it. The job stops at its next step, exit 130,
+    and writes nothing."""
+    real = CraneModel.step
+    calls = []
+
+    def step(self, *a, **k):
+        calls.append(1)
+        if len(calls) == 1:
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.5)
+            except KeyboardInterrupt:
+                pass  # swallowed
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(CraneModel, "step", step)
+    out = tmp_path / "o"
+    code = main(["simulate", "--quiet", "--duration", "5", "--out", str(out)])
+    assert code == 130
+    assert not out.exists()
+    assert len(calls) <= 200  # stopped at the next progress step, not at the end
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_simulate_interrupt_handlers_are_restored_after_a_run(tmp_path):
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["simulate", "--quiet", "--duration", "0.1", "--out", str(tmp_path / "o")]) == 0
+    assert signal.getsignal(signal.SIGTERM) == before
