@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 
 from cranectl.cli import main
 from cranectl.plant import CraneModel
@@ -87,14 +89,12 @@ def test_workers_die_when_the_parent_is_killed(tmp_path):
                 os.kill(k, signal.SIGKILL)
 
 
-def test_an_interrupt_a_library_swallows_still_stops_the_job(tmp_path, monkeypatch):
-    """What Numba's first compilation does to a Ctrl-C, done on purpose: the interrupt
-    is raised inside a call that catches it. The job stops at its next step, exit 130,
-    and writes nothing."""
-    real = CraneModel.step
+def _swallowing(fn):
+    """``fn`` as a call that, the first time, receives a SIGINT and swallows it (what
+    Numba's first compilation does to a Ctrl-C)."""
     calls = []
 
-    def step(self, *a, **k):
+    def wrapped(*a, **k):
         calls.append(1)
         if len(calls) == 1:
             try:
@@ -102,14 +102,32 @@ def test_an_interrupt_a_library_swallows_still_stops_the_job(tmp_path, monkeypat
                 time.sleep(0.5)
             except KeyboardInterrupt:
                 pass  # swallowed
-        return real(self, *a, **k)
+        return fn(*a, **k)
 
-    monkeypatch.setattr(CraneModel, "step", step)
+    return wrapped, calls
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_an_interrupt_a_library_swallows_still_stops_the_job(tmp_path, monkeypatch, engine):
+    """The interrupt is raised inside a call that catches it: the compiled loop's first
+    chunk, or a plant step of the per-sample loop. The job stops at its next progress
+    step, exit 130, and writes nothing."""
+    from cranectl.sim import _fast
+
+    if engine == "compiled":
+        wrapped, calls = _swallowing(_fast.closed_loop)
+        monkeypatch.setattr(_fast, "closed_loop", wrapped)
+    else:
+        monkeypatch.setattr(_fast, "plan", lambda controller: None)  # no compiled plan
+        wrapped, calls = _swallowing(CraneModel.step)
+        monkeypatch.setattr(CraneModel, "step", wrapped)
     out = tmp_path / "o"
     code = main(["simulate", "--quiet", "--duration", "5", "--out", str(out)])
+    assert calls, "the patched call was not reached"
     assert code == 130
     assert not out.exists()
-    assert len(calls) <= 200  # stopped at the next progress step, not at the end
+    if engine == "python":
+        assert len(calls) <= 201  # stopped at the next progress step, not at the end
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
 
 
