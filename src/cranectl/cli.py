@@ -166,11 +166,11 @@ SIMULATE_FILES = ("run.npz", "run.csv", "run.json", "run.png", "summary.json")
 
 
 def cmd_simulate(a) -> int:
+    from ._io import OutputError, check_output_dir, write_manifest
     from .control import registry
     from .metrics import summary
     from .plant import CraneModel, preset
     from .reference import TRAJECTORIES
-    from ._io import OutputError, check_output_dir, write_manifest
     from .sim import simulate
     from .sim.checks import plan_run, reference_out_of_range
 

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pytest
 
-
 from cranectl.cli import main
 from cranectl.plant import CraneModel
 

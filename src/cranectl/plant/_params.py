@@ -53,7 +53,7 @@ class Friction:
         _check_positive(self, ("v_eps",))
 
     @classmethod
-    def off(cls) -> "Friction":
+    def off(cls) -> Friction:
         return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     @property
@@ -117,16 +117,16 @@ class CraneParams:
         if not isinstance(self.limits, Limits):
             raise ValueError(f"CraneParams.limits must be a Limits, got {self.limits!r}")
 
-    def without_friction(self) -> "CraneParams":
+    def without_friction(self) -> CraneParams:
         return replace(self, friction=Friction.off())
 
-    def viscous_only(self) -> "CraneParams":
+    def viscous_only(self) -> CraneParams:
         """The same crane with Coulomb friction removed (for linearisation: its smoothed
         sign has no useful linear part at rest)."""
         f = self.friction
         return replace(self, friction=replace(f, fc_x=0.0, fc_y=0.0, fc_R=0.0))
 
-    def replace(self, **changes) -> "CraneParams":
+    def replace(self, **changes) -> CraneParams:
         return replace(self, **changes)
 
     def as_dict(self) -> dict:

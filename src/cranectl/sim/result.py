@@ -56,7 +56,7 @@ class SimResult:
         """(N, 3) applied forces [F_x, F_y, F_R]."""
         return np.column_stack([self.channels[n] for n in INPUT_NAMES])
 
-    def window(self, t0: float, t1: float | None = None) -> "SimResult":
+    def window(self, t0: float, t1: float | None = None) -> SimResult:
         """The part of the run with t0 <= t < t1."""
         m = self.time >= t0
         if t1 is not None:
