@@ -32,7 +32,7 @@ def test_quick_run_writes_the_report(quick):
     doc = json.loads((quick / "metrics.json").read_text())
     assert doc["setup"]["seed"] == 0 and "numpy" in doc["versions"]
     report = (quick / "REPORT.md").read_text()
-    for rd, claims in doc["claims"].items():
+    for claims in doc["claims"].values():
         assert [c["claim"] for c in claims] == [1, 2, 3, 4]
         for c in claims:
             assert c["verdict"] in VERDICTS
@@ -104,11 +104,21 @@ def test_judge_is_not_constant():
     for k in ("pd+as", "fcmac42+as"):
         m[f"lambda/{k}"].update({"whole.peak_alpha_deg": 0.2, "whole.peak_beta_deg": 0.1})
     for ax in ("x_w", "y_w", "R"):
-        m[f"lambda/fcmac42+as"][f"lap.rms_e_{ax}"] = 0.1
+        m["lambda/fcmac42+as"][f"lap.rms_e_{ax}"] = 0.1
     m["lambda/pid+as*0.5"]["first.rms_e_x_w"] = 0.5
     m["lambda/pid+as*2"]["lap.rms_e_x_w"] = 3.0
     got = [c["verdict"] for c in chapter.judge(m, "lambda", setup)]
     assert got == ["holds", "holds", "holds", "holds"]  # alpha reduced 0.8 < beta 0.9
+
+
+def test_report_states_a_window_inside_the_run(quick):
+    import re
+
+    line = next(ln for ln in (quick / "REPORT.md").read_text().splitlines()
+                if "Window of the 'lap' metrics" in ln)
+    t0, t1 = (float(v) for v in re.search(r"(-?[\d.]+)-(-?[\d.]+) s\.", line).groups())
+    assert 0.0 <= t0 < t1, line
+    assert "full-speed part" in line
 
 
 def test_existing_folder_needs_overwrite(quick, capsys):
@@ -119,9 +129,8 @@ def test_existing_folder_needs_overwrite(quick, capsys):
 
 
 def test_interrupted_run_leaves_no_half_written_report(tmp_path, monkeypatch):
-    from cranectl.report import chapter_report
-
     from cranectl._io import write_manifest
+    from cranectl.report import chapter_report
 
     out = tmp_path / "chapter"
     out.mkdir()

@@ -94,10 +94,28 @@ class ChapterSetup:
         return self.reference().t_stop + self.hold
 
     def last_lap(self) -> tuple[float, float]:
-        """The last full-speed lap: the one that ends where the ramp-out begins."""
+        """The last full-speed lap: the one that ends where the ramp-out begins. A run
+        with less than a lap at full speed (``quick_setup``) has the full-speed part
+        instead, from the end of the ramp-in; one with none has the moving part, from 0 to
+        the stop. Always 0 <= t0 < t1 <= the reference's stop (:meth:`lap_label` names
+        which it is)."""
         ref = self.reference()
         end = ref.t_stop - self.ramp_out
-        return end - ref.period, end
+        start = max(end - ref.period, self.ramp_in, 0.0)
+        if end <= start:
+            return 0.0, ref.t_stop
+        return start, end
+
+    def lap_label(self) -> str:
+        """What :meth:`last_lap` is: "last lap", or the part of a lap it covers."""
+        ref = self.reference()
+        t0, t1 = self.last_lap()
+        frac = (t1 - t0) / ref.period
+        if abs(frac - 1.0) < 1e-9:
+            return "last lap"
+        if t1 == ref.t_stop and t0 == 0.0:
+            return f"moving part ({frac:.2f} of a lap, no full-speed part)"
+        return f"full-speed part ({frac:.2f} of a lap)"
 
     def as_dict(self) -> dict:
         """The setup with what follows from it (gains of every reading, run length, last

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -289,7 +288,7 @@ def write(out: Path, results, animation=True, progress=None):
                      "lyapunov": a["lyapunov"]}
         if progress:
             progress(0.6 * (setup.readings.index(rd) + 1) / len(setup.readings))
-    for key, (spec, res) in results.runs.items():
+    for key, (_spec, res) in results.runs.items():
         res.save(out / "runs" / (key.replace("/", "__").replace("*", "x") + ".npz"))
     gif = None
     primary = setup.readings[-1]
@@ -480,7 +479,8 @@ def _report(results, sections, gif):
         + ("starting as printed (a step in reference velocity at t = 0)" if setup.ramp_in == 0
            else f"ramped in over {setup.ramp_in} s")
         + f"; then a {setup.ramp_out} s smooth ramp to rest at t = {ref.t_stop:.1f} s and a "
-        f"{setup.hold} s hold. Run length {setup.duration:.1f} s. Last lap: {t0:.1f}-{t1:.1f} s.",
+        f"{setup.hold} s hold. Run length {setup.duration:.1f} s. Window of the 'lap' "
+        f"metrics: {setup.lap_label()}, {t0:.1f}-{t1:.1f} s.",
         f"- Start: at rest, payload hanging still under the circle's start point "
         f"(x_w, y_w) = {tuple(round(float(v), 3) for v in ref(0.0).q[:2])} m, R = R_d.",
         f"- Loop: controller every {setup.ts} s on the true state (positions, angles and "
