@@ -10,7 +10,9 @@ for claim 4.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 
@@ -100,29 +102,57 @@ def run_one(spec: RunSpec, setup: ChapterSetup):
     return spec, res
 
 
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """Hold Ctrl-C and SIGTERM back (delivered on leaving) while the process pool's own
+    locks are taken: an interrupt raised inside ``submit`` or ``shutdown`` would leave a
+    lock held and the pool's threads, and the exit, hanging."""
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _init_worker(ppid: int) -> None:
+    # a worker forked while the signals were held inherits the mask: give them back
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
+    _worker_init(ppid)
+
+
 def run_all(setup: ChapterSetup, progress=None) -> dict[str, tuple]:
-    """Run every spec, in parallel worker processes when ``setup.workers > 1``."""
+    """Run every spec, in parallel worker processes when ``setup.workers > 1``. The
+    workers die with this process (even on SIGKILL) and are killed at once when it is
+    interrupted, not after the runs they hold."""
     specs = run_specs(setup)
     out = {}
     jobs = [(s, setup) for s in specs]
     if setup.workers > 1:
-        # the workers die with this process (even on SIGKILL) and are stopped at once when
-        # it is interrupted, not after the runs they hold
-        ex = ProcessPoolExecutor(max_workers=setup.workers, mp_context=_context(),
-                                 initializer=_worker_init, initargs=(os.getpid(),))
-        try:
+        with _signals_held():
+            ex = ProcessPoolExecutor(max_workers=setup.workers, mp_context=_context(),
+                                     initializer=_init_worker, initargs=(os.getpid(),))
             futs = [ex.submit(run_one, *j) for j in jobs]
+        try:
             for i, f in enumerate(futs):
                 spec, res = f.result()
                 out[spec.key] = (spec, res)
                 if progress:
                     progress((i + 1) / len(jobs))
         except BaseException:
-            for proc in list((getattr(ex, "_processes", None) or {}).values()):
-                proc.terminate()
-            ex.shutdown(wait=False, cancel_futures=True)
+            with _signals_held():
+                for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                    proc.kill()
+                ex.shutdown(wait=False, cancel_futures=True)
             raise
-        ex.shutdown()
+        with _signals_held():
+            ex.shutdown()
     else:
         for i, j in enumerate(jobs):
             spec, res = run_one(*j)
