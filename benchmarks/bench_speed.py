@@ -63,16 +63,17 @@ def main(argv=None):
     kd = np.array([80.0, 80.0, 10.0])
     kp = kd * np.array([5.0, 5.0, 1.0])
 
+    # the per-sample Python loop (engine="python"); the compiled loop: bench_loop.py
     def pid(model):
         return lambda: simulate(model, Composite(PID(kp, kd, kd * np.array([.25, .25, .1])),
-                                                 AntiSwingPID()), ref, 100.0)
+                                                 AntiSwingPID()), ref, 100.0, engine="python")
 
     def fc(model, law):
         return lambda: simulate(model, Composite(PDFCMAC(kp, kd, networks=make_networks(law=law)),
-                                                 AntiSwingPID()), ref, 100.0)
+                                                 AntiSwingPID()), ref, 100.0, engine="python")
 
     t_pid_slow = timeit(pid(slow), 1)
-    rows += [("closed loop, 100 s simulated", "PID + anti-swing, plain-Python plant (baseline)",
+    rows += [("per-sample loop, 100 s simulated", "PID + anti-swing, plain-Python plant (baseline)",
               t_pid_slow, t_pid_slow),
              ("", "PID + anti-swing, Numba plant", timeit(pid(fast), a.repeat), t_pid_slow),
              ("", "PD + FCMAC (4.2) + anti-swing, Numba plant", timeit(fc(fast, "full"), 3), t_pid_slow),
