@@ -14,7 +14,8 @@ Items (the 100 s chapter run: Ts = 10 ms, h = 1 ms, the chapter's circle, R_d = 
 3. One FCMAC control step (three subsystems of 20 rules: forward pass, Theorem 4.2
    update, PD law): from Python (the controller object's call), per sample inside
    compiled code, and the per-network Python path (``FCMAC.__call__`` + ``learn``).
-4. A batch of runs of item 1 with randomised payload mass, line length and friction
+4. A batch of runs of item 1 with randomised payload mass (0.8-1.6 kg), line length
+   (0.4-0.9 m) and friction (x0.5-1.5)
    over all cores (``run_batch``), against the per-sample loop (a few runs, scaled).
 5. Cold start (a fresh process: import, build, first 100 s run) with an empty Numba
    cache and with the warm cache.
@@ -47,7 +48,11 @@ sys.path.insert(0, str(SRC))
 
 
 def median_time(fn, repeat, warm=True):
-    if warm:
+    """Median wall time of ``fn()`` over ``repeat`` calls; ``warm`` is True (one call of
+    ``fn`` first), False, or a callable that warms up (loads the compiled kernels)."""
+    if callable(warm):
+        warm()
+    elif warm:
         fn()
     out = []
     for _ in range(repeat):
@@ -113,7 +118,9 @@ def batch_specs(n, engine="auto", seed=0):
         f = CHAPTER.friction
         s = rng.uniform(0.5, 1.5)
         fr = type(f)(f.fc_x * s, f.fv_x * s, f.fc_y * s, f.fv_y * s, f.fc_R * s, f.fv_R * s, f.v_eps)
-        params = CHAPTER.replace(M_c=float(rng.uniform(0.8, 2.0)), friction=fr)
+        # payloads above about 1.65 kg lose the line with the registry's default gains
+        # (the lift axis' PD is soft, K_p = 1 N/m): the batch stays inside that range
+        params = CHAPTER.replace(M_c=float(rng.uniform(0.8, 1.6)), friction=fr)
         specs.append(RunSpec("pd+fcmac+antiswing", params=params, R_d=float(rng.uniform(0.4, 0.9)),
                              seed=i, engine=engine))
     return specs
@@ -199,7 +206,8 @@ def main(argv=None):
     for item, name, label in cases:
         c = build(name, model)
         t_py = median_time(lambda: simulate(model, c, ref, py_dur, engine="python"),
-                           1 if a.quick else max(1, repeat // 2), warm=False) * D / py_dur
+                           1 if a.quick else max(1, repeat // 2),
+                           warm=lambda: simulate(model, c, ref, 0.5, engine="python")) * D / py_dur
         scaled = "" if py_dur == D else f" (measured {py_dur:g} s, scaled)"
         t_ivp = median_time(lambda: ivp_closed_loop(model, build(name, model), ref, ivp_dur), 1,
                             warm=False) * D / ivp_dur
