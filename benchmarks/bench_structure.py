@@ -296,7 +296,7 @@ def med_cost(rows):
 # ---------------------------------------------------------------------------- compiled
 
 
-def compiled_timing(n_samples=20000, repeats=5):
+def compiled_timing(n_samples=20000, repeats=15):
     """ns per sample of three subsystems' forward + learning step, inside a compiled loop."""
     from cranectl._compile import njit
     from cranectl.fcmac import FCMACConfig, TiledConfig, TiledFCMAC, init_params
@@ -363,15 +363,7 @@ def compiled_timing(n_samples=20000, repeats=5):
     X5a, X5b, X3 = path(5, 0.0), path(5, 1.0), path(3, 2.0)
     R = 0.05 * rng.standard_normal((n_samples, 3))
 
-    def best_of(fn):
-        """Best of ``repeats`` in process CPU time (not wall: on a shared machine a
-        descheduled process would count other processes' time)."""
-        best = math.inf
-        for _ in range(repeats):
-            t0 = time.process_time()
-            fn()
-            best = min(best, time.process_time() - t0)
-        return 1e9 * best / n_samples
+    fns = {}  # (kind, size) -> (loop, parameter bytes)
 
     out = {"tiled": {}, "dense": {}}
     for m in (8, 16, 24, 32, 48, 64):
@@ -389,7 +381,7 @@ def compiled_timing(n_samples=20000, repeats=5):
         fn = functools.partial(tiled_loop, *args, X5a, X5b, X3, R, 0.01, *geo, *bufs, kw, kc,
                                kb, smin)
         fn()  # compile
-        out["tiled"][m] = (best_of(fn), sum(n_.nbytes for n_ in nets))
+        fns[("tiled", m)] = (fn, sum(n_.nbytes for n_ in nets))
     for L in (10, 20, 50, 100, 200):
         args, nbytes = [], 0
         for n in (5, 5, 3):
@@ -401,7 +393,18 @@ def compiled_timing(n_samples=20000, repeats=5):
         fn = functools.partial(dense_loop, *args, X5a, X5b, X3, R, 0.01, y, phi, 10.0, 0.1,
                                0.1, 0.05)
         fn()
-        out["dense"][L] = (best_of(fn), nbytes)
+        fns[("dense", L)] = (fn, nbytes)
+    # best of ``repeats`` in process CPU time (not wall: a descheduled process would count
+    # other processes' time), the sizes measured round-robin so that a burst of load on
+    # the shared machine falls on all of them alike
+    best = dict.fromkeys(fns, math.inf)
+    for _ in range(repeats):
+        for key, (fn, _) in fns.items():
+            t0 = time.process_time()
+            fn()
+            best[key] = min(best[key], time.process_time() - t0)
+    for (kind, size), (_, nbytes) in fns.items():
+        out[kind][size] = (1e9 * best[(kind, size)] / n_samples, nbytes)
     return out
 
 
@@ -409,7 +412,8 @@ def print_compiled(out):
     if out is None:
         return None
     print("Compiled step, 3 subsystems (5, 5, 3 inputs), forward + Theorem 4.2 step, per "
-          "sample, inside a Numba loop (best of 5 x 20 000 samples, process CPU time; load "
+          "sample, inside a Numba loop (best of 15 x 20 000 samples, round-robin, process CPU "
+          "time; load "
           f"average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
     t8 = out["tiled"][8][0]
     rows = [[f"tiled m={m}", f"{ns:.0f}", f"{ns / t8:.2f}", f"{b / 1e3:.0f}"]

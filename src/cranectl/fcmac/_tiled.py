@@ -240,11 +240,15 @@ def _step(W, C, S, s, r, dt, m, p, shifts, nb, layer, memsize, blk, idx, phi, y,
 
 
 _jit = njit(cache=True)
+# inlined into their callers at Numba's IR level: a call between compiled functions
+# passes every array as a struct and counts its references, which for these short
+# kernels cost as much as the arithmetic
+_jit_inline = njit(cache=True, inline="always")
 if _jit is not None:
-    _select = _jit(_select)
-    _forward = _jit(_forward)
-    _learn = _jit(_learn)
-    _step = _jit(_step)
+    _select = _jit_inline(_select)
+    _forward = _jit_inline(_forward)
+    _learn = _jit_inline(_learn)
+    _step = _jit_inline(_step)
 #: The kernels, compiled when Numba is on, plain Python otherwise (the same source).
 KERNELS = {"select": _select, "forward": _forward, "learn": _learn, "step": _step}
 
