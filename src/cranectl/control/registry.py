@@ -15,7 +15,7 @@ New controllers add an entry with :func:`register`.
 >>> registry.build("magic")
 Traceback (most recent call last):
 ...
-ValueError: unknown controller 'magic'; choose one of pd, pd+antiswing, pid, pid+antiswing, pd+fcmac, pd+fcmac+antiswing, pd+fcmac41+antiswing, pd+albus+antiswing, pd+damper, pd+fcmac+damper, pd+tiled, pd+tiled+antiswing, pd+tiled+damper, pd+switching, pd+switching+antiswing, lqr+i
+ValueError: unknown controller 'magic'; choose one of pd, pd+antiswing, pid, pid+antiswing, pd+fcmac, pd+fcmac+antiswing, pd+fcmac41+antiswing, pd+albus+antiswing, pd+damper, pd+fcmac+damper, pd+tiled, pd+tiled+antiswing, pd+tiled+damper, pd+switching, pd+switching+antiswing, lqr+i, pid+ff, zv+pid+ff, zvd+pid+ff, ei+pid+ff, smc, mpc
 """
 
 from __future__ import annotations
@@ -150,6 +150,26 @@ for _name, _builder, _doc in (
     register(_name, _builder, _doc)
 register("lqr+i", _lqi, "LQR with integral action, designed on the linearised crane",
          needs_model=True)
+
+
+def _baseline(name):
+    def f(o):  # built on the nominal model handed in (campaigns.baselines says how)
+        from ..campaigns.baselines import build_baseline
+
+        return build_baseline(name, o["model"].params, ts=o["ts"], line=o["R_d"])
+
+    return f
+
+
+for _name, _doc in (
+    ("pid+ff", "PID with the drive's nominal feedforward (the shapers' inner loop)"),
+    ("zv+pid+ff", "ZV input shaper on the reference, re-tuned to the line, + PID + feedforward"),
+    ("zvd+pid+ff", "ZVD input shaper on the reference, re-tuned to the line, + PID + feedforward"),
+    ("ei+pid+ff", "EI input shaper (V = 5 %), re-tuned to the line, + PID + feedforward"),
+    ("smc", "hierarchical sliding-mode anti-swing control (Wang et al. 2004)"),
+    ("mpc", "nonlinear MPC on the crane model (real-time iterations, CasADi; needs casadi)"),
+):
+    register(_name, _baseline(_name), _doc, needs_model=True)
 
 
 def names() -> list[str]:
