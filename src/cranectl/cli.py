@@ -3,6 +3,7 @@
     cranectl simulate [--preset chapter] [--controller NAME] [--trajectory circle] ...
     cranectl chapter  [--out DIR] [--quick]
     cranectl tune     [--preset chapter] [--generations N] [--out DIR] ...
+    cranectl campaign [--out DIR] [--samples N] [--controllers a,b] [--scheduler tcp://H:P]
 
 A user's mistake (bad value, unknown name, unwritable folder) ends with a one-line
 message naming the bad value and exit status 2, never a traceback.
@@ -522,6 +523,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .tune.cli import add_parser as add_tune_parser
 
     add_tune_parser(sub, PRESETS)
+    from .campaigns.cli import add_parser as add_campaign_parser
+
+    add_campaign_parser(sub, PRESETS)
     _add_realtime_commands(sub, names, ctrl_help)
     return p
 

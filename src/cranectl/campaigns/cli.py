@@ -1,0 +1,112 @@
+"""``cranectl campaign``: the command line of the campaigns (parsing only; the work is
+done by :mod:`cranectl.campaigns.engine`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..cli import UserError, _seed, _workers
+from .design import MANOEUVRES
+
+
+def _names(text: str, what: str) -> tuple[str, ...]:
+    items = tuple(t.strip() for t in text.split(",") if t.strip())
+    if not items:
+        raise UserError(f"{what} must name at least one, got {text!r}")
+    return items
+
+
+def _limits(items) -> tuple[tuple[str, int], ...]:
+    out = []
+    for it in items or []:
+        name, sep, val = it.partition("=")
+        try:
+            n = int(val)
+        except ValueError:
+            n = None
+        if not sep or n is None:
+            raise UserError(f"--limit takes CONTROLLER=SAMPLES, got {it!r}")
+        out.append((name, n))
+    return tuple(out)
+
+
+def cmd_campaign(a) -> int:
+    from . import CampaignConfig, run_campaign
+    from .engine import dask_executor
+    from ..control import registry
+
+    if a.controllers == "all":
+        controllers = tuple(registry.names())
+    else:
+        controllers = _names(a.controllers, "--controllers")
+    limits = _limits(a.limit)
+    if a.controllers == "all" and "mpc" in controllers and not any(n == "mpc" for n, _ in limits):
+        limits += (("mpc", min(a.samples, 10)),)  # stated in the help and the summary
+    cfg = CampaignConfig(controllers=controllers, reference=a.reference or controllers[0],
+                         samples=a.samples, seed=a.seed, manoeuvres=_names(a.manoeuvres,
+                                                                           "--manoeuvres"),
+                         preset=a.preset, ts=a.ts, time_scale=a.time_scale, limits=limits,
+                         gains=a.gains)
+    from .report import FORMATS
+
+    if a.format not in FORMATS:
+        raise UserError(f"--format must be one of {', '.join(FORMATS)}, got {a.format!r}")
+    if a.format == "parquet":
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise UserError("--format parquet needs pyarrow: pip install 'cranectl[campaign]'") \
+                from None
+    client = None
+    executor = None
+    if a.scheduler:
+        try:
+            executor, client = dask_executor(a.scheduler)
+        except ImportError as e:
+            raise UserError(str(e)) from None
+    try:
+        info = run_campaign(cfg, Path(a.out), executor=executor, workers=a.workers,
+                            progress=not a.quiet, fmt=a.format, plots=not a.no_plots)
+    finally:
+        if client is not None:
+            client.close()
+    print(f"{info['run_now']} runs now, {info['found_done']} found done, of {info['total']} "
+          f"({info['wall_s']:.1f} s)")
+    print(f"wrote {a.out}/summary.md, {Path(info['paths']['results']).name}"
+          + (", box_*.png" if not a.no_plots else ""))
+    return 0
+
+
+def add_parser(sub, presets) -> None:
+    PRESETS = presets
+    m = sub.add_parser(
+        "campaign", help="paired Monte Carlo campaign of controllers over an uncertain crane",
+        description="Every controller over the same samples of payload, line length, friction, "
+                    "sensor noise, a push and wind, on each manoeuvre; paired comparisons "
+                    "against a reference controller. Run the same command again to resume.")
+    m.add_argument("--out", default="cranectl-out/campaign", help="output folder (resumable)")
+    m.add_argument("--controllers", default="pid+antiswing,pd+fcmac+antiswing,zvd+pid+ff,smc",
+                   help="comma-separated registry names, or 'all' (then mpc runs on the first "
+                        "10 samples unless --limit says otherwise); default %(default)s")
+    m.add_argument("--reference", default=None,
+                   help="controller the paired differences are taken against (default: the first)")
+    m.add_argument("--samples", type=int, default=20, help="number of samples (default %(default)s)")
+    m.add_argument("--seed", type=_seed, default=0, help="random seed, an integer >= 0")
+    m.add_argument("--manoeuvres", default=",".join(MANOEUVRES),
+                   help=f"comma-separated, of {', '.join(MANOEUVRES)} (default all)")
+    m.add_argument("--limit", action="append", metavar="CONTROLLER=SAMPLES",
+                   help="run CONTROLLER on the first SAMPLES samples only (a slow baseline)")
+    m.add_argument("--time-scale", type=float, default=1.0,
+                   help="scale every manoeuvre's durations (< 1: faster, a quick look)")
+    m.add_argument("--gains", default="lambda", help="reading of the chapter's PD/PID gains")
+    m.add_argument("--preset", default="chapter", help=f"crane parameters: {', '.join(PRESETS)}")
+    m.add_argument("--ts", type=float, default=0.01, help="controller sample time [s]")
+    m.add_argument("--workers", type=_workers, default=None,
+                   help="local worker processes (default: the cores)")
+    m.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on this Dask scheduler instead (needs cranectl[campaign])")
+    m.add_argument("--format", default="auto", help="results: auto (Parquet if pyarrow), "
+                                                    "parquet or csv")
+    m.add_argument("--no-plots", action="store_true", help="skip the box plots")
+    m.add_argument("--quiet", action="store_true", help="no progress bar")
+    m.set_defaults(func=cmd_campaign)
