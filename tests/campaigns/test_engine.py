@@ -55,11 +55,12 @@ def test_local_pool_and_dask_cluster_give_identical_metrics(tmp_path):
 
 def _driver(out, cfg, workers):
     code = (
-        "import sys; sys.path.insert(0, %r)\n"
+        f"import sys; sys.path.insert(0, {SRC!r})\n"
         "from cranectl.campaigns import CampaignConfig, run_campaign\n"
-        "cfg = CampaignConfig(**%r)\n"
-        "run_campaign(cfg, %r, workers=%d, chunk=1, progress=False, plots=False)\n"
-    ) % (SRC, cfg, str(out), workers)
+        f"cfg = CampaignConfig(**{cfg!r})\n"
+        f"run_campaign(cfg, {str(out)!r}, workers={workers}, chunk=1, progress=False, "
+        "plots=False)\n"
+    )
     return subprocess.Popen([sys.executable, "-c", code], start_new_session=True,
                             env={**os.environ, "MPLBACKEND": "Agg"})
 

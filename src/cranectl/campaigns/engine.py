@@ -114,7 +114,7 @@ class CampaignConfig:
         return d
 
     @classmethod
-    def from_json(cls, d: dict) -> "CampaignConfig":
+    def from_json(cls, d: dict) -> CampaignConfig:
         d = dict(d)
         d["controllers"] = tuple(d["controllers"])
         d["manoeuvres"] = tuple(d["manoeuvres"])

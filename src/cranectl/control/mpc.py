@@ -80,6 +80,9 @@ class NMPC:
 
     name = "mpc"
     learned_keys: tuple[str, ...] = ()
+    #: the step was taken (1) or the previous plan kept (0); the QP's cost (Bryson-weighted,
+    #: dimensionless)
+    log_units = {"mpc_ok": "1", "mpc_cost": "1"}
     model_based = True
 
     def __init__(self, dynamics, ts: float = 0.01, dt: float = 0.1, horizon: int = 20,

@@ -186,6 +186,11 @@ class InputShaper:
     def learned_keys(self) -> tuple[str, ...]:
         return tuple("inner." + k for k in getattr(self.inner, "learned_keys", ()))
 
+    @property
+    def log_units(self) -> dict[str, str]:
+        return {**dict(getattr(self.inner, "log_units", None) or {}),
+                "shaper_omega": "rad/s", "x_shaped": "m", "y_shaped": "m"}
+
     _KEYS = ("shaper.t", "shaper.q", "shaper.qd", "shaper.qdd")
 
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -275,6 +280,11 @@ class DriveFeedforward:
     @property
     def learned_keys(self) -> tuple[str, ...]:
         return tuple(getattr(self.inner, "learned_keys", ()))
+
+    @property
+    def log_units(self) -> dict[str, str]:
+        return {**dict(getattr(self.inner, "log_units", None) or {}),
+                "ff_x": "N", "ff_y": "N", "ff_R": "N"}
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """The inner loop's state (the feedforward has none)."""

@@ -69,6 +69,9 @@ class HierarchicalSMC:
 
     name = "smc"
     learned_keys: tuple[str, ...] = ()
+    #: s1 = c1 e + e_dot [m/s], s2 = c2 theta + theta_dot [rad/s], S = a s1 + s2 [rad/s]
+    log_units = {"s1_x": "m/s", "s1_y": "m/s", "s2_x": "rad/s", "s2_y": "rad/s",
+                 "S_x": "rad/s", "S_y": "rad/s", "s_R": "m/s"}
 
     def __init__(self, m_x: float, m_y: float, M_c: float, fv=(0.0, 0.0, 0.0),
                  fc=(0.0, 0.0, 0.0), g: float = 9.81, ts: float = 0.01, margin: float = 1.5,
