@@ -89,7 +89,7 @@ class CampaignConfig:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         if not (math.isfinite(self.time_scale) and self.time_scale > 0):
             raise ValueError(f"time_scale must be a finite positive number, got {self.time_scale!r}")
-        from ..sim.loop import check_steps
+        from ..sim import check_steps
 
         check_steps(self.ts, self.h)
         for name, n in self.limits:
