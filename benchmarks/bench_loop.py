@@ -310,7 +310,7 @@ def main(argv=None):
     rows.append(("6", "peak RSS, one 100 s chapter run (after import)", float(rss1) / 1024, None,
                  f"import alone {float(rss0) / 1024:.0f} MB", "MB"))
     nm = min(n_batch, 200)
-    _, (b0, b1, bc) = run_py(BATCH_MEM.format(src=str(SRC), bench=str(Path(__file__).parent),
+    _, (_, b1, bc) = run_py(BATCH_MEM.format(src=str(SRC), bench=str(Path(__file__).parent),
                                               n=nm))
     rows.append(("", f"peak RSS, batch of {nm} (parent / largest worker)", float(b1) / 1024, None,
                  f"worker {float(bc) / 1024:.0f} MB", "MB"))
