@@ -67,6 +67,7 @@ from cranectl.realtime import (  # noqa: E402
     SimRig,
     request_realtime,
 )
+from cranectl.realtime.loop import restore_scheduling, scheduling_snapshot  # noqa: E402
 from cranectl.reference import Circle  # noqa: E402
 from cranectl.sim import Quantizer, hanging_state, simulate  # noqa: E402
 
@@ -83,8 +84,9 @@ SERVER_FIFO = False  # --fifo: the rig process asks for SCHED_FIFO too (one belo
 
 
 def _server_fifo():
-    try:
+    try:  # SCHED_FIFO one below the loop, on any CPU (not the loop's pinning)
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(49))
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
     except (AttributeError, OSError):
         pass  # the loop's own request reports what the OS permits
 
@@ -115,10 +117,24 @@ def stop(p: subprocess.Popen) -> None:
 
 
 class Burner:
-    """A busy process (pure-Python spin) for the duration of a ``with`` block."""
+    """A busy process (pure-Python spin) for the duration of a ``with`` block, always
+    with normal scheduling (never inheriting a real-time policy), on any CPU but
+    ``avoid`` (the loop's, when it is pinned: the *other* core is loaded)."""
+
+    def __init__(self, avoid=None):
+        self.avoid = avoid
+
+    def _normal(self):
+        try:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            cpus = set(range(os.cpu_count() or 1)) - {self.avoid}
+            os.sched_setaffinity(0, cpus or {0})
+        except (AttributeError, OSError):
+            pass
 
     def __enter__(self):
-        self.p = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+        self.p = subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                                  preexec_fn=self._normal)
         time.sleep(0.5)
         return self
 
@@ -202,7 +218,7 @@ class StampSafe(RigWrapper):
             self.t_safe = time.perf_counter()
 
 
-def fault_latency(port, kind, n) -> list[float]:
+def fault_latency(port, kind, n, fifo=False, cpu=None) -> list[float]:
     """Latency in control periods of ``n`` injections of ``kind``."""
     ref = Circle(R_d=0.6, ramp_in=0.5)
     out = []
@@ -227,7 +243,7 @@ def fault_latency(port, kind, n) -> list[float]:
                     loop.supervisor.estop("benchmark")
 
             r = RealTimeLoop(stamp, pid_as(TS), ref, TS, 3.0, params=P, hook=hook,
-                             stop_within=0.3, handle_signals=False).run()
+                             stop_within=0.3, handle_signals=False, fifo=fifo, cpu=cpu).run()
             if not r.status.startswith("fault"):
                 out.append(math.inf)  # not detected: counts against the target
                 continue
@@ -242,7 +258,7 @@ def fault_latency(port, kind, n) -> list[float]:
 
 
 # ---- 5. the chapter's experiment in real time vs offline ------------------------------------
-def chapter_comparison(port, setup: ChapterSetup) -> dict:
+def chapter_comparison(port, setup: ChapterSetup, fifo=False, cpu=None) -> dict:
     ref = setup.reference()
     x0 = hanging_state(ref(0.0).q)
     off = simulate(CraneModel(P), chapter_controller(setup), ref, setup.duration, ts=setup.ts,
@@ -254,7 +270,7 @@ def chapter_comparison(port, setup: ChapterSetup) -> dict:
     rig.inject(reset=1)
     lo = load()
     try:
-        rt = loop_case(rig, chapter_controller(setup), ref, setup.ts, setup.duration)
+        rt = loop_case(rig, chapter_controller(setup), ref, setup.ts, setup.duration, fifo, cpu)
     finally:
         rig.close()
     rows = {}
@@ -290,9 +306,19 @@ def main(argv=None):
     setup = ChapterSetup(laps=0.25 if a.quick else 1.0, ramp_out=3.0, hold=6.0)
     print(f"machine: {os.cpu_count()} CPUs, load average (1/5/15 min) {load()} at the start; "
           f"python {sys.version.split()[0]}")
-    if a.fifo or a.cpu is not None:
-        # ask once here, only to print what the OS grants (the loop asks again itself)
-        print("scheduling:", request_realtime(a.fifo, cpu=a.cpu))
+    def scheduled(fn):
+        """Run fn under the requested scheduling (the loop rows ask for it themselves)."""
+        def run():
+            snap = scheduling_snapshot()
+            said = request_realtime(a.fifo, cpu=a.cpu) if (a.fifo or a.cpu is not None) \
+                else "normal scheduling"
+            try:
+                r = fn()
+            finally:
+                restore_scheduling(snap)
+            r["scheduling"] = said
+            return r
+        return run
     results: dict = {"load_start": os.getloadavg(), "timing": [], "faults": {}}
     timing = results["timing"]
 
@@ -307,8 +333,8 @@ def main(argv=None):
         return r
 
     bare_T = min(T, 10.0)
-    row(f"clock alone, 100 Hz, {bare_T:.0f} s", lambda: bare_clock(0.01, bare_T))
-    row(f"clock alone, 1 kHz, {bare_T:.0f} s", lambda: bare_clock(0.001, bare_T))
+    row(f"clock alone, 100 Hz, {bare_T:.0f} s", scheduled(lambda: bare_clock(0.01, bare_T)))
+    row(f"clock alone, 1 kHz, {bare_T:.0f} s", scheduled(lambda: bare_clock(0.001, bare_T)))
 
     proc, port = start_server("--ts", str(TS), "--faults")
     try:
@@ -323,7 +349,7 @@ def main(argv=None):
                 rig.close()
 
         row(f"100 Hz, rig process over Modbus, chapter ctrl, {T:.0f} s", rig_run)
-        with Burner():
+        with Burner(avoid=a.cpu):
             row(f"100 Hz, rig process over Modbus, other core loaded, {T:.0f} s", rig_run)
     finally:
         stop(proc)
@@ -339,7 +365,7 @@ def main(argv=None):
     try:
         for kind in ("nan", "spike", "dropout", "estop"):
             lo = load()
-            lat = fault_latency(port, kind, n_inj)
+            lat = fault_latency(port, kind, n_inj, a.fifo, a.cpu)
             results["faults"][kind] = {"periods": lat, "load": (lo, load())}
             print(f"  done: fault latency {kind}", file=sys.stderr, flush=True)
         # the chapter's experiment: the server's home is the circle's start
@@ -347,7 +373,7 @@ def main(argv=None):
         stop(proc)
         proc, port = start_server("--ts", str(setup.ts), "--faults",
                                   "--home", f"{ref0[0]},{ref0[1]},{ref0[4]}")
-        cmp = chapter_comparison(port, setup)
+        cmp = chapter_comparison(port, setup, a.fifo, a.cpu)
         results["chapter"] = cmp
         print("  done: chapter comparison", file=sys.stderr, flush=True)
     finally:
@@ -373,7 +399,8 @@ def main(argv=None):
         if r.get("status", "ok") != "ok":
             print(f"  {r['label']}: {r['status']}")
     sched = {r.get("scheduling") for r in timing if "scheduling" in r}
-    print(f"scheduling of the loop: {', '.join(sorted(sched))}")
+    print(f"scheduling of the loop: {', '.join(sorted(sched))}"
+          + ("; the rig process: SCHED_FIFO 49, any CPU" if a.fifo else ""))
     print()
     print("Fault to safe state [control periods of 10 ms]: rig clock from the sample carrying the "
           "fault to the write commanding the safe state (estop: loop clock from the request)")

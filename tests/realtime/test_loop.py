@@ -170,3 +170,14 @@ def test_status_line_reports_time_lateness_misses_swing_and_error():
     assert len(lines) == 2
     for part in ("t ", "lateness p99", "misses", "swing", "error", "run"):
         assert part in lines[-1]
+
+
+def test_pinning_is_reported_and_undone_when_the_run_ends():
+    if not hasattr(os, "sched_getaffinity"):
+        pytest.skip("no CPU affinity on this OS")
+    before = os.sched_getaffinity(0)
+    cpu = min(before)
+    ref = Circle(R_d=0.6, ramp_in=0.5)
+    r = RealTimeLoop(_rig(ref), _ctrl(), ref, 0.01, 0.2, params=P, cpu=cpu).run()
+    assert r.scheduling in (f"pinned to CPU {cpu}",) or "not permitted" in r.scheduling
+    assert os.sched_getaffinity(0) == before

@@ -25,7 +25,8 @@ written whole and ``faults.log`` holds every fault as it happened.
 
 Real-time scheduling (``fifo=True``: SCHED_FIFO) and CPU pinning (``cpu=N``) are
 requested where the OS permits; where it does not, the loop says so in one line and
-runs with normal scheduling. The garbage collector is paused during the run.
+runs with normal scheduling; both are undone when the run ends. The garbage collector is
+paused during the run.
 """
 
 from __future__ import annotations
@@ -120,6 +121,30 @@ def request_realtime(fifo: bool = False, priority: int = 50, cpu: int | None = N
                         f"needs CAP_SYS_NICE or an rtprio limit, see `ulimit -r`); "
                         f"running with normal scheduling")
     return "; ".join(said) if said else "normal scheduling"
+
+
+def scheduling_snapshot():
+    """The calling thread's scheduling policy, priority and CPU set (None where the OS
+    does not tell), for :func:`restore_scheduling`."""
+    try:
+        return os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0)
+    except (AttributeError, OSError):
+        return None
+
+
+def restore_scheduling(snap) -> None:
+    """Undo :func:`request_realtime`: back to what :func:`scheduling_snapshot` saw."""
+    if snap is None:
+        return
+    policy, param, cpus = snap
+    try:
+        os.sched_setscheduler(0, policy, param)
+    except OSError:
+        pass
+    try:
+        os.sched_setaffinity(0, cpus)
+    except OSError:
+        pass
 
 
 class _Journal:
@@ -251,8 +276,9 @@ class RealTimeLoop:
             self._faults_fh = open(self.out / "faults.log", "w")
             self._write_json("running", None)
 
-        sched = request_realtime(self.fifo, cpu=self.cpu) if (self.fifo or self.cpu is not None) \
-            else "normal scheduling"
+        asked = self.fifo or self.cpu is not None
+        snap = scheduling_snapshot() if asked else None
+        sched = request_realtime(self.fifo, cpu=self.cpu) if asked else "normal scheduling"
         old_handlers = {}
         if self.handle_signals and threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
@@ -419,6 +445,7 @@ class RealTimeLoop:
         except KeyboardInterrupt:
             sup.fault(k * ts, "emergency stop: KeyboardInterrupt", kind="estop")
         finally:
+            restore_scheduling(snap)  # the process is left as it was found
             if gc_was:
                 gc.enable()
             for sig, h in old_handlers.items():
