@@ -288,7 +288,7 @@ def chapter_comparison(port, setup: ChapterSetup, fifo=False, cpu=None) -> dict:
 
 # ---- the table ------------------------------------------------------------------------------
 def us(v):
-    return f"{1e6 * v:9.0f}"
+    return f"{1e6 * v:9.1f}"
 
 
 def main(argv=None):
