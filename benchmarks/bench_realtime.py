@@ -229,9 +229,10 @@ def fault_latency(port, kind, n, fifo=False, cpu=None) -> list[float]:
             stamp = StampSafe(rig)
             asked = [math.nan]
 
-            def hook(loop, k, t, stamp=stamp, asked=asked):
-                if k != 50:
+            def hook(loop, k, t, stamp=stamp, asked=asked, done=[]):  # noqa: B006
+                if k < 50 or done:  # once, at period 50 or the first one run after it
                     return
+                done.append(k)
                 if kind == "nan":
                     rig.inject(nan_mask=0b00001, nan_count=1)
                 elif kind == "spike":

@@ -79,15 +79,18 @@ def test_loop_refuses_a_rig_configured_otherwise():
 def test_api_emergency_stop_brings_drives_to_rest_and_holds_the_load(tmp_path):
     ref = Circle(R_d=0.6, ramp_in=0.5)
 
-    def hook(loop, k, t):
-        if k == 80:
+    asked = []
+
+    def hook(loop, k, t):  # at period 80, or the first one run after it
+        if k >= 80 and not asked:
+            asked.append(t)
             loop.supervisor.estop("test")
 
     r = RealTimeLoop(_rig(ref), _ctrl(), ref, 0.01, 6.0, params=P, out=tmp_path, hook=hook).run()
     res = r.result
     assert r.status.startswith("fault: emergency stop: test")
     k = int(np.argmax(res["safe"] > 0))
-    assert res.time[k - 1] == pytest.approx(0.80)  # the next cycle after the request
+    assert res.time[k - 1] == pytest.approx(asked[0])  # the next cycle after the request
     assert np.all(res["safe"][k:] == 1)
     # at rest at the end (the loop stops once the drives rest), the load held within 2 cm
     assert abs(res["x_w_dot"][-1]) < 2e-3 and abs(res["y_w_dot"][-1]) < 2e-3
@@ -96,7 +99,7 @@ def test_api_emergency_stop_brings_drives_to_rest_and_holds_the_load(tmp_path):
     # the controller was frozen: its commanded force no longer changes
     assert np.ptp(res["F_x_cmd"][k + 1:]) == 0
     log = (tmp_path / "faults.log").read_text()
-    assert "estop: emergency stop: test" in log and "t=0.8" in log
+    assert "estop: emergency stop: test" in log and f"t={res.time[k]:.3f} s estop" in log
 
 
 def _child(tmp_path, duration, extra=""):

@@ -98,8 +98,11 @@ def _ctrl():
 
 
 def _run(rig, out, duration, at=None, limits=None, **fault):
-    def hook(loop, k, t):
-        if at is not None and k == at:
+    done = []
+
+    def hook(loop, k, t):  # once, at period `at` or the first one run after it
+        if at is not None and k >= at and not done:
+            done.append(k)
             rig.inject(**fault)
 
     loop = RealTimeLoop(rig, _ctrl(), REF, TS, duration, params=P, out=out, hook=hook,
@@ -288,7 +291,7 @@ def test_rig_process_killed_mid_run(own_server, tmp_path):
     rig.inject(reset=1)
 
     def hook(loop, k, t):
-        if k == 100:
+        if k >= 100 and proc.poll() is None:
             proc.kill()
             proc.wait(10)
 
@@ -298,7 +301,7 @@ def test_rig_process_killed_mid_run(own_server, tmp_path):
     assert r.status.startswith("fault: connection lost"), r.status
     _intact(tmp_path, r)
     res = r.result
-    j = int(np.flatnonzero(np.isclose(res.time, 1.0))[0])  # the cycle that killed it
+    j = int(np.flatnonzero(res.time >= 1.0 - 1e-9)[0])  # the cycle that killed it
     assert len(res) - 1 - j <= 3  # detected within a few cycles (at most one timeout)
     assert res["safe"][-1] == 1 and res["fresh"][-1] == 0
     rig.close()
