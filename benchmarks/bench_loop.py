@@ -95,7 +95,7 @@ def ivp_closed_loop(model, ctrl, ref, duration, ts=0.01, rtol=1e-8):
     for k in range(round(duration / ts)):
         t = k * ts
         u = np.clip(ctrl(t, x, ref(t)), -u_max, u_max)
-        sol = solve_ivp(lambda _t, y: model.derivative(_t, y, u), (t, t + ts), x, method="RK45",
+        sol = solve_ivp(lambda _t, y, u=u: model.derivative(_t, y, u), (t, t + ts), x, method="RK45",
                         rtol=rtol, atol=1e-10)
         x = sol.y[:, -1]
     return x
@@ -205,16 +205,16 @@ def main(argv=None):
              ("2", "pd+albus+antiswing", "PD + Albus CMAC + anti-swing")]
     for item, name, label in cases:
         c = build(name, model)
-        t_py = median_time(lambda: simulate(model, c, ref, py_dur, engine="python"),
+        t_py = median_time(lambda c=c: simulate(model, c, ref, py_dur, engine="python"),
                            1 if a.quick else max(1, repeat // 2),
-                           warm=lambda: simulate(model, c, ref, 0.5, engine="python")) * D / py_dur
+                           warm=lambda c=c: simulate(model, c, ref, 0.5, engine="python")) * D / py_dur
         scaled = "" if py_dur == D else f" (measured {py_dur:g} s, scaled)"
-        t_ivp = median_time(lambda: ivp_closed_loop(model, build(name, model), ref, ivp_dur), 1,
+        t_ivp = median_time(lambda name=name: ivp_closed_loop(model, build(name, model), ref, ivp_dur), 1,
                             warm=False) * D / ivp_dur
         from cranectl.sim.loop import compiled_engine_for
 
         if compiled_engine_for(model, c) is not None:
-            t_c = median_time(lambda: simulate(model, c, ref, D), repeat)
+            t_c = median_time(lambda c=c: simulate(model, c, ref, D), repeat)
             row(item, f"{label}: compiled loop", t_c, t_py)
             row("", f"  per-sample Python loop{scaled}", t_py, t_py)
         else:
