@@ -46,7 +46,9 @@ class CampaignConfig:
     paired comparisons use those samples only); ``time_scale`` scales the manoeuvres'
     durations (1 = as specified); ``gains`` is the reading of the chapter's position gains
     (:func:`cranectl.control.chapter_gains`) given to the registry's PD/PID-based
-    controllers (the baselines have their own, stated in :mod:`.baselines`)."""
+    controllers (the baselines have their own, stated in :mod:`.baselines`). ``sensor``
+    False drops the sensor factor (exact measurements): the compiled closed loop takes no
+    sensor, so only then can the runs it supports take it."""
 
     controllers: tuple[str, ...]
     reference: str
@@ -59,6 +61,7 @@ class CampaignConfig:
     time_scale: float = 1.0
     limits: tuple[tuple[str, int], ...] = field(default_factory=tuple)
     gains: str = "lambda"  # reading of the chapter's position gains for the registry's PD/PID
+    sensor: bool = True  # sensor noise and quantisation (False: exact measurements)
 
     def __post_init__(self):
         from ..control import registry
@@ -149,16 +152,19 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
         options.update(model=CraneModel(nominal), R_d=s.R0)
     spec = RunSpec(controller=c, options=options, params=sample_params(nominal, s),
                    reference=ref, R_d=s.R0, duration=duration, ts=cfg.ts, h=cfg.h, seed=0,
-                   sensor=NoisySensor(noise), payload_force=F,
+                   sensor=NoisySensor(noise) if cfg.sensor else None, payload_force=F,
                    meta={"sample": i, "manoeuvre": m})
     model, ctrl, ref = build_run(spec)
+    from ..sim.loop import compiled_engine_for
+
+    compiled = compiled_engine_for(model, ctrl, spec.sensor) is not None
     t0 = time.perf_counter()
     res = simulate(model, ctrl, ref, spec.duration, ts=spec.ts, h=spec.h, sensor=spec.sensor,
                    payload_force=spec.payload_force, engine=spec.engine, meta=dict(spec.meta))
     wall = time.perf_counter() - t0
     st = getattr(ctrl, "solve_times", None)
     row = {"sample": i, "manoeuvre": m, "controller": c, **run_metrics(res, t_stop),
-           "status": res.status, "wall_s": wall,
+           "status": res.status, "wall_s": wall, "compiled": float(compiled),
            "ctrl_ms_per_sample": 1e3 * float(sum(st) / len(st)) if st else math.nan}
     return row
 

@@ -16,7 +16,7 @@ from .stats import paired, quantiles
 
 FORMATS = ("auto", "parquet", "csv")
 COLUMNS = ("sample", "manoeuvre", "controller", *RUN_METRICS, "status", "wall_s",
-           "ctrl_ms_per_sample")
+           "compiled", "ctrl_ms_per_sample")
 
 
 def _have_pyarrow() -> bool:
@@ -156,7 +156,11 @@ def summary_markdown(rows, cfg, info: dict | None = None) -> str:
         L += [f"### {m}", ""] + paired_table(rows, cfg, m, cfg.reference) + [""]
     walls = [r["wall_s"] for r in rows]
     L += ["## Compute", "", f"Wall time of the runs (this machine; sum over workers): "
-          f"{sum(walls):.1f} s, median {np.median(walls):.2f} s per run."]
+          f"{sum(walls):.1f} s, median {np.median(walls):.2f} s per run; "
+          f"{int(sum(r.get('compiled', 0) for r in rows))} of {len(rows)} runs on the compiled "
+          "loop."]
+    if not cfg.sensor:
+        L.append("Sensor factor off: exact measurements (`sensor = False`).")
     ms = {}
     for r in rows:
         v = r.get("ctrl_ms_per_sample")

@@ -1,0 +1,137 @@
+"""Campaign timing and a paired comparison, measured in one run.
+
+    python benchmarks/bench_campaign.py --samples 2 --out /tmp/bench-campaign [--dask]
+        [--stats-samples 12]
+
+1. Timing: every registry controller but the MPC (timed on its own: its compute per
+   sample is printed) on the three manoeuvres, ``--samples`` samples, on a local process
+   pool of ``--workers`` (default 2); with ``--dask`` the same campaign again on a Dask
+   LocalCluster of as many single-threaded worker processes, and the ratio. The wall time
+   per cell is extrapolated to 500 samples (stated as an extrapolation: the cells are
+   independent, so the time scales with their number at the measured throughput).
+   Run once with the sensor factor and once without (``--no-sensor-run``: the compiled
+   loop takes no sensor, so only without it can it run).
+2. Statistics: ``--stats-samples`` samples of the controllers in STATS on all three
+   manoeuvres; per controller the median and 90th percentile of each metric, and the
+   paired comparison of the best model-free cranectl controller (lowest mean rank of the
+   median ISE and median residual swing over the manoeuvres) against each baseline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import time
+from pathlib import Path
+
+STATS = ("pid+antiswing", "pd+fcmac+antiswing", "pd+damper", "pd+fcmac+damper",
+         "pd+tiled+damper", "pid+ff", "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff", "smc", "lqr+i")
+BASELINES = ("pid+ff", "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff", "smc", "lqr+i", "mpc")
+
+
+def timed(cfg, out, executor=None, workers=2):
+    from cranectl.campaigns import run_campaign
+
+    shutil.rmtree(out, ignore_errors=True)
+    t = time.perf_counter()
+    info = run_campaign(cfg, out, executor=executor, workers=workers, progress=True,
+                        plots=False)
+    return time.perf_counter() - t, info
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=2)
+    ap.add_argument("--stats-samples", type=int, default=12)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default="/tmp/bench-campaign")
+    ap.add_argument("--dask", action="store_true")
+    ap.add_argument("--sensor", choices=("on", "off"), default="on")
+    ap.add_argument("--skip-timing", action="store_true")
+    ap.add_argument("--skip-stats", action="store_true")
+    a = ap.parse_args(argv)
+    from cranectl.campaigns import CampaignConfig, results
+    from cranectl.control import registry
+
+    out = Path(a.out)
+    rows_out = {}
+    if not a.skip_timing:
+        ctrls = tuple(n for n in registry.names() if n != "mpc")
+        cfg = CampaignConfig(controllers=ctrls, reference="pid+antiswing", samples=a.samples,
+                             seed=11, sensor=a.sensor == "on")
+        wall, info = timed(cfg, out / f"pool-{a.sensor}", workers=a.workers)
+        cells = info["total"]
+        per = wall / cells
+        print("| executor | sensor | cells | wall [s] | s per cell | 500-sample extrapolation [min] |")
+        print("|---|---|---|---|---|---|")
+        ext = per * 500 * len(ctrls) * 3 / 60
+        print(f"| local pool ({a.workers}) | {a.sensor} | {cells} | {wall:.1f} | {per:.2f} | "
+              f"{ext:.0f} (all controllers but the MPC) |")
+        rows_out["pool"] = {"wall": wall, "cells": cells}
+        if a.dask:
+            import distributed
+
+            with distributed.LocalCluster(n_workers=a.workers, threads_per_worker=1,
+                                          processes=True, dashboard_address=None) as cl, \
+                    distributed.Client(cl) as client:
+                wall_d, info_d = timed(cfg, out / f"dask-{a.sensor}",
+                                       executor=client.get_executor(pure=False),
+                                       workers=a.workers)
+            print(f"| Dask LocalCluster ({a.workers}) | {a.sensor} | {info_d['total']} | "
+                  f"{wall_d:.1f} | {wall_d / info_d['total']:.2f} | ratio to the pool "
+                  f"{wall_d / wall:.2f} |")
+            same = ([{k: v for k, v in r.items() if k not in ("wall_s",)}
+                     for r in results(out / f"pool-{a.sensor}")]
+                    == [{k: v for k, v in r.items() if k not in ("wall_s",)}
+                        for r in results(out / f"dask-{a.sensor}")])
+            print(f"identical rows on both executors: {same}")
+            rows_out["dask"] = {"wall": wall_d}
+        rs = results(out / f"pool-{a.sensor}")
+        by = {}
+        for r in rs:
+            by.setdefault(r["controller"], []).append(r["wall_s"])
+        print("\n| controller | median wall per run [s] | compiled runs |")
+        print("|---|---|---|")
+        for c in ctrls:
+            comp = sum(r["compiled"] for r in rs if r["controller"] == c)
+            n = len(by[c])
+            print(f"| {c} | {sorted(by[c])[n // 2]:.2f} | {int(comp)} of {n} |")
+    if not a.skip_stats:
+        from cranectl.campaigns.report import paired_table, quantile_table
+
+        cfg = CampaignConfig(controllers=STATS, reference="pid+antiswing",
+                             samples=a.stats_samples, seed=2027)
+        wall, info = timed(cfg, out / "stats", workers=a.workers)
+        print(f"\nstatistics campaign: {info['total']} runs in {wall:.0f} s")
+        rows = results(out / "stats")
+        for m in cfg.manoeuvres:
+            print(f"\n### {m} (median / p90)\n")
+            print("\n".join(quantile_table(rows, cfg, m)))
+        import numpy as np
+
+        free = [c for c in STATS if not registry.REGISTRY[c].needs_model]
+        score = {}
+        for c in free:
+            rk = []
+            for m in cfg.manoeuvres:
+                for met in ("ise", "residual_swing"):
+                    med = {cc: np.median([r[met] for r in rows
+                                          if r["controller"] == cc and r["manoeuvre"] == m])
+                           for cc in free}
+                    order = sorted(free, key=lambda cc: med[cc])
+                    rk.append(order.index(c))
+            score[c] = float(np.mean(rk))
+        best = min(score, key=score.get)
+        print(f"\nbest model-free cranectl controller (mean rank over median ISE and residual "
+              f"swing): {best}  ({json.dumps(score)})")
+        for m in cfg.manoeuvres:
+            print(f"\n### {m}: baseline - {best} (negative: the baseline did better)\n")
+            print("\n".join(paired_table(rows, cfg, m, best,
+                                         metrics=("ise", "settling_time", "residual_swing",
+                                                  "peak_swing", "effort", "command_tv"),
+                                         controllers=[c for c in BASELINES if c in STATS])))
+
+
+if __name__ == "__main__":
+    main()
