@@ -156,3 +156,18 @@ def test_built_controllers_keep_the_controller_contract(kind, antiswing):
     cfg = ControllerConfig(position=PositionConfig(kind=kind, ki=(1.0, 1.0, 1.0)),
                            antiswing=AntiSwingConfig(kind=antiswing), limits=lim)
     check_controller(build_controller(cfg, ts=0.01))
+
+
+def test_record_logs_the_weights_and_firing_strengths():
+    from cranectl.control.config import ControllerConfig, build_controller
+    from cranectl.reference import Circle
+
+    c = build_controller(ControllerConfig(), ts=0.01, warn=False, record=True)
+    x = np.zeros(10)
+    x[4] = 0.6
+    c.reset()
+    c(0.0, x, Circle(R_d=0.6)(0.0))
+    n = ControllerConfig().compensator.x.n_rules
+    phi = [c.log[f"phi_x_{i}"] for i in range(n)]
+    assert len([k for k in c.log if k.startswith("W_R_")]) == n
+    assert sum(phi) == pytest.approx(1.0)  # normalised firing strengths

@@ -71,7 +71,8 @@ def test_verdicts_follow_from_the_numbers(quick):
         m = doc["metrics"]
         if c2["window"] == "last lap":
             for ax, v in c2["values"].items():
-                a, b = m[f"{rd}/fcmac42+as"][f"lap.rms_e_{ax}"], m[f"{rd}/pd+as"][f"lap.rms_e_{ax}"]
+                a = m[f"{rd}/fcmac42+as"][f"lap.rms_e_{ax}"]
+                b = m[f"{rd}/baseline.tracking"][f"lap.rms_e_{ax}"]
                 assert v == pytest.approx(a / b)
         ra, rb = c3["values"]["reduction_alpha"], c3["values"]["reduction_beta"]
         assert c3["verdict"] == ("holds" if _fin(ra) and _fin(rb) and ra < rb and rb > 0
@@ -99,6 +100,7 @@ def test_judge_is_not_constant():
     keys = ["pd", "pd+as", "fcmac42", "fcmac42+as", "fcmac41+as", "albus+as", "pid+as",
             "pid+as*0.5", "fcmac42+as*0.5", "pid+as*2", "fcmac42+as*2"]
     m = {f"lambda/{k}": dict(base) for k in keys}
+    m["lambda/baseline.tracking"] = m["lambda/pd+as"]  # the fixed baseline is that run
     same = [c["verdict"] for c in chapter.judge(m, "lambda", setup)]
     assert same == ["does not hold"] * 4
     for k in ("pd+as", "fcmac42+as"):
@@ -158,3 +160,53 @@ def test_interrupted_run_leaves_no_half_written_report(tmp_path, monkeypatch):
 
 def _tiny_runs(setup):
     return {}
+
+
+def test_targets_use_the_fixed_baselines_and_can_fail():
+    """Every reading's targets compare with the same fixed baseline runs; the rule gives
+    "met" and "not met" for numbers on either side of its thresholds."""
+    from cranectl.experiments.judging import BASELINES, baseline_key, targets
+
+    def row(e, peak, resid=0.1, status="ok"):
+        d = {"status": status, "t_end": 100.0, "residual_swing_deg": resid,
+             "whole.peak_alpha_deg": peak, "whole.peak_beta_deg": peak / 2}
+        for ax in ("x_w", "y_w", "R"):
+            d[f"lap.rms_e_{ax}"] = d[f"common.rms_e_{ax}"] = e
+        return d
+
+    assert set(BASELINES) == {"tracking", "swing", "model"}
+    m = {"tuned/fcmac42+as": row(0.004, 0.3),
+         baseline_key("tuned", "tracking"): row(0.03, 7.0),
+         baseline_key("tuned", "swing"): row(0.01, 1.5),
+         baseline_key("tuned", "model"): row(0.005, 1.5)}
+    got = {t["target"].split(":")[0]: t["met"] for t in targets(m, "tuned")}
+    assert all(got.values()), got
+    m["tuned/fcmac42+as"] = row(0.011, 0.6, resid=0.6)  # > 2x model, > 1/3 swing, residual
+    got = [t["met"] for t in targets(m, "tuned")]
+    assert got == [False, False, False, False, False, True]
+    m["tuned/fcmac42+as"] = row(0.004, 0.3, status="diverged at 3 s")
+    assert targets(m, "tuned")[-1]["met"] is False
+
+
+def test_tuned_reading_needs_the_lambda_baselines():
+    with pytest.raises(ValueError, match="lambda"):
+        chapter.ChapterSetup(readings=("faithful", "tuned"))
+    assert "tuned" in chapter.ChapterSetup().readings
+    assert "tuned" not in chapter.ChapterSetup(preset="inteco").readings
+
+
+def test_committed_tuned_config_says_how_to_regenerate_it():
+    """The packaged config loads, and the command in its header is a valid ``cranectl
+    tune`` command line (parsed by the CLI's own parser)."""
+    import shlex
+
+    from cranectl.cli import build_parser
+    from cranectl.experiments.setup import tuned_command, tuned_config
+
+    cfg = tuned_config("chapter-tuned")
+    assert cfg.antiswing.kind == "damper" and cfg.position.kind == "pd+fcmac"
+    cmd = tuned_command("chapter-tuned")
+    argv = shlex.split(cmd)
+    assert argv[:2] == ["cranectl", "tune"]
+    a = build_parser().parse_args(argv[1:])
+    assert a.preset == "chapter" and a.gravity_prior

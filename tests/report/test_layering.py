@@ -52,5 +52,10 @@ def test_model_based_entry_needs_the_model():
 def test_experiment_runs_use_registry_names():
     from cranectl.experiments.chapter import ChapterSetup, run_specs
 
-    for spec in run_specs(ChapterSetup()):
-        assert spec.controller in registry.REGISTRY
+    from cranectl.control.config import ControllerConfig
+
+    specs = run_specs(ChapterSetup())
+    for spec in specs:  # a registry name, or (the tuned reading) a controller config
+        assert spec.controller in registry.REGISTRY or (
+            spec.controller == "config" and isinstance(spec.config, ControllerConfig))
+    assert any(s.config is not None for s in specs) and any(s.config is None for s in specs)

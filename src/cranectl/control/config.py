@@ -305,11 +305,11 @@ class ControllerConfig:
             if not isinstance(getattr(self, f), cls):
                 raise ConfigError(f"{f} must be a {cls.__name__}, got {getattr(self, f)!r}")
 
-    def save(self, path) -> None:
-        """Write as TOML, atomically."""
+    def save(self, path, header: str = "") -> None:
+        """Write as TOML, atomically; ``header`` lines go first, as comments."""
         from .._io import atomic_write
 
-        text = dumps(self)
+        text = dumps(self, header)
         atomic_write(Path(path), lambda fh: fh.write(text))
 
     def replace(self, **changes) -> ControllerConfig:
@@ -454,11 +454,19 @@ class ConfiguredFCMAC:
         ins = [sel.gather(x, e) for sel in self.selectors]
         f_hat = np.array([float(sel.net(s)[0]) for sel, s in zip(self.selectors, ins)])
         u = -c.K * r - f_hat
+        W_used = ({a: sel.net.params.W[0].copy() for a, sel in zip(("x", "y", "R"), self.selectors)}
+                  if c.record else None)
         if c.learning:
             for p, (sel, s) in enumerate(zip(self.selectors, ins)):
                 sel.net.learn(s, r[p:p + 1], c.ts)
-        c.log = {"f_hat_x": f_hat[0], "f_hat_y": f_hat[1], "f_hat_R": f_hat[2],
-                 "r_x": r[0], "r_y": r[1], "r_R": r[2]}
+        log = {"f_hat_x": f_hat[0], "f_hat_y": f_hat[1], "f_hat_R": f_hat[2],
+               "r_x": r[0], "r_y": r[1], "r_R": r[2]}
+        if c.record:  # the weights and firing strengths the output was computed with
+            for axis, sel in zip(("x", "y", "R"), self.selectors):
+                for i, (w, ph) in enumerate(zip(W_used[axis], sel.net.last_phi)):
+                    log[f"W_{axis}_{i}"] = w
+                    log[f"phi_{axis}_{i}"] = ph
+        c.log = log
         return u
 
 
@@ -634,10 +642,12 @@ def _fmt(v) -> str:
     raise TypeError(f"cannot write {v!r} to TOML")
 
 
-def dumps(cfg: ControllerConfig) -> str:
-    """The config as TOML text (tables for the sections, ``[compensator.x]`` ...)."""
-    lines = ["# cranectl controller configuration (SI units: m, s, N, rad)",
-             f"name = {_fmt(cfg.name)}", ""]
+def dumps(cfg: ControllerConfig, header: str = "") -> str:
+    """The config as TOML text (tables for the sections, ``[compensator.x]`` ...), after
+    the ``header`` lines as comments."""
+    lines = [f"# {h}".rstrip() for h in header.splitlines()]
+    lines += ["# cranectl controller configuration (SI units: m, s, N, rad)",
+              f"name = {_fmt(cfg.name)}", ""]
 
     def table(prefix, obj):
         scalars = [(f.name, getattr(obj, f.name)) for f in fields(obj)
@@ -708,9 +718,31 @@ def load_config(path) -> ControllerConfig:
         raise ConfigError(f"{path}: {e}") from None
 
 
-#: The config shipped with the package, by name (``cranectl/control/configs/<name>.toml``).
+#: Where the configs shipped with the package live (``cranectl/configs/<name>.toml``).
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+
+
+def config_header(path) -> str:
+    """The comment lines at the top of a TOML config file, without their ``#``."""
+    out = []
+    for line in Path(path).read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        out.append(line[1:].strip())
+    return "\n".join(out)
+
+
+def packaged_config_path(name: str) -> Path:
+    p = CONFIG_DIR / f"{name}.toml"
+    if not p.exists():
+        avail = sorted(q.stem for q in p.parent.glob("*.toml")) if p.parent.exists() else []
+        raise ConfigError(f"no packaged config {name!r}; available: {', '.join(avail) or 'none'}")
+    return p
+
+
 def packaged_config(name: str) -> ControllerConfig:
-    p = Path(__file__).with_name("configs") / f"{name}.toml"
+    """The config shipped with the package under ``name`` (e.g. ``chapter-tuned``)."""
+    p = CONFIG_DIR / f"{name}.toml"
     if not p.exists():
         avail = sorted(q.stem for q in p.parent.glob("*.toml")) if p.parent.exists() else []
         raise ConfigError(f"no packaged config {name!r}; available: {', '.join(avail) or 'none'}")

@@ -32,6 +32,33 @@ if TYPE_CHECKING:
 ACT = list(ACTUATED)
 
 
+class TrackedReference:
+    """The reference the position law actually tracked in a run: the manoeuvre's, or,
+    where a swing damper shifted it (logged ``ctrl.ref_x`` ... ``ctrl.ref_ydd``), the
+    shifted one on (x_w, y_w), looked up at the run's samples. The uncertainty the
+    compensator estimates is defined against this reference."""
+
+    def __init__(self, res, reference):
+        self.reference = reference
+        self.shifted = "ctrl.ref_x" in res
+        if self.shifted:
+            self.t = np.asarray(res.time)
+            self.cols = {k: np.asarray(res[f"ctrl.{k}"]) for k in
+                         ("ref_x", "ref_y", "ref_xd", "ref_yd", "ref_xdd", "ref_ydd")}
+
+    def __call__(self, t):
+        rs = self.reference(t)
+        if not self.shifted:
+            return rs
+        k = int(np.clip(np.searchsorted(self.t, t - 1e-9), 0, len(self.t) - 1))
+        c = self.cols
+        q, qd, qdd = rs.q.copy(), rs.qd.copy(), rs.qdd.copy()
+        q[0], q[1] = c["ref_x"][k], c["ref_y"][k]
+        qd[0], qd[1] = c["ref_xd"][k], c["ref_yd"][k]
+        qdd[0], qdd[1] = c["ref_xdd"][k], c["ref_ydd"][k]
+        return type(rs)(q, qd, qdd)
+
+
 def _lambda5(lam3):
     L = np.zeros(5)
     L[ACT] = lam3
@@ -39,7 +66,9 @@ def _lambda5(lam3):
 
 
 def true_uncertainty(model, res, reference, lam) -> np.ndarray:
-    """(N, 3) true f(s) on (x_w, y_w, R) at every sample of ``res``."""
+    """(N, 3) true f(s) on (x_w, y_w, R) at every sample of ``res`` (against the
+    reference the position law tracked, :class:`TrackedReference`)."""
+    reference = TrackedReference(res, reference)
     L = _lambda5(lam)
     X = res.states
     n = len(res)
@@ -68,6 +97,7 @@ def true_uncertainty(model, res, reference, lam) -> np.ndarray:
 
 def filtered_error_5(res, reference, lam) -> np.ndarray:
     """(N, 5) r = e_dot + Lambda e on all coordinates (on the angles r is their rate)."""
+    reference = TrackedReference(res, reference)
     L = _lambda5(lam)
     X = res.states
     out = np.empty((len(res), 5))
@@ -105,9 +135,12 @@ def fit_w0(res, f_true, ridge: float = 1e-3) -> list[np.ndarray]:
 
 
 def lyapunov(model, res, reference, lam, k_w: float, w0=None) -> dict[str, np.ndarray]:
-    """V of (4.22) along the run: r^T M r + sum_p |W_p - W0_p|^2 / k_w.
+    """V of (4.22) along the run: r^T M r + sum_p |W_p - W0_p|^2 / k_w,p.
 
-    ``w0`` defaults to the least-squares fit of the true uncertainty along the run.
+    ``k_w`` is one learning gain or one per axis (x, y, R). ``w0`` defaults to the
+    least-squares fit of the true uncertainty along the run. V is a diagnostic, not a
+    certificate: Theorems 4.1/4.2 need K > 0 on all five coordinates, and the swing
+    angles have no actuator (see :mod:`cranectl.fcmac._fcmac`, "What the theorems cover").
     Returns the two parts, V, and ||r|| (5-vector r, see :func:`filtered_error_5`).
     """
     f = true_uncertainty(model, res, reference, lam)
@@ -117,9 +150,10 @@ def lyapunov(model, res, reference, lam, k_w: float, w0=None) -> dict[str, np.nd
     X = res.states
     kin = np.array([r5[k] @ model.mass_matrix(X[k, :5]) @ r5[k] for k in range(len(res))])
     wt = np.zeros(len(res))
+    kw = np.broadcast_to(np.asarray(k_w, dtype=float), 3)
     for p, axis in enumerate(("x", "y", "R")):
         W = recorded(res, "W", axis)
-        wt += np.sum((W - w0[p]) ** 2, axis=1) / k_w
+        wt += np.sum((W - w0[p]) ** 2, axis=1) / kw[p]
     return {"V": kin + wt, "V_r": kin, "V_w": wt, "r_norm": np.linalg.norm(r5, axis=1),
             "f_true": f, "w0": w0}
 
@@ -198,8 +232,10 @@ def analyse(runs: dict, setup: ChapterSetup) -> dict:
         lam = g["kp"] / g["kd"]
         main = runs[f"{rd}/{ROLES['main']}"][1]
         f_true = true_uncertainty(model, main, ref, lam)
-        r41 = runs[f"{rd}/{ROLES['lyapunov']}"][1]
-        ly = lyapunov(model, r41, ref, lam, k_w=setup.k_w)
+        spec41, r41 = runs[f"{rd}/{ROLES['lyapunov']}"]
+        k_w = (setup.k_w if spec41.config is None else
+               [getattr(spec41.config.compensator, a).k_w for a in ("x", "y", "R")])
+        ly = lyapunov(model, r41, ref, lam, k_w=k_w)
         dV = np.diff(ly["V"])
         big = ly["r_norm"][:-1] > np.quantile(ly["r_norm"], 0.8)
         out[rd] = {

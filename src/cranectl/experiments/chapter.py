@@ -23,11 +23,21 @@ from .._io import check_output_dir, new_partial_dir, publish_dir
 from ..control import CHAPTER_ANTISWING
 from ..control.registry import LQI_TOLERANCES
 from .analysis import analyse
-from .judging import CLAIMS, all_metrics, judge, run_metrics, runs_ok, settle_time, targets
+from .judging import (
+    BASELINES,
+    CLAIMS,
+    all_metrics,
+    judge,
+    run_metrics,
+    runs_ok,
+    settle_time,
+    targets,
+)
 from .readings import reading_checks
 from .runs import (COMPARED, ROLES, RunSpec, build_controller, lqi_baseline, run_all, run_one,
                    run_specs, scaled_key)
-from .setup import READINGS, ChapterSetup, gains, quick_setup
+from .setup import (READINGS, TUNED, TUNED_CHANGES, ChapterSetup, gains, quick_setup,
+                    tuned_command, tuned_config)
 from .structure import compare_structures
 
 
@@ -53,6 +63,10 @@ class ChapterResults:
     baseline_tolerances: dict = field(default_factory=lambda: dict(LQI_TOLERANCES))
     #: the structure comparison (:func:`.structure.compare_structures`), or None
     structure: dict | None = None
+    #: the fixed baselines of claim 2 and the targets: role -> (run key, description)
+    baselines: dict = field(default_factory=lambda: dict(BASELINES))
+    #: the tuned reading: config name, its TOML text, the command, what changed and why
+    tuned: dict = field(default_factory=dict)
 
     @property
     def readings(self) -> tuple[str, ...]:
@@ -85,6 +99,21 @@ def versions() -> dict[str, str]:
             "matplotlib": matplotlib.__version__, "platform": platform.platform()}
 
 
+def tuned_info(setup: ChapterSetup) -> dict:
+    """What the report states about the tuned reading (empty if it is not run)."""
+    if TUNED not in setup.readings:
+        return {}
+    from ..control.config import dumps
+
+    cfg = tuned_config(setup.tuned_config)
+    return {"name": setup.tuned_config, "toml": dumps(cfg), "command": tuned_command(setup.tuned_config),
+            "changes": list(TUNED_CHANGES),
+            "k_w": [getattr(cfg.compensator, a).k_w for a in ("x", "y", "R")],
+            "zeta": list(cfg.antiswing.zeta), "t_return": cfg.antiswing.t_return,
+            "inputs": {a: list(getattr(cfg.compensator, a).inputs) for a in ("x", "y", "R")},
+            "w_init_R": cfg.compensator.R.w_init}
+
+
 def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animation: bool = True,
             progress=None) -> dict:
     """Run the experiment and write the report into ``out_dir``. The destination is
@@ -105,7 +134,7 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
         verdicts={rd: judge(metrics, rd, setup) for rd in setup.readings},
         checks=reading_checks(setup),
         goals={rd: targets(metrics, rd) for rd in setup.readings},
-        analysis=analyse(runs, setup), versions=versions(),
+        analysis=analyse(runs, setup), versions=versions(), tuned=tuned_info(setup),
         structure=compare_structures(setup) if setup.structure else None)
     if progress:
         progress(0.7)

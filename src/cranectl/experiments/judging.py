@@ -2,7 +2,14 @@
 the numbers it follows from and its rule, and the targets.
 
 Every rule is stated in the verdict it produces (``rule``), so that a reader can check
-it against the numbers (``values``)."""
+it against the numbers (``values``).
+
+Fixed baselines, stated once (:data:`BASELINES`): tracking is measured against PD +
+the chapter's anti-swing (4.9), swing against PD + FCMAC without anti-swing, both at the
+chapter's gains in the ``lambda`` reading, and the model-based LQR + integral baseline.
+Every reading's claim 2 and its targets compare with these same runs by the same rule
+(:func:`tracking_ratios`), so a verdict and a target cannot disagree about what
+"better tracking" means."""
 
 from __future__ import annotations
 
@@ -16,6 +23,28 @@ from .setup import ChapterSetup
 
 MAIN, NO_AS, PID_AS = ROLES["main"], ROLES["no_antiswing"], ROLES["pid"]
 PD_, PD_AS = ROLES["pd"], ROLES["pd_antiswing"]
+
+#: The fixed baselines: role -> (run key, what it is). Every reading is compared with
+#: these same runs (their metrics are repeated under ``<reading>/baseline.<role>`` with
+#: that reading's common window).
+BASELINES = {
+    "tracking": ("lambda/pd+as", ("PD + the chapter's anti-swing (4.9), chapter gains, "
+                                  "lambda reading")),
+    "swing": ("lambda/fcmac42", "PD + FCMAC without anti-swing, chapter gains, lambda reading"),
+    "model": ("lambda/lqr+i", "LQR with integral action (model-based)"),
+}
+
+#: The thresholds of the one tracking rule and of the swing targets.
+TRACKING_RATIO = 1 / 5  # RMS error / the tracking baseline's, per axis
+MODEL_FACTOR = 2.0  # x_w, y_w: RMS error / the model baseline's
+MODEL_R_MARGIN = 1e-3  # m, R: RMS error - the model baseline's
+SWING_RATIO = 1 / 3  # peak swing / the swing baseline's
+RESIDUAL_MAX = 0.5  # deg, residual swing 5 s after the reference stops
+
+
+def baseline_key(reading: str, role: str) -> str:
+    """The metrics key of a fixed baseline as compared under ``reading``."""
+    return f"{reading}/baseline.{role}"
 
 # ---- metrics ---------------------------------------------------------------------------
 
@@ -35,11 +64,15 @@ def all_metrics(runs: dict, setup: ChapterSetup) -> dict[str, dict]:
     """Metrics of every run; ``common.*`` are over the time every run of the same gain
     reading completed (for comparisons with a run that stopped early)."""
     out = {}
+    base = [k for k, _ in BASELINES.values() if k in runs]
     for rd in setup.readings:
         keys = [k for k in runs if k.startswith(rd + "/")]
-        t_common = min(float(runs[k][1].time[-1]) for k in keys)
+        t_common = min(float(runs[k][1].time[-1]) for k in keys + base)
         for k in keys:
             out[k] = run_metrics(runs[k][1], setup, t_common)
+        for role, (k, _) in BASELINES.items():
+            if k in runs:
+                out[baseline_key(rd, role)] = run_metrics(runs[k][1], setup, t_common)
     return out
 
 
@@ -90,7 +123,7 @@ CLAIMS = {
 def judge(m: dict, reading: str, setup: ChapterSetup) -> list[dict]:
     """One verdict per claim from the metrics of one gain reading. Each verdict carries
     the numbers it follows from and the rule, so that it can be checked."""
-    g = lambda k, key: m[f"{reading}/{k}"][key]  # noqa: E731
+    g = lambda k, key: m[f"{reading}/{k}"][key]
     out = []
 
     # 1: peak swing with anti-swing over without, for PD + FCMAC (main) and for PD
@@ -112,31 +145,22 @@ def judge(m: dict, reading: str, setup: ChapterSetup) -> list[dict]:
                     evidence="peak swing on/off ratios: " + ", ".join(
                         f"{k} {x:.2f}" for k, x in ratios.items())))
 
-    # 2: RMS error of PD + FCMAC + AS against PD + AS (same PD gains) over the last lap,
-    # or, where either run stopped early, over the time both ran
-    r2 = {}
-    window = "last lap"
-    a, b = runs_ok(m, reading, MAIN), runs_ok(m, reading, PD_AS)
-    for ax in ("x_w", "y_w", "R"):
-        if a and b:
-            r2[ax] = _ratio(g(MAIN, f"lap.rms_e_{ax}"), g(PD_AS, f"lap.rms_e_{ax}"))
-        else:
-            window = "common window"
-            r2[ax] = _ratio(g(MAIN, f"common.rms_e_{ax}"), g(PD_AS, f"common.rms_e_{ax}"))
+    # 2: RMS error of PD + FCMAC + AS against the tracking baseline (PD + the chapter's
+    # anti-swing), the one tracking rule of the targets too
+    r2, window, note = tracking_ratios(m, reading)
     fin = [x for x in r2.values() if math.isfinite(x)]
-    if fin and len(fin) == 3 and all(x <= 0.2 for x in fin):
+    if fin and len(fin) == 3 and all(x <= TRACKING_RATIO for x in fin):
         v = "holds"
     elif any(x < 1 for x in fin):
         v = "partly"
     else:
         v = "does not hold"
-    note = ""
-    if a and not b:
-        note = " (PD + anti-swing " + m[f"{reading}/{PD_AS}"]["status"] + ")"
     out.append(dict(claim=2, text=CLAIMS[2], verdict=v, values=r2, window=window,
-                    rule="RMS tracking error ratio (PD+FCMAC+AS / PD+AS) per axis over the last "
+                    rule="RMS tracking error ratio (PD+FCMAC+AS / the tracking baseline, "
+                         f"{BASELINES['tracking'][1]}) per axis over the last "
                          "lap (over the time both ran if either stopped early): holds if every "
-                         "ratio <= 1/5, partly if some ratio < 1, else does not hold",
+                         f"ratio <= 1/{1 / TRACKING_RATIO:g}, partly if some ratio < 1, else "
+                         "does not hold",
                     evidence=f"{window}: " + ", ".join(f"{k} {x:.3f}" for k, x in r2.items())
                     + note))
 
@@ -184,28 +208,60 @@ def judge(m: dict, reading: str, setup: ChapterSetup) -> list[dict]:
     return out
 
 
+def tracking_ratios(m: dict, reading: str) -> tuple[dict, str, str]:
+    """The one tracking rule's numbers: per axis, the main run's RMS error over the
+    tracking baseline's, over the last lap if both ran to the end, else over the time
+    every run of the reading ran. Returns (ratios, window name, note)."""
+    main, base = m[f"{reading}/{MAIN}"], m[baseline_key(reading, "tracking")]
+    both = main["status"] == "ok" and base["status"] == "ok"
+    win, window = ("lap", "last lap") if both else ("common", "common window")
+    r = {ax: _ratio(main[f"{win}.rms_e_{ax}"], base[f"{win}.rms_e_{ax}"])
+         for ax in ("x_w", "y_w", "R")}
+    note = "" if base["status"] == "ok" else f" (tracking baseline {base['status']})"
+    return r, window, note
+
+
+def _peak(row) -> float:
+    return max(row["whole.peak_alpha_deg"], row["whole.peak_beta_deg"])
+
+
 def targets(m: dict, reading: str) -> list[dict]:
-    """The issue's targets for one reading, measured."""
-    g = lambda k, key: m[f"{reading}/{k}"][key]  # noqa: E731
+    """The targets for one reading, measured against the fixed baselines
+    (:data:`BASELINES`) by the same rule as claim 2 (:func:`tracking_ratios`)."""
+    main = m[f"{reading}/{MAIN}"]
+    swing, model = m[baseline_key(reading, "swing")], m[baseline_key(reading, "model")]
+    ratios, window, _ = tracking_ratios(m, reading)
+    win = "lap" if window == "last lap" else "common"
     out = []
-    keys = (MAIN, PD_, PID_AS)
-    win = "lap" if all(runs_ok(m, reading, k) for k in keys) else "common"
     for ax in ("x_w", "y_w", "R"):
-        fc, pd, pid = (g(k, f"{win}.rms_e_{ax}") for k in keys)
-        ratio = _ratio(fc, pd)
-        met = all(math.isfinite(v) for v in (fc, pd, pid)) and ratio <= 0.2 and fc <= pid
-        out.append({"target": f"RMS e_{ax} over the {'last lap' if win == 'lap' else 'time all three ran'}"
-                              f": PD+FCMAC+AS <= PD/5 and <= PID+AS",
-                    "values": {"fcmac": fc, "pd": pd, "pid": pid, "ratio_to_pd": ratio},
+        fc, lq = main[f"{win}.rms_e_{ax}"], model[f"{win}.rms_e_{ax}"]
+        r = ratios[ax]
+        if ax == "R":
+            ok_model = math.isfinite(fc) and math.isfinite(lq) and fc - lq <= MODEL_R_MARGIN
+            vs_model = f"within {1e3 * MODEL_R_MARGIN:g} mm of the model baseline"
+        else:
+            ok_model = math.isfinite(fc) and math.isfinite(lq) and fc <= MODEL_FACTOR * lq
+            vs_model = f"<= {MODEL_FACTOR:g}x the model baseline"
+        met = math.isfinite(r) and r <= TRACKING_RATIO and ok_model
+        out.append({"target": f"RMS e_{ax} over the {window}: <= 1/{1 / TRACKING_RATIO:g} of "
+                              f"the tracking baseline and {vs_model}",
+                    "values": {"main": fc, "ratio_to_tracking_baseline": r, "model": lq},
                     "met": bool(met)})
-    for a in ("alpha", "beta"):
-        r = _ratio(g(MAIN, f"whole.peak_{a}_deg"), g(NO_AS, f"whole.peak_{a}_deg"))
-        out.append({"target": f"peak {a} with anti-swing <= 1/3 of without (PD+FCMAC)",
-                    "values": {"ratio": r}, "met": bool(math.isfinite(r) and r <= 1 / 3)})
-    rs = g(MAIN, "residual_swing_deg")
-    out.append({"target": "residual swing 5 s after the reference stops < 0.5 deg (PD+FCMAC+AS)",
-                "values": {"residual_deg": rs}, "met": bool(math.isfinite(rs) and rs < 0.5)})
+    pk, ps, pm = _peak(main), _peak(swing), _peak(model)
+    r = _ratio(pk, ps)
+    out.append({"target": f"peak swing <= 1/{1 / SWING_RATIO:g} of the swing baseline and <= "
+                          "the model baseline's",
+                "values": {"peak_deg": pk, "ratio_to_swing_baseline": r, "model_peak_deg": pm},
+                "met": bool(math.isfinite(r) and r <= SWING_RATIO and pk <= pm)})
+    rs = main["residual_swing_deg"]
+    out.append({"target": f"residual swing 5 s after the reference stops < {RESIDUAL_MAX:g} deg",
+                "values": {"residual_deg": rs},
+                "met": bool(math.isfinite(rs) and rs < RESIDUAL_MAX)})
+    out.append({"target": "the main run does not diverge", "values": {"t_end": main["t_end"]},
+                "met": main["status"] == "ok"})
     return out
 
 
-__all__ = ["CLAIMS", "all_metrics", "judge", "run_metrics", "runs_ok", "settle_time", "targets"]
+__all__ = ["BASELINES", "CLAIMS", "MODEL_FACTOR", "MODEL_R_MARGIN", "RESIDUAL_MAX",
+           "SWING_RATIO", "TRACKING_RATIO", "all_metrics", "baseline_key", "judge",
+           "run_metrics", "runs_ok", "settle_time", "targets", "tracking_ratios"]

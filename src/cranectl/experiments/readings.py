@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control import CHAPTER_ANTISWING, PD
+from ..control import CHAPTER_ANTISWING, GAIN_READINGS, PD
 from ..plant import CraneModel, preset
 from ..sim import simulate
 from .analysis import swing_modes
-from .setup import READINGS, ChapterSetup, gains
+from .setup import ChapterSetup, gains
 
 
 def reading_checks(setup: ChapterSetup) -> dict:
@@ -18,13 +18,14 @@ def reading_checks(setup: ChapterSetup) -> dict:
     and the smallest inertia the axis can show (rail M_s + M_w, cart M_w, line M_c); a pole
     outside the unit circle is unstable at the sample time. Also a short PD run (saturation
     keeps an unstable loop bounded, so the time at saturation is reported) and the linear
-    swing modes with and without the anti-swing PID."""
+    swing modes with and without the anti-swing PID. (The chapter's readings only: the
+    tuned reading is not a reading of the chapter's numbers.)"""
     p = preset(setup.preset)
     model = CraneModel(p)
     m_min = np.array([p.M_s + p.M_w, p.M_w, p.M_c])
     fv = p.friction.viscous
     out = {}
-    for rd in READINGS:
+    for rd in GAIN_READINGS:
         g = gains(rd, setup)
         a = np.exp(-setup.ts * fv / m_min)
         pole = np.abs(a - g["kd"] / fv * (1 - a))

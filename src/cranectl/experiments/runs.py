@@ -6,6 +6,12 @@ PID + anti-swing, and the ablations PD, PD + anti-swing, PD + FCMAC without anti
 Theorem 4.1 against 4.2, the Albus CMAC in place of the FCMAC, the model-based LQR
 baseline, and the anti-swing gains scaled (``antiswing_scales``) to vary the coupling
 for claim 4.
+
+Under the ``tuned`` reading the same roles are filled from the committed tuned config
+(:func:`tuned_specs`): its PD + FCMAC + swing damper is the main run, and the ablations
+switch its parts off (no damper; PD without the compensator; PID in place of PD + FCMAC)
+or scale the damper's target damping ratio (the coupling of claim 4). The Albus and LQR
+runs are not repeated (the LQR baseline does not depend on the reading).
 """
 
 from __future__ import annotations
@@ -15,12 +21,13 @@ import os
 import signal
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
+from typing import Any
 
 from ..control import registry
 from ..plant import CraneModel, preset
 from ..sim import simulate
 from ..sim.batch import _context, _worker_init
-from .setup import ChapterSetup, gains
+from .setup import TUNED, ChapterSetup, gains, tuned_config
 
 
 @dataclass(frozen=True)
@@ -31,6 +38,7 @@ class RunSpec:
     antiswing: float = 1.0  # scale of the chapter's anti-swing gains (if the controller has it)
     reading: str = "faithful"
     record: bool = False
+    config: Any = None  # a ControllerConfig: built from it instead of the registry name
 
     @property
     def base(self) -> str:
@@ -51,9 +59,48 @@ def scaled_key(base: str, scale: float) -> str:
     return base if scale == 1.0 else f"{base}*{scale:g}"
 
 
+def tuned_specs(setup: ChapterSetup) -> list[RunSpec]:
+    """The runs of the tuned reading, each a variation of the committed tuned config."""
+    from ..control.config import AntiSwingConfig
+
+    cfg = tuned_config(setup.tuned_config)
+    pos, comp, aws = cfg.position, cfg.compensator, cfg.antiswing
+    g = gains(TUNED, setup)
+    no_as = AntiSwingConfig(kind="none")
+    pd = replace(pos, kind="pd")
+    pid = replace(pos, kind="pid", ki=tuple(float(v) for v in g["ki"]))
+    w41 = replace(comp, **{a: replace(getattr(comp, a), law="weights") for a in ("x", "y", "R")})
+
+    def c(**kw):
+        return cfg.replace(**kw)
+
+    base = [
+        RunSpec("pd", "PD (tuned gains)", "config", config=c(position=pd, antiswing=no_as)),
+        RunSpec("pd+as", "PD + swing damper (tuned)", "config", config=c(position=pd)),
+        RunSpec("fcmac42", "PD + FCMAC (tuned), no swing damper", "config",
+                config=c(antiswing=no_as)),
+        RunSpec("fcmac42+as", "PD + FCMAC + swing damper (tuned config)", "config", config=cfg),
+        RunSpec("fcmac41+as", "tuned config, Thm 4.1 law (weights only)", "config",
+                config=c(compensator=w41), record=True),
+        RunSpec("pid+as", "PID + swing damper (tuned gains)", "config", config=c(position=pid)),
+    ]
+    for s in setup.antiswing_scales:
+        if s == 1.0:
+            continue
+        z = replace(aws, zeta=tuple(s * v for v in aws.zeta))
+        base.append(RunSpec(scaled_key("pid+as", s), f"PID + swing damper, zeta x{s:g}",
+                            "config", config=c(position=pid, antiswing=z)))
+        base.append(RunSpec(scaled_key("fcmac42+as", s), f"tuned config, zeta x{s:g}",
+                            "config", config=c(antiswing=z)))
+    return base
+
+
 def run_specs(setup: ChapterSetup) -> list[RunSpec]:
     specs = []
     for rd in setup.readings:
+        if rd == TUNED:
+            specs += [replace(b, reading=rd, key=f"{rd}/{b.key}") for b in tuned_specs(setup)]
+            continue
         base = [
             RunSpec("pd", "PD", "pd"),
             RunSpec("pd+as", "PD + anti-swing", "pd+antiswing"),
@@ -80,6 +127,10 @@ def run_specs(setup: ChapterSetup) -> list[RunSpec]:
 def build_controller(spec: RunSpec, setup: ChapterSetup, params=None):
     """The controller of one run, from the registry."""
     p = params if params is not None else preset(setup.preset)
+    if spec.config is not None:
+        from ..control.config import build_controller as from_config
+
+        return from_config(spec.config, ts=setup.ts, warn=False, record=spec.record)
     g = gains(spec.reading, setup)
     return registry.build(spec.controller, ts=setup.ts, u_max=p.limits.u_max, kp=g["kp"],
                           kd=g["kd"], ki=g["ki"], seed=setup.seed,
@@ -163,4 +214,4 @@ def run_all(setup: ChapterSetup, progress=None) -> dict[str, tuple]:
 
 
 __all__ = ["COMPARED", "ROLES", "RunSpec", "build_controller", "lqi_baseline", "run_all",
-           "run_one", "run_specs", "scaled_key"]
+           "run_one", "run_specs", "scaled_key", "tuned_specs"]

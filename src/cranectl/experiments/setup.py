@@ -16,12 +16,19 @@ Gain readings (the chapter states no units; model.md section 5 item 4):
   K_d1 K_i1 = (20, 20, 1) N/(m s).
 - ``pwm``: the gains act on the rig's PWM in [-1, 1] at ``pwm_full_scale`` N: K_d becomes
   2720 N s/m. Included only to show, with numbers, that it is unstable at 100 Hz.
+
+A third reading, ``tuned``, is not a reading of the chapter's numbers: it is the
+redesigned controller (PD + FCMAC + swing damper, :class:`~cranectl.control.SwingDamper`)
+as ``cranectl tune`` left it, from the config committed in the package
+(``cranectl/configs/chapter-tuned.toml``, ``tuned_config``). It is run where that config
+was tuned, on the ``chapter`` preset only.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -30,7 +37,60 @@ from ..control.pid import PWM_FULL_SCALE
 from ..plant import preset
 from ..reference import Circle
 
-READINGS = GAIN_READINGS
+#: The reading of the redesigned, tuned controller (see the module docstring).
+TUNED = "tuned"
+
+READINGS = (*GAIN_READINGS, TUNED)
+
+#: Integral gain of the PID comparison in the tuned reading, per unit of K_p [1/s]: the
+#: chapter's own ratio K_i1 / K_p1 (0.25 / 5 on x_w, y_w and 0.1 / 1 on R).
+TUNED_KI_PER_KP = (0.05, 0.05, 0.1)
+
+
+#: What the tuned reading changes from the chapter's controller, and why (the report's
+#: words; the numbers come from the config).
+TUNED_CHANGES = (
+    ("Anti-swing: the chapter's PID (4.9) is replaced by the swing damper "
+     "(`cranectl.control.SwingDamper`): it shifts the position loop's reference at a rate "
+     "c (angle + reference acceleration / g) on x_w and y_w, with c = 2 zeta sqrt(g R) - "
+     "2 R_dot re-scheduled from the measured line length. Why: behind a position loop stiff "
+     "enough to track, (4.9)'s positive rate gains undamp the swing; damping needs a positive "
+     "angle gain and a negative rate gain on the cart force, which the reference shift "
+     "produces through the loop itself, and the lean term keeps it from fighting the "
+     "manoeuvre."),
+    ("Composition: through the reference, not the additive force of (4.7). Why: a "
+     "compensator behind an additive anti-swing force learns to cancel it (the chapter's "
+     "'compensating the coupling'); behind a shifted reference it learns a tracking task."),
+    ("Compensator inputs: the swing angles and their rates are left out of the X and Y "
+     "networks. Why: as inputs they close a second swing feedback inside the compensator "
+     "that, at the learning gain needed for mm tracking, pumps the swing."),
+    ("Input ranges from the crane's travel, line range and speeds, not the lab constants, "
+     "and a learning gain K_w per axis."),
+    ("Prior knowledge: the line network's weights start at the nominal payload's weight "
+     "M_c g (the printed networks start at zero and the line sags until they learn it)."),
+    ("Gains: K_p, K_d, K_w per axis, the damping targets and the shift's return time found "
+     "by `cranectl tune` (CMA-ES) over payloads +-50 %, several line lengths and FCMAC "
+     "seeds, not the chapter's K_p1, K_d1."),
+)
+
+
+def tuned_command(name: str = "chapter-tuned") -> str:
+    """The command that regenerates the tuned config, from the file's header."""
+    from ..control.config import config_header, packaged_config_path
+
+    path = name if name.endswith(".toml") else packaged_config_path(name)
+    for line in config_header(path).splitlines():
+        if line.startswith("regenerate:"):
+            return line.split(":", 1)[1].strip()
+    return "(not recorded in the file)"
+
+
+@lru_cache(maxsize=8)
+def tuned_config(name: str = "chapter-tuned"):
+    """The committed tuned configuration (a packaged name or a TOML path)."""
+    from ..control.config import load_config, packaged_config
+
+    return load_config(name) if name.endswith(".toml") else packaged_config(name)
 
 
 @dataclass(frozen=True)
@@ -38,7 +98,8 @@ class ChapterSetup:
     """Everything the experiment depends on; written into the output."""
 
     preset: str = "chapter"
-    readings: tuple[str, ...] = ("faithful", "lambda")
+    #: None: faithful, lambda and, on the chapter preset (where it was tuned), tuned
+    readings: tuple[str, ...] | None = None
     line: float | None = None  # m, R_d; None = 0.6 m or the middle of a shorter line travel
     laps: float = 3.0
     ramp_in: float = 0.0  # s, 0 = the printed step start
@@ -55,8 +116,16 @@ class ChapterSetup:
     workers: int = 2
     frames: int = 48  # animation frames
     structure: bool = True  # also run the short structure comparison (experiments/structure.py)
+    tuned_config: str = "chapter-tuned"  # packaged config name or TOML path of ``tuned``
 
     def __post_init__(self):
+        if self.readings is None:
+            rds = ("faithful", "lambda") + ((TUNED,) if self.preset == "chapter" else ())
+            object.__setattr__(self, "readings", rds)
+        object.__setattr__(self, "readings", tuple(self.readings))
+        if "lambda" not in self.readings:
+            raise ValueError("ChapterSetup.readings must include 'lambda': the fixed "
+                             "baselines of the targets are run under it")
         for r in self.readings:
             if r not in READINGS:
                 raise ValueError(f"unknown gain reading {r!r}; choose from {', '.join(READINGS)}")
@@ -132,7 +201,12 @@ class ChapterSetup:
 
 
 def gains(reading: str, setup: ChapterSetup) -> dict[str, np.ndarray]:
-    """Position gains (kp, kd, ki) on (x_w, y_w, R) in N/m, N s/m, N/(m s)."""
+    """Position gains (kp, kd, ki) on (x_w, y_w, R) in N/m, N s/m, N/(m s). For the tuned
+    reading: the tuned config's, with ``ki = TUNED_KI_PER_KP * kp`` for the PID run."""
+    if reading == TUNED:
+        p = tuned_config(setup.tuned_config).position
+        kp = np.array(p.kp)
+        return {"kp": kp, "kd": np.array(p.kd), "ki": np.array(TUNED_KI_PER_KP) * kp}
     return chapter_gains(reading, setup.pwm_full_scale)
 
 
@@ -142,4 +216,14 @@ def quick_setup(**kw) -> ChapterSetup:
                         workers=1, frames=8, **kw)
 
 
-__all__ = ["READINGS", "ChapterSetup", "gains", "quick_setup"]
+__all__ = [
+    "READINGS",
+    "TUNED",
+    "TUNED_CHANGES",
+    "TUNED_KI_PER_KP",
+    "ChapterSetup",
+    "gains",
+    "quick_setup",
+    "tuned_command",
+    "tuned_config",
+]

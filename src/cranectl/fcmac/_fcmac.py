@@ -62,6 +62,20 @@ Departures from the printed text, and why
 8. **Robust modifications** (off by default; not in the chapter): sigma-modification,
    dead zone, projection. They bound the weights when ``eta`` (4.16) is not small.
 
+What the theorems cover
+-----------------------
+Theorems 4.1 and 4.2 bound ``r`` through ``V = r'M r + tr(W~' K_w^-1 W~) (+ ...)`` with
+the closed loop ``M r' = -K r - C r - W~ Phi + eta`` on *all five* coordinates, and
+their conditions (4.20), ``K > Lambda_g^-1 / 2`` (and the like), need ``K > 0`` on every
+coordinate, so that ``-2 r'K r`` dominates ``2 r'eta``. The crane is underactuated: the
+swing angles alpha, beta have no actuator, so ``K`` is zero on them (the chapter's own
+``K_d1 = diag[80, 80, 0, 0, 10]``), ``-2 r'K r`` gives nothing on the angle entries of
+``r`` (their rates), and ``eta`` there is the unactuated swing dynamics, which is not
+small. The theorems therefore do not strictly cover the crane: they do not prove that
+the swing, or the position loop coupled to it, stays bounded. ``V`` along a run is a
+*diagnostic* (``cranectl.experiments.analysis.lyapunov``: how it moves when ``r`` is
+large), not a certificate.
+
 Parameter scales: centres and widths live in the scaled input space ``[0, 1]^n``
 (``s = (x - lo) / (hi - lo)``); ``W`` is in the output's units.
 """

@@ -101,6 +101,8 @@ def fig_errors(results, reading, path):
     plt = _plt()
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     for key in results.compared:
+        if results.key(reading, key) not in results.runs:
+            continue  # not run under this reading (the tuned reading repeats no Albus/LQR)
         spec, res = results.run(reading, key)
         res = _thin(res)
         e = np.hypot(res["x_w"] - res["x_w_ref"], res["y_w"] - res["y_w_ref"])
@@ -291,7 +293,8 @@ def write(out: Path, results, animation=True, progress=None):
     for key, (_spec, res) in results.runs.items():
         res.save(out / "runs" / (key.replace("/", "__").replace("*", "x") + ".npz"))
     gif = None
-    primary = setup.readings[-1]
+    # the chapter's controller as reproduced: the lambda reading when it was run
+    primary = "lambda" if "lambda" in setup.readings else setup.readings[-1]
     if animation:
         gif = f"crane_{primary}.gif"
         animate(results.run(primary, "main")[1], out / gif, frames=setup.frames,
@@ -321,9 +324,10 @@ def write(out: Path, results, animation=True, progress=None):
     atomic_write(out / "REPORT.md", lambda fh: fh.write(report))
     if progress:
         progress(1.0)
-    v = results.verdicts[primary]
-    headline = "claims (" + primary + " gains): " + "; ".join(
-        f"{c['claim']}: {c['verdict']}" for c in v)
+    headline = "; ".join(
+        f"claims ({rd} gains): " + ", ".join(f"{c['claim']}: {c['verdict']}"
+                                            for c in results.verdicts[rd])
+        for rd in dict.fromkeys([primary] + [r for r in setup.readings if r == "tuned"]))
     return {"headline": headline, "claims": results.verdicts}
 
 
@@ -412,10 +416,15 @@ def _readings_section(results):
 def _section(rd, results, table, extra):
     verdicts, goals = results.verdicts[rd], (results.goals or {}).get(rd, [])
     lines = [f"## The {rd} gain reading", ""]
+    if rd == "tuned" and results.tuned:
+        lines += _tuned_text(results.tuned)
     g = results.gains(rd)
     lines.append("Position gains on (x_w, y_w, R): K_p = {} N/m, K_d = {} N s/m, K_i = {} N/(m s) "
                  "(PID only); Lambda = K_d^-1 K_p = {} 1/s.".format(
                      _vec(g["kp"]), _vec(g["kd"]), _vec(g["ki"]), _vec(g["kp"] / g["kd"])))
+    if rd == "tuned":
+        lines += ["", ("Under this reading 'anti-swing' is the swing damper, 'PID' is PID "
+                       "with it, and claim 4's coupling is the damper's zeta scaled.")]
     lines += ["", "### Claims", "", "| # | claim | verdict | the numbers |", "|---|---|---|---|"]
     for c in verdicts:
         lines.append(f"| {c['claim']} | {c['text']} | **{c['verdict']}** | {c['evidence']} |")
@@ -437,7 +446,9 @@ def _section(rd, results, table, extra):
                  f"{ly['V0']:.6g}, max V = {ly['V_max']:.6g}, V(end) = {ly['V_end']:.6g}; V fell "
                  f"at {100 * ly['frac_decreasing_when_r_large']:.0f} % of the samples where ||r|| "
                  f"was in its top fifth. (r here is the chapter's 5-vector, whose angle entries "
-                 f"are the swing rates: a growing swing raises it.)")
+                 f"are the swing rates: a growing swing raises it.) V is a diagnostic, not a "
+                 f"proof of stability here: Theorems 4.1/4.2 need K > 0 on all five "
+                 f"coordinates, and the crane's swing angles have no actuator.")
     lines += ["", f"![Fig 4.4](fig4_4_positions_{rd}.png)", f"![Fig 4.5](fig4_5_angles_fcmac_{rd}.png)",
               f"![Fig 4.6](fig4_6_forces_{rd}.png)", f"![Fig 4.7](fig4_7_pid_positions_{rd}.png)",
               f"![Fig 4.8](fig4_8_pid_angles_{rd}.png)", f"![errors](errors_{rd}.png)",
@@ -447,6 +458,20 @@ def _section(rd, results, table, extra):
 
 def _vec(v):
     return "(" + ", ".join(f"{x:g}" for x in v) + ")"
+
+
+def _tuned_text(t) -> list[str]:
+    """The tuned reading's preamble: what changed from the chapter and why, the config."""
+    lines = ["The redesigned controller, not a reading of the chapter's numbers: PD + FCMAC + "
+             f"swing damper from the committed config `{t['name']}` (damper zeta "
+             f"{_vec(t['zeta'])} on (alpha, beta), shift return time {t['t_return']:.3g} s, "
+             f"K_w {_vec([round(k, 3) for k in t['k_w']])} on (x_w, y_w, R), line-network "
+             f"weights starting at {t['w_init_R']:.3g} N). Regenerate it with:", "",
+             f"    {t['command']}", "", "What was changed from the chapter, and why:", ""]
+    lines += [f"- {c}" for c in t["changes"]]
+    lines += ["", "Network inputs: " + "; ".join(f"{a}: {', '.join(v)}"
+                                                 for a, v in t["inputs"].items()) + ".", ""]
+    return lines
 
 
 def _antiswing_text(g) -> str:
@@ -496,6 +521,13 @@ def _report(results, sections, gif):
         "Q and R from tolerable deviations "
         + ", ".join(f"{k} {v}" for k, v in results.baseline_tolerances.items())
         + " (m, rad, m/s, rad/s, N, m s). It knows the plant; the chapter's controllers do not.",
+        ("- Fixed baselines (claim 2 and every reading's targets compare with these same "
+         "runs by one rule): ") + "; ".join(f"{role}: {desc} (`{key}`)" for role, (key, desc)
+                                         in results.baselines.items()) + ".",
+        ("- Scope of the chapter's theorems: Theorems 4.1/4.2 need K > 0 on all five "
+         "coordinates (conditions (4.20) and the like); the crane is underactuated (no force "
+         "on alpha, beta: K_d1 = diag[80, 80, 0, 0, 10]), so they do not strictly cover it. "
+         "The Lyapunov function V is shown as a diagnostic, not as a certificate."),
         "- Software: " + ", ".join(f"{k} {v}" for k, v in versions.items()) + ".",
         f"- Time for all runs: {t_runs:.1f} s.",
         "",

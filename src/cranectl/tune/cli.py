@@ -16,7 +16,8 @@ def add_parser(sub, presets) -> None:
                     "Resumes from the checkpoint in --out unless --fresh.")
     t.add_argument("--preset", default="chapter", help=f"crane: {', '.join(presets)}")
     t.add_argument("--base", default=None, metavar="FILE",
-                   help="TOML config to start from (default: one scaled to the crane's limits)")
+                   help="TOML config (or the name of a packaged one) to start from "
+                        "(default: one scaled to the crane's limits)")
     t.add_argument("--manoeuvre", default="circle", choices=("circle", "p2p"))
     t.add_argument("--laps", type=float, default=1.0, help="circle laps before the stop")
     t.add_argument("--move-time", type=float, default=20.0, help="p2p move time [s]")
@@ -29,6 +30,12 @@ def add_parser(sub, presets) -> None:
     t.add_argument("--seed", type=int, default=1, help="optimiser seed")
     t.add_argument("--gravity-prior", action="store_true",
                    help="start the line network's weights at the nominal payload's weight")
+    t.add_argument("--peak-ref", type=float, default=1.0,
+                   help="peak swing [deg] that costs as much as --e-ref of tracking error")
+    t.add_argument("--residual-ref", type=float, default=0.5,
+                   help="residual swing [deg] that costs as much as --e-ref of tracking error")
+    t.add_argument("--e-ref", type=float, default=5.0,
+                   help="tracking RMS error [mm] per axis that costs one unit")
     t.add_argument("--h", type=float, default=2e-3, help="integration step [s]")
     t.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     t.add_argument("--out", default="cranectl-out/tune", help="output folder")
@@ -37,12 +44,33 @@ def add_parser(sub, presets) -> None:
     t.set_defaults(func=run)
 
 
+def _command(a) -> str:
+    """The command line that reproduces this tuning (every option that shapes it)."""
+    parts = ["cranectl", "tune", "--preset", a.preset, "--manoeuvre", a.manoeuvre]
+    if a.base:
+        parts += ["--base", a.base]
+    if a.manoeuvre == "circle":
+        parts += ["--laps", f"{a.laps:g}"]
+    else:
+        parts += ["--move-time", f"{a.move_time:g}"]
+    parts += ["--hold", f"{a.hold:g}", "--generations", str(a.generations), "--popsize",
+              str(a.popsize), "--seeds", str(a.seeds), "--sigma0", f"{a.sigma0:g}", "--seed",
+              str(a.seed), "--e-ref", f"{a.e_ref:g}", "--peak-ref", f"{a.peak_ref:g}",
+              "--residual-ref", f"{a.residual_ref:g}", "--h", f"{a.h:g}"]
+    if a.full:
+        parts.append("--full")
+    if a.gravity_prior:
+        parts.append("--gravity-prior")
+    return " ".join(parts) + " --out DIR"
+
+
 def run(a) -> int:
     from ..cli import UserError, prepare_out_dir
-    from ..control.config import load_config
+    from ..control.config import load_config, packaged_config
     from ..plant import preset
     from . import Manoeuvre, TuneSpec, default_space, standard_sets, tune
     from .base import base_config
+    from .tuner import CostWeights
 
     try:
         import cma  # noqa: F401  (the optimiser is an extra)
@@ -58,20 +86,29 @@ def run(a) -> int:
             raise UserError(f"--{n} must be >= 1, got {getattr(a, n)!r}")
     if not (math.isfinite(a.sigma0) and 0 < a.sigma0 <= 1):
         raise UserError(f"--sigma0 must be in (0, 1], got {a.sigma0!r}")
-    base = load_config(a.base) if a.base else base_config(params)
+    for n in ("peak_ref", "residual_ref", "e_ref"):
+        v = getattr(a, n)
+        if not (math.isfinite(v) and v > 0):
+            raise UserError(f"--{n.replace('_', '-')} must be > 0, got {v!r}")
+    if a.base:
+        base = load_config(a.base) if a.base.endswith(".toml") else packaged_config(a.base)
+    else:
+        base = base_config(params)
     man = Manoeuvre(kind=a.manoeuvre, laps=a.laps, duration=a.move_time, hold=a.hold)
     train, held = standard_sets(params, n_seeds=a.seeds, full=a.full)
     spec = TuneSpec(params=params, base=base, space=default_space(base), train=tuple(train),
                     held_out=tuple(held), manoeuvre=man, generations=a.generations,
                     popsize=a.popsize, sigma0=a.sigma0, seed=a.seed, h=a.h,
-                    gravity_prior=a.gravity_prior)
+                    gravity_prior=a.gravity_prior,
+                    weights=CostWeights(e_ref=(1e-3 * a.e_ref,) * 3, peak_ref=a.peak_ref,
+                                        residual_ref=a.residual_ref))
     out = prepare_out_dir(Path(a.out))
     if a.fresh and (out / "checkpoint.pkl").exists():
         (out / "checkpoint.pkl").unlink()
     print(f"tuning {len(spec.space)} parameters of {base.name} on {params.name}: "
           f"{a.generations} generations x {a.popsize} candidates x {len(train)} scenarios",
           file=sys.stderr)
-    res = tune(spec, out, workers=a.workers, progress=not a.quiet)
+    res = tune(spec, out, workers=a.workers, progress=not a.quiet, command=_command(a))
     print(f"robust cost: base {res['base_cost']:.3f} -> tuned {res['best_cost']:.3f}")
     print(f"wrote {out}/tuned.toml, REPORT.md, scenarios.csv, history.csv, cost_history.png")
     return 0

@@ -81,7 +81,10 @@ class Space:
 def default_space(base, factor: float = 10.0, tune_zeta: bool = True) -> Space:
     """Position gains kp, kd and the networks' k_w on each axis, log-uniform over
     ``base / factor`` to ``base * factor`` (so the base config sets the crane's scale),
-    and the damper's target damping ratios in [0.2, 1.5] and return time in [2, 60] s."""
+    and the damper's target damping ratios in [0.2, 4] and return time in [2, 60] s (a
+    ratio above 1 asks the reference shift for more than critical damping: the loop's own
+    lag makes the damping achieved lower than the rule's, see
+    :class:`~cranectl.control.antiswing.SwingDamper`)."""
     ps = []
     for name in ("kp", "kd"):
         for i in range(3):
@@ -93,7 +96,7 @@ def default_space(base, factor: float = 10.0, tune_zeta: bool = True) -> Space:
             v = getattr(base.compensator, a).k_w
             ps.append(Param(f"compensator.{a}.k_w", v / factor, v * factor))
     if base.antiswing.kind == "damper" and tune_zeta:
-        ps += [Param("antiswing.zeta.0", 0.2, 1.5, log=False),
-               Param("antiswing.zeta.1", 0.2, 1.5, log=False),
+        ps += [Param("antiswing.zeta.0", 0.2, 4.0, log=False),
+               Param("antiswing.zeta.1", 0.2, 4.0, log=False),
                Param("antiswing.t_return", 2.0, 60.0)]
     return Space(tuple(ps))

@@ -20,7 +20,6 @@ import math
 import os
 import pickle
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -72,6 +71,17 @@ class TuneSpec:
             raise ValueError(f"TuneSpec.popsize must be >= 2 for CMA-ES, got {self.popsize!r}")
 
 
+def _with_prior(cfg, spec: TuneSpec):
+    """``cfg`` with the prior the spec asks for (the line network's initial weights)."""
+    from dataclasses import replace
+
+    if not spec.gravity_prior:
+        return cfg
+    w = float(spec.params.M_c * spec.params.g)
+    comp = cfg.compensator
+    return replace(cfg, compensator=replace(comp, R=replace(comp.R, w_init=w)))
+
+
 def _with_seed_and_prior(cfg, sc: Scenario, spec: TuneSpec):
     from dataclasses import replace
 
@@ -82,42 +92,68 @@ def _with_seed_and_prior(cfg, sc: Scenario, spec: TuneSpec):
     return replace(cfg, compensator=comp)
 
 
-def evaluate(cfg, sc: Scenario, spec: TuneSpec) -> dict:
-    """Run ``cfg`` on scenario ``sc`` and return one row of metrics and its cost."""
-    import warnings
-
-    from ..control.config import build_controller
-    from ..metrics import residual_swing, summary
-    from ..plant import CraneModel
-    from ..sim import simulate
+def run_spec(cfg, sc: Scenario, spec: TuneSpec):
+    """The batch job (:class:`cranectl.sim.batch.RunSpec`) that runs ``cfg`` on scenario
+    ``sc``; its ``meta`` carries what :func:`score` needs (scoring window, residual time,
+    cost weights), so a worker process can score the run alone."""
+    from ..sim.batch import RunSpec
 
     m = spec.manoeuvre
     params = sc.crane(spec.params)
     cfg = _with_seed_and_prior(cfg, sc, spec)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the tuner explores; inert candidates just score badly
-        ctrl = build_controller(cfg, ts=spec.ts)
     ref = m.reference(params, sc.R_d)
     T = m.length(params, sc.R_d)
-    res = simulate(CraneModel(params), ctrl, ref, T, ts=spec.ts, h=spec.h)
     t0, t1 = m.score_window(params, sc.R_d)
-    row = {"scenario": sc.key, "payload": sc.payload, "R_d": sc.R_d, "seed": sc.seed,
-           "status": res.status, "t_end": float(res.time[-1])}
     w = spec.weights
+    meta = {"scenario": sc.key, "payload": sc.payload, "R_d": sc.R_d, "fcmac_seed": sc.seed,
+            "t0": t0, "t1": t1, "t_residual": ref.t_stop + m.residual_after, "T": T,
+            "e_ref": list(w.e_ref), "peak_ref": w.peak_ref, "residual_ref": w.residual_ref}
+    return RunSpec(controller=_Quiet(cfg), params=params, reference=ref, R_d=sc.R_d,
+                   duration=T, ts=spec.ts, h=spec.h, seed=sc.seed, meta=meta)
+
+
+class _Quiet:
+    """A config built without the inert-compensator warnings: the tuner explores, and an
+    inert candidate simply scores badly. (A factory for :func:`run_batch`.)"""
+
+    def __init__(self, cfg):
+        self.cfg = cfg
+
+    def __call__(self, ts, u_max=None):
+        from ..control.config import build_controller
+
+        return build_controller(self.cfg, ts=ts, warn=False)
+
+
+def score(res) -> dict:
+    """One row of metrics and the cost of a finished run (see the module docstring)."""
+    from ..metrics import residual_swing, summary
+
+    mt = res.meta
+    row = {"scenario": mt["scenario"], "payload": mt["payload"], "R_d": mt["R_d"],
+           "seed": mt["fcmac_seed"], "status": res.status, "t_end": float(res.time[-1])}
     if res.ok:
-        s = summary(res, t0, t1)
+        s = summary(res, mt["t0"], mt["t1"])
         whole = summary(res)
         row.update({f"rms_e_{a}": s[f"rms_e_{a}"] for a in ("x_w", "y_w", "R")})
         row["peak_swing_deg"] = max(whole["peak_alpha_deg"], whole["peak_beta_deg"])
-        row["residual_deg"] = residual_swing(res, ref.t_stop + m.residual_after)
-        row["cost"] = float(sum(row[f"rms_e_{a}"] / e for a, e in zip(("x_w", "y_w", "R"), w.e_ref))
-                            + row["peak_swing_deg"] / w.peak_ref
-                            + row["residual_deg"] / w.residual_ref)
+        row["residual_deg"] = residual_swing(res, mt["t_residual"])
+        row["cost"] = float(sum(row[f"rms_e_{a}"] / e
+                                for a, e in zip(("x_w", "y_w", "R"), mt["e_ref"]))
+                            + row["peak_swing_deg"] / mt["peak_ref"]
+                            + row["residual_deg"] / mt["residual_ref"])
     else:
         for k in ("rms_e_x_w", "rms_e_y_w", "rms_e_R", "peak_swing_deg", "residual_deg"):
             row[k] = float("nan")
-        row["cost"] = DIVERGED * (2.0 - row["t_end"] / T)
+        row["cost"] = DIVERGED * (2.0 - row["t_end"] / mt["T"])
     return row
+
+
+def evaluate(cfg, sc: Scenario, spec: TuneSpec) -> dict:
+    """Run ``cfg`` on scenario ``sc`` in this process and return its row (:func:`score`)."""
+    from ..sim.batch import run_spec as run_one
+
+    return score(run_one(run_spec(cfg, sc, spec)))
 
 
 def robust_cost(rows, weights: CostWeights) -> float:
@@ -125,31 +161,16 @@ def robust_cost(rows, weights: CostWeights) -> float:
     return float(c.mean() + weights.worst_weight * c.max())
 
 
-def _eval_star(args):
-    spec, u, sc = args
-    return evaluate(spec.space.apply(spec.base, u), sc, spec)
+def _map(spec, jobs, workers, bar):
+    """Rows of ``jobs`` ((spec, u, scenario) triples), in order, run by
+    :func:`cranectl.sim.batch.run_batch` over ``workers`` processes."""
+    from ..sim.batch import run_batch
 
-
-def _map(spec, jobs, workers, bar, pool=None):
-    out = []
-    if pool is not None:
-        for r in pool.map(_eval_star, jobs):
-            out.append(r)
-            if bar is not None:
-                bar.update(1)
-        return out
-    if workers <= 1:
-        for j in jobs:
-            out.append(_eval_star(j))
-            if bar is not None:
-                bar.update(1)
-        return out
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        for r in ex.map(_eval_star, jobs):
-            out.append(r)
-            if bar is not None:
-                bar.update(1)
-    return out
+    specs = [run_spec(sp.space.apply(sp.base, u), sc, sp) for sp, u, sc in jobs]
+    rows = run_batch(specs, workers=workers, progress=False, metrics=score)
+    if bar is not None:
+        bar.update(len(rows))
+    return rows
 
 
 def _atomic_pickle(path: Path, obj) -> None:
@@ -163,13 +184,14 @@ def _spec_key(spec: TuneSpec) -> str:
 
 
 def tune(spec: TuneSpec, out_dir, workers: int | None = None, progress: bool = True,
-         resume: bool = True, stop_after: int | None = None) -> dict:
+         resume: bool = True, stop_after: int | None = None, command: str = "") -> dict:
     """Run CMA-ES for ``spec.generations`` generations, checkpointing to
     ``out_dir/checkpoint.pkl`` after each; with ``resume`` a matching checkpoint is
     continued (a checkpoint of a different spec is an error, never silently mixed).
     ``stop_after`` ends this call after that many generations (for a test of resuming).
     Returns ``{"best_u", "best_cost", "history", "config", "done"}``; when done, the
-    report is written (:func:`write_report`)."""
+    report is written (:func:`write_report`); ``command``, the command line that ran
+    the tuning, heads the written config."""
     try:
         import cma
     except ImportError:  # pragma: no cover - exercised only without the extra
@@ -180,14 +202,10 @@ def tune(spec: TuneSpec, out_dir, workers: int | None = None, progress: bool = T
     out.mkdir(parents=True, exist_ok=True)
     ck = out / "checkpoint.pkl"
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
-    # one pool for the whole call: workers compile the kernels once
-    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     if resume and ck.exists():
         with open(ck, "rb") as fh:
             state = pickle.load(fh)
         if state["spec_key"] != _spec_key(spec):
-            if pool is not None:
-                pool.shutdown()
             raise ValueError(f"{ck} belongs to a different tuning setup; use another --out or "
                              f"start afresh")
         np.random.set_state(state["np_random"])
@@ -197,7 +215,7 @@ def tune(spec: TuneSpec, out_dir, workers: int | None = None, progress: bool = T
             "bounds": [0.0, 1.0], "popsize": spec.popsize, "seed": spec.seed, "verbose": -9})
         state = {"spec_key": _spec_key(spec), "es": es, "history": [], "best_u": list(x0),
                  "best_cost": math.inf, "generation": 0, "np_random": np.random.get_state()}
-        base_rows = _map(spec, [(spec, x0, sc) for sc in spec.train], workers, None, pool)
+        base_rows = _map(spec, [(spec, x0, sc) for sc in spec.train], workers, None)
         state["base_cost"] = robust_cost(base_rows, spec.weights)
         state["best_cost"] = state["base_cost"]
     es = state["es"]
@@ -216,7 +234,7 @@ def tune(spec: TuneSpec, out_dir, workers: int | None = None, progress: bool = T
                 break
             X = [np.clip(np.asarray(x, float), 0.0, 1.0) for x in es.ask()]
             jobs = [(spec, x, sc) for x in X for sc in spec.train]
-            rows = _map(spec, jobs, workers, bar, pool)
+            rows = _map(spec, jobs, workers, bar)
             costs = [robust_cost(rows[i * n_train:(i + 1) * n_train], spec.weights)
                      for i in range(len(X))]
             es.tell([list(x) for x in X], costs)
@@ -232,27 +250,26 @@ def tune(spec: TuneSpec, out_dir, workers: int | None = None, progress: bool = T
             _atomic_pickle(ck, state)
             done_now += 1
         if state["generation"] >= spec.generations:
-            cfg = spec.space.apply(spec.base, state["best_u"])
+            cfg = _with_prior(spec.space.apply(spec.base, state["best_u"]), spec)
             result = {"best_u": state["best_u"], "best_cost": state["best_cost"],
                       "base_cost": state["base_cost"], "history": state["history"],
                       "config": cfg, "done": True}
             if bar is not None:
                 bar.close()
                 bar = None
-            write_report(spec, result, out, workers, pool)
+            write_report(spec, result, out, workers, command)
             return result
     finally:
         if bar is not None:
             bar.close()
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
-    cfg = spec.space.apply(spec.base, state["best_u"])
+    cfg = _with_prior(spec.space.apply(spec.base, state["best_u"]), spec)
     return {"best_u": state["best_u"], "best_cost": state["best_cost"],
             "base_cost": state["base_cost"], "history": state["history"], "config": cfg,
             "done": False}
 
 
-def write_report(spec: TuneSpec, result: dict, out: Path, workers: int = 1, pool=None) -> None:
+def write_report(spec: TuneSpec, result: dict, out: Path, workers: int = 1,
+                 command: str = "") -> None:
     """``tuned.toml`` (the config), ``history.csv``, ``cost_history.png``,
     ``scenarios.csv`` (every training and held-out scenario with the tuned config) and
     ``REPORT.md``."""
@@ -260,13 +277,19 @@ def write_report(spec: TuneSpec, result: dict, out: Path, workers: int = 1, pool
 
     from .._io import atomic_write
 
+    # the config as it was evaluated (with the prior), at the base's seed
     cfg = result["config"]
     cfg = cfg.replace(name=f"tuned-{spec.params.name}")
-    cfg.save(out / "tuned.toml")
+    header = (f"tuned by cranectl tune: CMA-ES, {len(result['history'])} generations x "
+              f"{spec.popsize} candidates x {len(spec.train)} scenarios on {spec.params.name}; "
+              f"robust cost {result['base_cost']:.4g} -> {result['best_cost']:.4g}")
+    if command:
+        header += f"\nregenerate: {command}"
+    cfg.save(out / "tuned.toml", header=header)
     hist = result["history"]
     atomic_write(out / "history.csv", lambda fh: _csv(fh, hist))
     sets = [("train", sc) for sc in spec.train] + [("held-out", sc) for sc in spec.held_out]
-    rows = _map(spec, [(spec, result["best_u"], sc) for _, sc in sets], workers, None, pool)
+    rows = _map(spec, [(spec, result["best_u"], sc) for _, sc in sets], workers, None)
     for (name, _), r in zip(sets, rows):
         r["set"] = name
     atomic_write(out / "scenarios.csv", lambda fh: _csv(fh, rows))
