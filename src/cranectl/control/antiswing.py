@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .._layout import IR, IX, IY
+from .._layout import IR
 from . import _kernels as K
 from ._base import check_gains, check_positive, check_state_dict, prefixed, unprefixed
 
@@ -307,9 +307,6 @@ class SwingDamper:
                            ref.qdd, q, qd, qdd, lg)
         self.shift = shift
         self.log = dict(zip(self.SHIFT_LOG, lg.tolist()))
-        # and the reference the position loop tracks (for the analysis of a run)
-        self.log.update(ref_x=q[IX], ref_y=q[IY], ref_xd=qd[IX], ref_yd=qd[IY],
-                        ref_xdd=qdd[IX], ref_ydd=qdd[IY])
         return type(ref)(q, qd, qdd)
 
 

@@ -20,6 +20,7 @@ sign here is the physical one. The compensator estimates the actuated rows
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -34,28 +35,34 @@ ACT = list(ACTUATED)
 
 class TrackedReference:
     """The reference the position law actually tracked in a run: the manoeuvre's, or,
-    where a swing damper shifted it (logged ``ctrl.ref_x`` ... ``ctrl.ref_ydd``), the
-    shifted one on (x_w, y_w), looked up at the run's samples. The uncertainty the
-    compensator estimates is defined against this reference."""
+    where a swing damper shifted it through the reference (its log ``ctrl.shift_x``,
+    ``ctrl.theta_a``, ``ctrl.c_a`` and the same for y), the shifted one on (x_w, y_w):
+    ``q + delta``, ``q_dot + c theta - delta / t_return``, ``q_dd + c theta_dot`` (the
+    damper's law, :class:`cranectl.control.SwingDamper`), at the run's samples. The
+    uncertainty the compensator estimates is defined against this reference."""
 
-    def __init__(self, res, reference):
+    def __init__(self, res, reference, t_return: float = math.inf):
         self.reference = reference
-        self.shifted = "ctrl.ref_x" in res
+        self.shifted = "ctrl.shift_x" in res and "ctrl.c_a" in res
         if self.shifted:
             self.t = np.asarray(res.time)
-            self.cols = {k: np.asarray(res[f"ctrl.{k}"]) for k in
-                         ("ref_x", "ref_y", "ref_xd", "ref_yd", "ref_xdd", "ref_ydd")}
+            self.t_return = float(t_return)
+            self.log = {k: np.asarray(res[f"ctrl.{k}"]) for k in
+                        ("shift_x", "shift_y", "theta_a", "theta_b", "c_a", "c_b")}
+            self.rates = (np.asarray(res["alpha_dot"]), np.asarray(res["beta_dot"]))
 
     def __call__(self, t):
         rs = self.reference(t)
         if not self.shifted:
             return rs
         k = int(np.clip(np.searchsorted(self.t, t - 1e-9), 0, len(self.t) - 1))
-        c = self.cols
+        g = self.log
         q, qd, qdd = rs.q.copy(), rs.qd.copy(), rs.qdd.copy()
-        q[0], q[1] = c["ref_x"][k], c["ref_y"][k]
-        qd[0], qd[1] = c["ref_xd"][k], c["ref_yd"][k]
-        qdd[0], qdd[1] = c["ref_xdd"][k], c["ref_ydd"][k]
+        for i, (s, th, c, rate) in enumerate((("shift_x", "theta_a", "c_a", self.rates[0]),
+                                              ("shift_y", "theta_b", "c_b", self.rates[1]))):
+            q[i] += g[s][k]
+            qd[i] += g[c][k] * g[th][k] - g[s][k] / self.t_return
+            qdd[i] += g[c][k] * rate[k]
         return type(rs)(q, qd, qdd)
 
 
@@ -65,10 +72,11 @@ def _lambda5(lam3):
     return L
 
 
-def true_uncertainty(model, res, reference, lam) -> np.ndarray:
+def true_uncertainty(model, res, reference, lam, t_return: float = math.inf) -> np.ndarray:
     """(N, 3) true f(s) on (x_w, y_w, R) at every sample of ``res`` (against the
-    reference the position law tracked, :class:`TrackedReference`)."""
-    reference = TrackedReference(res, reference)
+    reference the position law tracked, :class:`TrackedReference`; ``t_return`` is a
+    reference-shifting damper's return time)."""
+    reference = TrackedReference(res, reference, t_return)
     L = _lambda5(lam)
     X = res.states
     n = len(res)
@@ -95,9 +103,9 @@ def true_uncertainty(model, res, reference, lam) -> np.ndarray:
     return out
 
 
-def filtered_error_5(res, reference, lam) -> np.ndarray:
+def filtered_error_5(res, reference, lam, t_return: float = math.inf) -> np.ndarray:
     """(N, 5) r = e_dot + Lambda e on all coordinates (on the angles r is their rate)."""
-    reference = TrackedReference(res, reference)
+    reference = TrackedReference(res, reference, t_return)
     L = _lambda5(lam)
     X = res.states
     out = np.empty((len(res), 5))
@@ -134,7 +142,8 @@ def fit_w0(res, f_true, ridge: float = 1e-3) -> list[np.ndarray]:
     return out
 
 
-def lyapunov(model, res, reference, lam, k_w: float, w0=None) -> dict[str, np.ndarray]:
+def lyapunov(model, res, reference, lam, k_w: float, w0=None,
+             t_return: float = math.inf) -> dict[str, np.ndarray]:
     """V of (4.22) along the run: r^T M r + sum_p |W_p - W0_p|^2 / k_w,p.
 
     ``k_w`` is one learning gain or one per axis (x, y, R). ``w0`` defaults to the
@@ -143,10 +152,10 @@ def lyapunov(model, res, reference, lam, k_w: float, w0=None) -> dict[str, np.nd
     angles have no actuator (see :mod:`cranectl.fcmac._fcmac`, "What the theorems cover").
     Returns the two parts, V, and ||r|| (5-vector r, see :func:`filtered_error_5`).
     """
-    f = true_uncertainty(model, res, reference, lam)
+    f = true_uncertainty(model, res, reference, lam, t_return)
     if w0 is None:
         w0 = fit_w0(res, f)
-    r5 = filtered_error_5(res, reference, lam)
+    r5 = filtered_error_5(res, reference, lam, t_return)
     X = res.states
     kin = np.array([r5[k] @ model.mass_matrix(X[k, :5]) @ r5[k] for k in range(len(res))])
     wt = np.zeros(len(res))
@@ -217,6 +226,13 @@ def swing_modes(model, kp, kd, antiswing_kp=(0.0, 0.0), antiswing_kd=(0.0, 0.0),
     return out
 
 
+def _t_return(spec) -> float:
+    """The return time of a config-built run's damper (inf: no damper or none given)."""
+    cfg = getattr(spec, "config", None)
+    return cfg.antiswing.t_return if cfg is not None and cfg.antiswing.kind == "damper" \
+        else math.inf
+
+
 def analyse(runs: dict, setup: ChapterSetup) -> dict:
     """Per reading: the true uncertainty f(s) along the main run and how well f_hat
     tracks it over the last lap; the Lyapunov function (4.22) along the Theorem 4.1 run."""
@@ -230,12 +246,12 @@ def analyse(runs: dict, setup: ChapterSetup) -> dict:
     for rd in setup.readings:
         g = gains(rd, setup)
         lam = g["kp"] / g["kd"]
-        main = runs[f"{rd}/{ROLES['main']}"][1]
-        f_true = true_uncertainty(model, main, ref, lam)
+        spec, main = runs[f"{rd}/{ROLES['main']}"]
+        f_true = true_uncertainty(model, main, ref, lam, _t_return(spec))
         spec41, r41 = runs[f"{rd}/{ROLES['lyapunov']}"]
         k_w = (setup.k_w if spec41.config is None else
                [getattr(spec41.config.compensator, a).k_w for a in ("x", "y", "R")])
-        ly = lyapunov(model, r41, ref, lam, k_w=k_w)
+        ly = lyapunov(model, r41, ref, lam, k_w=k_w, t_return=_t_return(spec41))
         dV = np.diff(ly["V"])
         big = ly["r_norm"][:-1] > np.quantile(ly["r_norm"], 0.8)
         out[rd] = {
