@@ -188,9 +188,11 @@ def test_targets_use_the_fixed_baselines_and_can_fail():
     assert targets(m, "tuned")[-1]["met"] is False
 
 
-def test_tuned_reading_needs_the_lambda_baselines():
-    with pytest.raises(ValueError, match="lambda"):
-        chapter.ChapterSetup(readings=("faithful", "tuned"))
+def test_the_fixed_baselines_run_whatever_the_readings():
+    from cranectl.experiments.judging import BASELINES
+
+    keys = {s.key for s in chapter.run_specs(chapter.ChapterSetup(readings=("faithful",)))}
+    assert {k for k, _ in BASELINES.values()} <= keys
     assert "tuned" in chapter.ChapterSetup().readings
     assert "tuned" not in chapter.ChapterSetup(preset="inteco").readings
 

@@ -121,6 +121,12 @@ def run_specs(setup: ChapterSetup) -> list[RunSpec]:
                                 f"PD + FCMAC (4.2) + anti-swing x{s:g}", "pd+fcmac+antiswing",
                                 antiswing=s))
         specs += [replace(b, reading=rd, key=f"{rd}/{b.key}") for b in base]
+    if "lambda" not in setup.readings:  # the fixed baselines of the targets run under it
+        specs += [RunSpec("lambda/pd+as", "PD + anti-swing", "pd+antiswing", reading="lambda"),
+                  RunSpec("lambda/fcmac42", "PD + FCMAC (Thm 4.2), no anti-swing", "pd+fcmac",
+                          reading="lambda"),
+                  RunSpec("lambda/lqr+i", "LQR with integral action (model-based baseline)",
+                          "lqr+i", reading="lambda")]
     return specs
 
 

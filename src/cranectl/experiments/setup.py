@@ -123,9 +123,6 @@ class ChapterSetup:
             rds = ("faithful", "lambda") + ((TUNED,) if self.preset == "chapter" else ())
             object.__setattr__(self, "readings", rds)
         object.__setattr__(self, "readings", tuple(self.readings))
-        if "lambda" not in self.readings:
-            raise ValueError("ChapterSetup.readings must include 'lambda': the fixed "
-                             "baselines of the targets are run under it")
         for r in self.readings:
             if r not in READINGS:
                 raise ValueError(f"unknown gain reading {r!r}; choose from {', '.join(READINGS)}")
