@@ -19,12 +19,14 @@ Per scenario each target is met or not; the table gives the median and the worst
 of each metric over the scenarios, the fraction of scenarios that meet it, and whether
 that fraction reaches the target's (90 % or 100 %). Nothing is tuned here.
 
-``--industrial``: the industrial preset, a point-to-point transfer (60 % of both
-travels in 30 s, then a 20 s hold) at payloads 7.5 / 10 / 12.5 t and lines 4.5 / 7 / 9.5
-m with the committed ``industrial-tuned`` config, against PD at the same position gains
-with the nominal payload's weight as feed-forward (the same prior knowledge the tuned
-config's line network starts from). Targets: RMS tracking <= 1/5 of PD's on each axis
-and peak swing <= 1/2 of PD's.
+``--industrial``: the industrial preset, the point-to-point transfer it was tuned on (60 %
+of both travels in 40 s, then a 20 s hold) at payloads 7.5 / 10 / 12.5 t and lines 4.5 /
+7 / 9.5 m (not the tuner's training payloads and lines) with the committed
+``industrial-tuned`` config, against PD with the nominal payload's weight as feed-forward
+(the same prior knowledge the tuned config's line network starts from), at the tuned
+position gains (``pd``, the verdict's baseline) and at the untuned starting gains of
+``industrial-base`` (``pd-base``, shown for comparison). Targets: RMS tracking <= 1/5 of
+PD's on each axis and peak swing <= 1/2 of PD's.
 """
 
 from __future__ import annotations
@@ -118,7 +120,8 @@ def chapter_table(rows) -> tuple[list[dict], list[dict]]:
         pdas, lqr, nas = by[("pd+antiswing", m, R, -1)], by[("lqr+i", m, R, -1)], \
             by[("pd+fcmac", m, R, s)]
         ok = r["status"] == "ok"
-        d = {"payload": m, "R_d": R, "seed": s, "status": r["status"]}
+        d = {"payload": m, "R_d": R, "seed": s, "status": r["status"],
+             "pdas_status": pdas["status"]}
         for a in ("x_w", "y_w", "R"):
             d[f"rms_{a}_mm"] = 1e3 * r[f"rms_{a}"]
             d[f"ratio_{a}_pdas"] = r[f"rms_{a}"] / pdas[f"rms_{a}"]
@@ -190,7 +193,24 @@ def _f(v, nd=3):
     return "n/a" if not (isinstance(v, float) and math.isfinite(v)) else f"{v:.{nd}g}"
 
 
-def print_chapter(table, base, n, wall):
+def baseline_note(per) -> str:
+    """Where the PD + chapter anti-swing baseline diverged its ratio is undefined (counted
+    as not met above); the fractions among the scenarios where it finished."""
+    bad = sorted({(d["payload"], d["R_d"]) for d in per if d["pdas_status"] != "ok"})
+    if not bad:
+        return ""
+    fin = [d for d in per if d["pdas_status"] == "ok"]
+    parts = []
+    for a in ("x_w", "y_w", "R"):
+        k = sum(1 for d in fin if d["status"] == "ok" and d[f"ratio_{a}_pdas"] <= 0.2)
+        parts.append(f"{a} {100 * k / len(fin):.0f} %" if fin else f"{a} n/a")
+    where = ", ".join(f"{m:g} kg / {R:g} m" for m, R in bad)
+    return (f"\nPD + the chapter's anti-swing diverged on {len(bad)} of the 9 cranes ({where}): "
+            f"there its last-lap RMS is undefined and the ratio counts as not met. Among the "
+            f"{len(fin)} scenarios where it finished, RMS <= 1/5 of it: " + ", ".join(parts) + ".")
+
+
+def print_chapter(table, base, n, wall, note=""):
     print(f"\n## Targets on the chapter preset ({n} held-out scenarios, {wall:.0f} s)\n")
     print("| target | threshold | median | worst | scenarios meeting it | needed | met |")
     print("|---|---|---|---|---|---|---|")
@@ -198,6 +218,8 @@ def print_chapter(table, base, n, wall):
         print(f"| {t['target']} | {t['threshold']} | {_f(t['median'])} | {_f(t['worst'])} | "
               f"{100 * t['fraction']:.0f} % | {100 * t['needed']:.0f} % | "
               f"{'yes' if t['met'] else 'NO'} |")
+    if note:
+        print(note)
     print("\nPer controller, median / worst over its runs (RMS over the last lap [mm], "
           "peak and residual swing [deg]):\n")
     print("| controller | runs | finished | RMS e_x_w | RMS e_y_w | RMS e_R | peak swing | "
@@ -217,7 +239,7 @@ IND_LINES = (4.5, 7.0, 9.5)  # m
 def industrial_manoeuvre():
     from cranectl.tune import Manoeuvre
 
-    return Manoeuvre(kind="p2p", duration=30.0, hold=20.0, move_fraction=0.6)
+    return Manoeuvre(kind="p2p", duration=40.0, hold=20.0, move_fraction=0.6)
 
 
 def industrial_jobs(seeds, cfg):
@@ -226,9 +248,14 @@ def industrial_jobs(seeds, cfg):
 
     p0 = preset("industrial")
     man = industrial_manoeuvre()
-    pd_cfg = cfg.replace(position=replace(cfg.position, kind="pd",
+    from cranectl.control.config import packaged_config
+
+    def pd_of(c):
+        return c.replace(position=replace(c.position, kind="pd",
                                           feedforward=(0.0, 0.0, -p0.M_c * p0.g)),
-                         antiswing=replace(cfg.antiswing, kind="none"))
+                         antiswing=replace(c.antiswing, kind="none"))
+
+    pd_cfg, pd_base = pd_of(cfg), pd_of(packaged_config("industrial-base"))
     jobs = []
     for m in IND_PAYLOADS:
         for R in IND_LINES:
@@ -239,8 +266,9 @@ def industrial_jobs(seeds, cfg):
                     "t_res": ref.t_stop + man.residual_after}
             common = {"params": p, "reference": ref, "R_d": R, "duration": man.length(p, R),
                       "ts": 0.01, "h": 2e-3}
-            jobs.append(RunSpec(controller=FromConfig(pd_cfg, 0), seed=0,
-                                meta={**base, "ctrl": "pd", "fcmac_seed": -1}, **common))
+            for name, c in (("pd", pd_cfg), ("pd-base", pd_base)):
+                jobs.append(RunSpec(controller=FromConfig(c, 0), seed=0,
+                                    meta={**base, "ctrl": name, "fcmac_seed": -1}, **common))
             for s in seeds:
                 jobs.append(RunSpec(controller=FromConfig(cfg, s), seed=s,
                                     meta={**base, "ctrl": "tuned", "fcmac_seed": s}, **common))
@@ -248,21 +276,28 @@ def industrial_jobs(seeds, cfg):
 
 
 def industrial_table(rows):
-    by = {(r["ctrl"], r["payload"], r["R_d"]): r for r in rows if r["ctrl"] == "pd"}
+    by = {(r["ctrl"], r["payload"], r["R_d"]): r for r in rows if r["ctrl"].startswith("pd")}
     per = []
     for r in rows:
         if r["ctrl"] != "tuned":
             continue
-        pd = by[("pd", r["payload"], r["R_d"])]
         d = {"payload": r["payload"], "R_d": r["R_d"], "seed": r["fcmac_seed"],
              "status": r["status"]}
-        for a in ("x_w", "y_w", "R"):
-            d[f"ratio_{a}"] = r[f"rms_{a}"] / pd[f"rms_{a}"]
-        d["ratio_peak"] = r["peak_deg"] / pd["peak_deg"]
+        for tag, name in (("", "pd"), ("_base", "pd-base")):
+            pd = by[(name, r["payload"], r["R_d"])]
+            for a in ("x_w", "y_w", "R"):
+                d[f"ratio_{a}{tag}"] = r[f"rms_{a}"] / pd[f"rms_{a}"]
+            d[f"ratio_peak{tag}"] = r["peak_deg"] / pd["peak_deg"]
         d["residual_deg"] = r["residual_deg"]
         per.append(d)
-    spec = [("RMS e_x_w / PD", "ratio_x_w", 0.2), ("RMS e_y_w / PD", "ratio_y_w", 0.2),
-            ("RMS e_R / PD", "ratio_R", 0.2), ("peak swing / PD", "ratio_peak", 0.5)]
+    spec = [("RMS e_x_w / PD (tuned gains)", "ratio_x_w", 0.2),
+            ("RMS e_y_w / PD (tuned gains)", "ratio_y_w", 0.2),
+            ("RMS e_R / PD (tuned gains)", "ratio_R", 0.2),
+            ("peak swing / PD (tuned gains)", "ratio_peak", 0.5),
+            ("for comparison: RMS e_x_w / PD (starting gains)", "ratio_x_w_base", 0.2),
+            ("RMS e_y_w / PD (starting gains)", "ratio_y_w_base", 0.2),
+            ("RMS e_R / PD (starting gains)", "ratio_R_base", 0.2),
+            ("peak swing / PD (starting gains)", "ratio_peak_base", 0.5)]
     table = []
     for label, key, thr in spec:
         vals = [d[key] if d["status"] == "ok" else math.nan for d in per]
@@ -308,6 +343,8 @@ def main(argv=None) -> int:
     ap.add_argument("--config", default=None, help="packaged config name or TOML path")
     ap.add_argument("--industrial", action="store_true", help="the industrial transfer instead")
     ap.add_argument("--out", default=None, help="folder for the per-scenario CSV files")
+    ap.add_argument("--rows", default=None, metavar="RUNS_CSV",
+                    help="reprint the tables from a saved runs.csv instead of running")
     a = ap.parse_args(argv)
     if a.seeds < 1:
         print(f"bench_targets: --seeds must be >= 1, got {a.seeds}", file=sys.stderr)
@@ -320,21 +357,38 @@ def main(argv=None) -> int:
     cfg = load_config(name) if name.endswith(".toml") else packaged_config(name)
     seeds = list(range(a.seeds))
     t = time.perf_counter()
-    jobs = (industrial_jobs if a.industrial else chapter_jobs)(seeds, cfg)
-    rows = run_batch(jobs, workers=a.workers, progress=True, metrics=row)
+    if a.rows:
+        rows = _read_rows(a.rows)
+    else:
+        jobs = (industrial_jobs if a.industrial else chapter_jobs)(seeds, cfg)
+        rows = run_batch(jobs, workers=a.workers, progress=True, metrics=row)
     wall = time.perf_counter() - t
     if a.industrial:
         per, table = industrial_table(rows)
-        print_industrial(table, baselines_table(rows, ("tuned", "pd")), len(per), wall)
+        print_industrial(table, baselines_table(rows, ("tuned", "pd", "pd-base")), len(per),
+                         wall)
     else:
         per, table = chapter_table(rows)
-        print_chapter(table, baselines_table(rows), len(per), wall)
+        print_chapter(table, baselines_table(rows), len(per), wall, baseline_note(per))
     if a.out:
         out = Path(a.out)
         out.mkdir(parents=True, exist_ok=True)
         _write_csv(out / "runs.csv", rows)
         _write_csv(out / "scenarios.csv", per)
     return 0
+
+
+def _read_rows(path) -> list[dict]:
+    out = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            d = dict(r)
+            for k in ("payload", "R_d", "t_end", "rms_x_w", "rms_y_w", "rms_R", "peak_deg",
+                      "residual_deg"):
+                d[k] = float(d[k])
+            d["fcmac_seed"] = int(d["fcmac_seed"])
+            out.append(d)
+    return out
 
 
 if __name__ == "__main__":
