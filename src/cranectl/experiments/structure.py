@@ -13,12 +13,14 @@ ramp-out and 5 s hold) so the job stays fast; the full answer over a scenario se
 Per run: RMS tracking error per axis over the last full-speed lap (the whole lap of a
 one-lap run, learning included), peak swing, the estimate against the true uncertainty
 f(s) (:func:`.analysis.true_uncertainty`) over the same window, the controller's wall
-time per sample and its learned parameters' memory; for the ensemble which candidate
+time per sample (the median over the run's samples, so that the first call's loading of
+the compiled kernels does not count) and its learned parameters' memory; for the ensemble which candidate
 drove when.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -42,19 +44,17 @@ class _Timed:
     def __init__(self, inner):
         self.inner, self.name, self.ts = inner, inner.name, inner.ts
         self.learning = inner.learning
-        self.wall = 0.0
-        self.calls = 0
+        self.walls: list[float] = []
         self.log = {}
 
     def reset(self):
         self.inner.reset()
-        self.wall, self.calls, self.log = 0.0, 0, {}
+        self.walls, self.log = [], {}
 
     def __call__(self, t, x, ref):
         t0 = time.perf_counter()
         u = self.inner(t, x, ref)
-        self.wall += time.perf_counter() - t0
-        self.calls += 1
+        self.walls.append(time.perf_counter() - t0)
         self.log = self.inner.log
         return u
 
@@ -93,7 +93,7 @@ def run_structure(args) -> tuple[str, dict, object]:
     if t0 < 0:  # less than a lap: the whole full-speed part
         t0 = 0.0
     row = {"structure": structure, "status": res.status, "ok": res.ok,
-           "us_per_sample": 1e6 * timed.wall / max(timed.calls, 1),
+           "us_per_sample": 1e6 * float(np.median(timed.walls)) if timed.walls else math.nan,
            "param_kB": learned / 1e3}
     lap = summary(res, t0, t1)
     for a in ("x_w", "y_w", "R"):

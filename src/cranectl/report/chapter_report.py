@@ -587,7 +587,8 @@ def structure_section(out: Path, comparison: dict) -> str:
              f"(learning included). The full answer over payloads, line lengths and seeds is "
              f"`python benchmarks/bench_structure.py`.", "",
              "| structure | status | e_x [mm] | e_y [mm] | e_R [mm] | peak swing [deg] | "
-             "corr x | corr R | gap x [N] | gap R [N] | us/sample | memory [kB] |",
+             "corr x | corr R | gap x [N] | gap R [N] | us/sample (median, wall) | "
+             "memory [kB] |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s, r in rows.items():
         lines.append(
