@@ -141,8 +141,7 @@ for opt in ("--duration", "--ts", "--h", "--R-d"):
 for opt in ("--kp", "--kd", "--ki"):
     for v in ["nan", "inf", "abc", "1,2", "1,2,3,4", "", ",,", "1;2;3", "1e400"]:
         CASES.append(Case("cli simulate gains", f"{opt} {v!r}",
-                          refused([*SIM, f"{opt}={v}"], {"1e400": "inf", "": "--"}.get(
-                              v, v) if v != "" else opt)))
+                          refused([*SIM, f"{opt}={v}"], v if v != "" else opt)))
 
 for v in ["-1", "1.5", "abc", "", "-0x1", "1e3"]:
     CASES.append(Case("cli seeds", f"simulate --seed {v!r}", refused([*SIM, f"--seed={v}"],
@@ -158,7 +157,7 @@ for opt, vals in (("--preset", ["moon", "", "CHAPTER ", "π", LONG[:300], "../ch
                   ("--gains", ["foo", "", "LAMBDA", "pwm2"])):
     for v in vals:
         CASES.append(Case("cli names", f"{opt} {v[:20]!r}", refused([*SIM, f"{opt}={v}"],
-                                                                    v[:40] or opt)))
+                                                                    v[:40] or "''")))
 
 for v, needle in [("M_c=-1", "-1"), ("M_c=nan", "nan"), ("M_c", "M_c"), ("=1", "=1"),
                   ("X=1", "X=1"), ("M_c=abc", "abc"), ("g=0", "g"), ("M_s=0", "M_s"),
@@ -216,7 +215,7 @@ for argv, needle in [
     ([*SIM, "--h", "1e-12"], "substeps"),
     ([*SIM, "--h", "1e-9"], "substeps"),
     ([*SIM, "--ts", "1e12"], "substeps"),
-    ([*SIM, "--ts", "1e12", "--h", "1e12", "--duration", "1e12"], ""),
+    ([*SIM, "--kp", "-100"], "-100"),
     ([*SIM, "--h", "0.02"], "h=0.02"),
     ([*SIM, "--h", "0.003"], "0.003"),
     ([*SIM, "--duration", "0.001"], "shorter than one sample"),
@@ -259,7 +258,8 @@ for argv, check in [
     ([*SIM, "--seed", "123456789012"], None),
     ([*SIM, "--kp", "0", "--kd", "0"], None),
     ([*SIM, "--kp", "1e6", "--kd", "1e6"], None),
-    ([*SIM, "--kp", "-100"], None),
+    ([*SIM, "--ts", "1e12", "--h", "1e12", "--duration", "1e12"],
+     lambda tmp, out, err: ("integrator unstable" in out or "diverged" in out, out[:160])),
     ([*SIM, "--controller", "pd+fcmac+antiswing"], None),
     ([*SIM, "--controller", "lqr+i"], None),
     ([*SIM, "--param", "M_c=100"], None),
@@ -617,8 +617,11 @@ for n in (0, 1, 2):
 # ---------------------------------------------------------------------------------------
 # real processes: signals
 
+SRC_ENV = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent / "src"))
+
+
 def _proc(argv, cwd):
-    return subprocess.Popen([sys.executable, "-m", "cranectl", *argv], cwd=cwd,
+    return subprocess.Popen([sys.executable, "-m", "cranectl", *argv], cwd=cwd, env=SRC_ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
@@ -697,7 +700,7 @@ for name, argv, sig, after, want, w in SIG:
 
 def _cold_compile_interrupt(tmp):
     """Ctrl-C while Numba compiles for the first time (an empty cache)."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp / "numba-cache"))
+    env = dict(SRC_ENV, NUMBA_CACHE_DIR=str(tmp / "numba-cache"))
     results = []
     for delay in (3.0, 5.0, 6.5):
         for q in (tmp / "o",):

@@ -148,3 +148,29 @@ def test_every_channel_has_a_unit(name):
     missing = sorted(k for k in r.channels if r.units.get(k) in (None, "", "?"))
     assert not missing, missing
     assert r.units["sat_x"] == "1"
+
+
+class _Returns(Reference):
+    def __init__(self, what):
+        self.what = what
+
+    def __call__(self, t):
+        return self.what
+
+
+@pytest.mark.parametrize("what, needle", [
+    (None, "not (q, qd, qdd)"),
+    ((np.zeros(5), np.zeros(5)), "not (q, qd, qdd)"),
+    ((np.zeros(3), np.zeros(5), np.zeros(5)), "q has shape (3,)"),
+    (("a", "b", "c"), "not (q, qd, qdd)"),
+])
+def test_a_reference_that_is_not_a_sample_is_refused_at_the_start(what, needle):
+    """It used to fail with AttributeError: 'NoneType' object has no attribute 'q'."""
+    with pytest.raises(ValueError) as e:
+        simulate(CraneModel("chapter"), PD(), _Returns(what), 1.0)
+    assert needle in str(e.value) and "t=0.000 s" in str(e.value)
+
+
+def test_crane_model_of_something_else_is_a_type_error():
+    with pytest.raises(TypeError, match="preset name or CraneParams, got 5"):
+        CraneModel(5)

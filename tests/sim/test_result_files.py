@@ -142,3 +142,9 @@ def test_npz_is_a_zip_holding_only_arrays(tmp_path, result):
     assert zipfile.is_zipfile(p)
     with np.load(p, allow_pickle=False) as z:
         assert all(z[k].dtype != object for k in z.files)
+
+
+def test_empty_mat_file_is_refused_naming_it(tmp_path):
+    p = tmp_path / "run.mat"
+    p.write_bytes(b"")
+    _refused(p, "not a MATLAB file or truncated")

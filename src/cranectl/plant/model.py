@@ -42,6 +42,8 @@ class CraneModel:
 
     def __init__(self, params: CraneParams | str = "chapter", kernels=None):
         self.params = preset(params) if isinstance(params, str) else params
+        if not isinstance(self.params, CraneParams):
+            raise TypeError(f"CraneModel takes a preset name or CraneParams, got {params!r}")
         self._p = self.params.vector
         self._fr = self.params.friction_vector
         self._k = kernels if kernels is not None else KERNELS

@@ -132,7 +132,11 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     u_max = np.asarray(lim.u_max, dtype=float)
 
     if x0 is None:
-        x = hanging_state(reference(0.0).q)
+        first = reference(0.0)
+        bad = check_reference_sample(first, 0.0)
+        if bad:  # the start is where the reference starts: it must be a sample
+            raise ValueError(bad)
+        x = hanging_state(np.asarray(first[0], dtype=float))
     else:
         x = check_x0(x0)
     controller.reset()

@@ -196,8 +196,12 @@ def _load_csv(path):
 
 def _load_mat(path):
     from scipy.io import loadmat
+    from scipy.io.matlab import MatReadError
 
-    d = loadmat(path)
+    try:
+        d = loadmat(path)
+    except MatReadError as e:
+        raise ResultFileError(f"{path}: not a MATLAB file or truncated ({e})") from None
     if "cranectl_info" not in d or "time" not in d:
         raise ResultFileError(f"{path}: not a cranectl result (no cranectl_info or time)")
     raw = d["cranectl_info"]
