@@ -673,8 +673,11 @@ def signalled(argv, sig, after, code_want, workers=0):
             os.kill(k, signal.SIGKILL)
         junk = [str(q) for q in tmp.rglob("*") if ".partial-" in q.name or ".old-" in q.name]
         lines = [ln for ln in err.splitlines() if ln.strip()]
-        ok = (p.returncode == code_want and not left and not junk and len(lines) <= 1
-              and "Traceback" not in err)
+        # a signal that comes before the interpreter has reached cranectl's handler ends it
+        # the default way (-signal), which is clean when it says nothing and wrote nothing
+        early = p.returncode == -sig and not err.strip() and not list(tmp.iterdir())
+        ok = ((p.returncode == code_want or early) and not left and not junk
+              and len(lines) <= 1 and "Traceback" not in err)
         return ok, f"exit {p.returncode}, workers left {len(left)}/{len(kids)}, junk {junk[:2]}, " \
                    f"{lines[-1][:100] if lines else ''}"
     return run

@@ -541,21 +541,25 @@ def _quiet_stdout() -> None:
 
 
 def main(argv=None) -> int:
-    from .sim.checks import RunTooLarge
-
-    p = build_parser()
-    a = p.parse_args(argv)
-    if not getattr(a, "func", None):
-        p.print_help()
-        return 2
-    with INTERRUPTS:
+    with INTERRUPTS:  # from the start: building the parser imports the compiled parts
         try:
-            code = a.func(a)
-            sys.stdout.flush()  # here, not at exit, so that a closed pipe is seen below
-            return code
-        except (UserError, ValueError, RunTooLarge) as e:
-            print(f"cranectl: error: {e}", file=sys.stderr)
-            return 2
+            from .sim.checks import RunTooLarge
+
+            p = build_parser()
+            a = p.parse_args(argv)
+            if not getattr(a, "func", None):
+                p.print_help()
+                return 2
+            try:
+                code = a.func(a)
+                sys.stdout.flush()  # here, not at exit, so that a closed pipe is seen below
+                return code
+            except (UserError, ValueError, RunTooLarge) as e:
+                print(f"cranectl: error: {e}", file=sys.stderr)
+                return 2
+            except BrokenPipeError:  # only our closing lines print, after the work is written
+                _quiet_stdout()
+                return 0
         except KeyboardInterrupt:
             import signal
 
@@ -563,9 +567,6 @@ def main(argv=None) -> int:
             print(f"cranectl: {'terminated' if term else 'interrupted'}; nothing "
                   f"half-written was left behind", file=sys.stderr)
             return 143 if term else 130
-        except BrokenPipeError:  # only our closing lines print, after the work is written
-            _quiet_stdout()
-            return 0
 
 
 if __name__ == "__main__":

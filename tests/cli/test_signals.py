@@ -134,3 +134,17 @@ def test_simulate_interrupt_handlers_are_restored_after_a_run(tmp_path):
     before = signal.getsignal(signal.SIGTERM)
     assert main(["simulate", "--quiet", "--duration", "0.1", "--out", str(tmp_path / "o")]) == 0
     assert signal.getsignal(signal.SIGTERM) == before
+
+
+def test_ctrl_c_while_the_command_line_is_being_built_is_one_line(monkeypatch, capsys):
+    """Building the parser imports the compiled parts (seconds on a cold start): a Ctrl-C
+    then used to end in a KeyboardInterrupt traceback."""
+    import cranectl.cli as cli
+
+    def slow_import():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", slow_import)
+    assert cli.main(["simulate"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "cranectl: interrupted; nothing half-written was left behind"

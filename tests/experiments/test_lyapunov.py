@@ -112,3 +112,33 @@ def test_linear_swing_modes():
     assert soft_on["beta"].real < soft_off["beta"].real
     assert soft_on["alpha"].real / soft_off["alpha"].real < soft_on["beta"].real / soft_off["beta"].real
     assert stiff_on["alpha"].real > 0 > stiff_off["alpha"].real
+
+
+def test_coupling_D_enters_the_uncertainty_with_the_sign_of_4_7():
+    """With the anti-swing law on, D = (A_2, B_2, 0) acts on the plant. The closed form
+    of f must equal M r_dot + C r - tau_pos from the run (tau_pos = A_1, B_1, F_R: the
+    position law alone) with D entering as (4.7) puts it, +D; the printed -D of (4.10)
+    is off by 2 D, which this run makes large enough to see."""
+    from cranectl.control import PD, AntiSwingPID, Composite
+
+    res = simulate(MODEL, Composite(PD(KP, KD), AntiSwingPID()), REF, 5.0, h=1e-4)
+    f = analysis.true_uncertainty(MODEL, res, REF, KP / KD)
+    r5 = analysis.filtered_error_5(res, REF, KP / KD)
+    dt = res.time[1] - res.time[0]
+    X = res.states
+    D = np.column_stack([res["ctrl.A2"], res["ctrl.B2"], np.zeros(len(res))])
+    assert np.all(np.abs(np.column_stack([res["F_x_cmd"], res["F_y_cmd"]]))
+                  <= np.array(MODEL.params.limits.u_max[:2]))  # no saturation cut in D
+    checked = 0
+    for k in range(50, 450, 37):
+        rdot = (r5[k + 1] - r5[k]) / dt
+        M = MODEL.mass_matrix(X[k, :5])
+        C = MODEL.coriolis_matrix(X[k, :5], X[k, 5:])
+        tau_pos = np.array([res["ctrl.A1"][k], res["ctrl.B1"][k], res["F_R"][k]])
+        lhs = (M @ rdot + C @ r5[k])[[0, 1, 4]] - tau_pos
+        tol = 0.05 * (1 + np.abs(f[k]).max())
+        np.testing.assert_allclose(lhs, f[k], atol=tol)
+        if np.abs(2 * D[k]).max() > 3 * tol:  # here the printed sign would fail
+            assert np.abs(lhs - (f[k] - 2 * D[k])).max() > tol
+            checked += 1
+    assert checked >= 3, "D was too small in this run to tell the signs apart"

@@ -1,0 +1,231 @@
+"""Mutation testing by hand-rolled AST mutants: does the test suite notice when the code
+is wrong? Not part of the test suite.
+
+    MPLBACKEND=Agg python tools/mutation.py [--per-package N] [--seed S] [--only PKG]
+                                            [--keys FILE] [--out FILE]
+
+For each package (plant, sim, control, fcmac, metrics, reference, experiments/judging)
+it lists every mutation point of its modules, samples ``N`` of them (uniformly, seeded,
+the same sample for the same code and seed), and for each mutant: copies ``src`` to a temporary
+folder, writes the module with one change (``ast.unparse``), and runs the package's
+tests (``TESTS`` below: the tests of that package, not the whole suite, to fit two
+shared cores) against the copy, stopping at the first failure. A mutant is killed when
+a test fails or the run times out (3x the clean run), survived when every test passes.
+Before the mutants, the unchanged but re-written modules must pass (a sanity run).
+
+Operators: arithmetic (+ - * / ** swapped), comparisons (< <= > >= == != swapped),
+``and``/``or`` swapped, ``not`` removed, numeric constants changed (0 <-> 1, c -> c + 1
+for integers, c -> 1.5 c for floats), unary minus removed.
+
+Equivalent mutants (a change that cannot change behaviour) are not detected: survivors
+are listed with their line so that each can be judged by reading it. ``--keys FILE``
+re-runs exactly the mutants listed in a previous ``--out`` JSON (to score "after").
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import copy
+import json
+import os
+import random
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SRC = ROOT / "src"
+
+#: package -> (modules, tests that judge them)
+PACKAGES: dict[str, tuple[list[str], list[str]]] = {
+    "plant": (["cranectl/plant/model.py", "cranectl/plant/_params.py",
+               "cranectl/plant/_convert.py"], ["tests/plant"]),
+    "sim": (["cranectl/sim/loop.py", "cranectl/sim/checks.py", "cranectl/sim/result.py"],
+            ["tests/sim/test_loop.py", "tests/sim/test_checks.py",
+             "tests/sim/test_result_files.py"]),
+    "control": (["cranectl/control/pid.py", "cranectl/control/antiswing.py",
+                 "cranectl/control/pd_fcmac.py", "cranectl/control/_base.py",
+                 "cranectl/control/_kernels.py"],
+                ["tests/control"]),
+    "fcmac": (["cranectl/fcmac/_fcmac.py", "cranectl/fcmac/_albus.py"], ["tests/fcmac"]),
+    "metrics": (["cranectl/metrics.py"], ["tests/sim/test_loop.py", "tests/sim/test_metrics.py"]),
+    "reference": (["cranectl/reference.py"], ["tests/sim/test_loop.py",
+                                             "tests/sim/test_reference.py"]),
+    "judging": (["cranectl/experiments/judging.py"], ["tests/experiments/test_judging.py",
+                                                     "tests/experiments/test_chapter_job.py",
+                                                     "tests/experiments/test_lap_window.py"]),
+}
+
+SWAP_BIN = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult,
+            ast.Pow: ast.Mult, ast.FloorDiv: ast.Div, ast.Mod: ast.Mult}
+SWAP_CMP = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt,
+            ast.Eq: ast.NotEq, ast.NotEq: ast.Eq, ast.Is: ast.IsNot, ast.IsNot: ast.Is,
+            ast.In: ast.NotIn, ast.NotIn: ast.In}
+
+
+def _docstring_nodes(tree) -> set[int]:
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                out.add(id(body[0].value))
+    return out
+
+
+def points(tree) -> list[tuple[int, str]]:
+    """Every (node index in ast.walk order, operator) that can be mutated."""
+    docs = _docstring_nodes(tree)
+    out = []
+    for i, node in enumerate(ast.walk(tree)):
+        if isinstance(node, ast.BinOp) and type(node.op) in SWAP_BIN:
+            out.append((i, "binop"))
+        elif isinstance(node, ast.Compare) and len(node.ops) == 1 and type(node.ops[0]) in SWAP_CMP:
+            out.append((i, "compare"))
+        elif isinstance(node, ast.BoolOp):
+            out.append((i, "boolop"))
+        elif isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.Not, ast.USub)):
+            out.append((i, "unary"))
+        elif (isinstance(node, ast.Constant) and id(node) not in docs
+              and type(node.value) in (int, float) and not isinstance(node.value, bool)):
+            out.append((i, "const"))
+    return out
+
+
+def mutate(tree, index: int, kind: str):
+    """A copy of ``tree`` with the node at ``index`` mutated; (tree, description)."""
+    t = copy.deepcopy(tree)
+    node = list(ast.walk(t))[index]
+    line = getattr(node, "lineno", 0)
+    if kind == "binop":
+        new = SWAP_BIN[type(node.op)]
+        desc = f"{type(node.op).__name__} -> {new.__name__}"
+        node.op = new()
+    elif kind == "compare":
+        new = SWAP_CMP[type(node.ops[0])]
+        desc = f"{type(node.ops[0]).__name__} -> {new.__name__}"
+        node.ops = [new()]
+    elif kind == "boolop":
+        new = ast.Or if isinstance(node.op, ast.And) else ast.And
+        desc = f"{type(node.op).__name__} -> {new.__name__}"
+        node.op = new()
+    elif kind == "unary":
+        desc = f"{type(node.op).__name__} removed"
+        for parent in ast.walk(t):
+            for name, value in ast.iter_fields(parent):
+                if value is node:
+                    setattr(parent, name, node.operand)
+                elif isinstance(value, list):
+                    for j, v in enumerate(value):
+                        if v is node:
+                            value[j] = node.operand
+    else:
+        v = node.value
+        if isinstance(v, int):
+            nv = 1 if v == 0 else (0 if v == 1 else v + 1)
+        else:
+            nv = 1.0 if v == 0.0 else v * 1.5
+        desc = f"{v!r} -> {nv!r}"
+        node.value = nv
+    ast.fix_missing_locations(t)
+    return t, line, desc
+
+
+def run_tests(src_root: Path, tests: list[str], timeout: float) -> tuple[str, float]:
+    tests = [t for t in tests if (ROOT / t).exists()]
+    env = dict(os.environ, PYTHONPATH=str(src_root), MPLBACKEND="Agg",
+               NUMBA_CACHE_DIR=str(src_root.parent / "numba-cache"))
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+           "-o", f"pythonpath={src_root}", "-o", "addopts=", *tests]
+    t0 = time.perf_counter()
+    try:
+        p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
+                           timeout=timeout, check=False)
+    except subprocess.TimeoutExpired:
+        return "timeout", time.perf_counter() - t0
+    dt = time.perf_counter() - t0
+    if p.returncode == 0:
+        return "passed", dt
+    if p.returncode == 1:
+        return "failed", dt
+    return f"error {p.returncode}: {p.stdout[-300:]}", dt
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--per-package", type=int, default=12, help="mutants sampled per package")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--only", default=None, help="packages, comma-separated (default: all)")
+    ap.add_argument("--keys", default=None, help="re-run the mutants of a previous --out")
+    ap.add_argument("--out", default=None, help="write the outcome of every mutant (JSON)")
+    a = ap.parse_args(argv)
+
+    work = Path(tempfile.mkdtemp(prefix="cranectl-mut-"))
+    src_root = work / "src"
+    shutil.copytree(SRC, src_root, ignore=shutil.ignore_patterns("__pycache__"))
+    plan: dict[str, list[tuple[str, int, str]]] = {}
+    if a.keys:
+        for m in json.loads(Path(a.keys).read_text()):
+            if not a.only or m["package"] in a.only.split(","):
+                plan.setdefault(m["package"], []).append((m["module"], m["index"], m["kind"]))
+    else:
+        only = set(a.only.split(",")) if a.only else set(PACKAGES)
+        for pkg, (mods, _) in PACKAGES.items():
+            if pkg not in only:
+                continue
+            rng = random.Random(f"{a.seed}-{pkg}")  # the same sample whatever else runs
+            allp = []
+            for mod in mods:
+                tree = ast.parse((SRC / mod).read_text())
+                allp += [(mod, i, k) for i, k in points(tree)]
+            rng.shuffle(allp)
+            plan[pkg] = sorted(allp[:a.per_package])
+            print(f"{pkg}: {len(allp)} mutation points, sampling {len(plan[pkg])}", flush=True)
+
+    results = []
+    summary = {}
+    try:
+        for pkg, muts in plan.items():
+            mods, tests = PACKAGES[pkg]
+            for mod in mods:  # the sanity run: re-written, unchanged modules pass
+                (src_root / mod).write_text(ast.unparse(ast.parse((SRC / mod).read_text())))
+            status, base = run_tests(src_root, tests, 1800)
+            if status != "passed":
+                print(f"{pkg}: the unchanged modules do not pass ({status}); skipped")
+                continue
+            timeout = max(60.0, 3 * base)
+            killed = 0
+            for mod, index, kind in muts:
+                tree = ast.parse((SRC / mod).read_text())
+                mtree, line, desc = mutate(tree, index, kind)
+                orig = (src_root / mod).read_text()
+                (src_root / mod).write_text(ast.unparse(mtree))
+                try:
+                    status, dt = run_tests(src_root, tests, timeout)
+                finally:
+                    (src_root / mod).write_text(orig)
+                dead = status != "passed"
+                killed += dead
+                src_line = (SRC / mod).read_text().splitlines()[line - 1].strip() if line else ""
+                results.append({"package": pkg, "module": mod, "index": index, "kind": kind,
+                                "line": line, "change": desc, "status": status,
+                                "killed": dead, "code": src_line})
+                print(f"  {pkg:10s} {'killed  ' if dead else 'SURVIVED'} {mod}:{line} {desc:22s}"
+                      f" ({status}, {dt:.0f} s)  {src_line[:70]}", flush=True)
+            summary[pkg] = (killed, len(muts))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+        if a.out:
+            Path(a.out).write_text(json.dumps(results, indent=1))
+    print(f"\n{'package':12s} {'killed':>7s} {'mutants':>8s} {'score':>7s}")
+    for pkg, (k, n) in summary.items():
+        print(f"{pkg:12s} {k:7d} {n:8d} {100 * k / max(n, 1):6.0f}%")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
