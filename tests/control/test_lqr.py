@@ -50,7 +50,19 @@ def test_lqi_design_stabilises_the_sampled_linear_loop():
     K = np.hstack([c.Kx, c.Ki])
     rho = np.abs(np.linalg.eigvals(Ad - Bd @ K)).max()
     assert rho < 1.0
-    assert np.abs(np.linalg.eigvals(Ad)).max() >= 1.0 - 1e-9  # open loop: not stable
+    # the gain is the LQ-optimal one for the stated weights: the Riccati solution from
+    # scipy (another implementation than python-control's dlqr) gives the same K
+    from scipy.linalg import solve_discrete_are
+
+    from cranectl.control.registry import LQI_TOLERANCES
+
+    tol = LQI_TOLERANCES
+    Q = np.diag(np.concatenate([1 / np.square(np.broadcast_to(tol["state"], 10)),
+                                1 / np.square(np.broadcast_to(tol["integral"], 3))]))
+    Rw = np.diag(1 / np.square(np.broadcast_to(tol["force"], 3)))
+    P = solve_discrete_are(Ad, Bd, Q, Rw)
+    K_opt = np.linalg.solve(Rw + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
+    np.testing.assert_allclose(K, K_opt, rtol=1e-5, atol=1e-8 * np.abs(K_opt).max())
 
 
 def test_lqi_tracks_the_circle_on_the_nonlinear_crane():

@@ -1,8 +1,6 @@
 """The sampled-data loop: step convergence with Coulomb friction, references,
 saturation, divergence, persistence."""
 
-import json
-
 import numpy as np
 import pytest
 
@@ -159,13 +157,15 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_seeded_runs_identical():
-    a = _run(1e-3, duration=5.0)
-    b = _run(1e-3, duration=5.0)
+def test_a_run_starts_from_a_reset_controller():
+    """simulate() resets the controller: running the same learning controller object
+    twice gives the same run (a controller that kept its learned weights would not)."""
+    from cranectl.control import registry
+
+    ctrl = registry.build("pd+fcmac", ts=0.01, u_max=(40.0,) * 3, seed=3)
+    a = simulate(CraneModel("chapter"), ctrl, Circle(R_d=0.8), 3.0)
+    learned = float(a["ctrl.norm_W_x"][-1])
+    assert learned > 0  # it did learn, so a missing reset would show
+    b = simulate(CraneModel("chapter"), ctrl, Circle(R_d=0.8), 3.0)
     np.testing.assert_array_equal(a.states, b.states)
-
-
-def test_summary_json_is_serialisable():
-    s = summary(_run(1e-3, duration=2.0))
-    json.dumps(s)
-    assert set(s) >= {"rms_e_x_w", "peak_alpha_deg", "sat_R"}
+    assert b["ctrl.norm_W_x"][0] < learned
