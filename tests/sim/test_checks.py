@@ -174,3 +174,51 @@ def test_a_reference_that_is_not_a_sample_is_refused_at_the_start(what, needle):
 def test_crane_model_of_something_else_is_a_type_error():
     with pytest.raises(TypeError, match="preset name or CraneParams, got 5"):
         CraneModel(5)
+
+
+def test_reference_range_check_covers_the_start_of_the_run():
+    from cranectl.plant import preset
+    from cranectl.sim.checks import reference_out_of_range
+
+    class EarlyExcursion(Reference):
+        """In range except between 0.2 and 0.4 s, where x_w is at 2 m."""
+
+        def __init__(self):
+            self.c = Circle(R_d=0.6)
+
+        def __call__(self, t):
+            s = self.c(t)
+            if 0.2 <= t <= 0.4:
+                s.q[0] = 2.0
+            return s
+
+    lim = preset("chapter").limits
+    msg = reference_out_of_range(EarlyExcursion(), 10.0, lim, n=1001)
+    assert msg is not None and "x_w=2 m" in msg
+    assert reference_out_of_range(Circle(R_d=0.6), 10.0, lim) is None
+
+
+def test_a_one_sample_run_holds_its_force_at_the_end():
+    x0 = np.zeros(10)
+    x0[:5] = (0.1, 0.4, 0.0, 0.0, 0.5)  # off the reference: every force is non-zero
+    r = simulate(CraneModel("chapter"), PD(), Circle(R_d=0.6), 0.01, x0=x0)
+    assert len(r) == 2 and r.ok
+    for f in ("F_x", "F_y", "F_R", "F_x_cmd", "F_R_cmd"):
+        assert r[f][1] == r[f][0]
+    assert np.all(r.inputs[0] != 0.0)  # not a hold of zeros
+
+
+@pytest.mark.parametrize("force, ok", [
+    (lambda t: np.array([0.0, 0.0, -1.0]), True),
+    (lambda t: np.zeros(2), False),
+    (lambda t: np.zeros((3, 1)), False),
+    (lambda t: np.array([0.0, np.nan, 0.0]), False),
+])
+def test_payload_force_callable_is_checked_at_each_sample(force, ok):
+    run = lambda: simulate(CraneModel("chapter"), PD(), Circle(R_d=0.6), 0.05,  # noqa: E731
+                           payload_force=force)
+    if ok:
+        assert run().ok
+    else:
+        with pytest.raises(ValueError, match="payload_force"):
+            run()
