@@ -283,3 +283,35 @@ def test_online_learning_approximates_a_smooth_function(case):
     assert after <= before / 10
     # and it learned the shape, not only the mean (best constant: RMS = spread)
     assert after <= 0.35 * spread
+
+
+@pytest.mark.parametrize("law", ["weights", "full"])
+@pytest.mark.parametrize("robust", ["none", "sigma", "deadzone", "projection"])
+def test_pure_update_and_compiled_learning_agree_in_every_mode(law, robust):
+    """Two implementations of one law: the pure NumPy :func:`update` and the compiled
+    step :meth:`FCMAC.learn` takes. Driven so that each robust mode acts (the projection
+    binds, the dead zone freezes some steps), they give the same parameters."""
+    from cranectl.fcmac._fcmac import scale
+
+    cfg = FCMACConfig(4, n_outputs=2, law=law, robust=robust, k_w=20.0, k_c=0.5, k_b=0.5,
+                      sigma_mod=0.3, deadzone=0.5, w_max=0.3)
+    net = FCMAC(cfg, seed=2)
+    p = net.params
+    rng = np.random.default_rng(7)
+    acted = 0
+    for _ in range(60):
+        x = rng.uniform(0, 1, 4)
+        r = rng.normal(size=2) * 0.6
+        p_next = update(cfg, p, scale(cfg, x), r, 0.01)
+        net.learn(x, r, 0.01)
+        np.testing.assert_allclose(net.params.W, p_next.W, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(net.params.c, p_next.c, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(net.params.sigma, p_next.sigma, rtol=1e-9, atol=1e-12)
+        if robust == "deadzone":
+            acted += p_next is p
+        elif robust == "projection":
+            acted += np.linalg.norm(p_next.W) >= 0.3 * (1 - 1e-12)
+        else:
+            acted += 1
+        p = p_next
+    assert acted >= 5, "the mode never acted: the agreement would prove little"
