@@ -135,3 +135,18 @@ def test_reset_and_interface():
         net([np.nan, 0.5])
     with pytest.raises(ValueError, match="shape"):
         net([0.5])
+
+
+def test_raw_range_maps_onto_the_unit_box():
+    """An input range [lo, hi] is the unit box stretched: the same cells light up at
+    lo + s (hi - lo) as at s in the unit box, and learning there is the same."""
+    unit = AlbusCMAC(AlbusConfig(2))
+    wide = AlbusCMAC(AlbusConfig(2, lo=(-2.0, 10.0), hi=(2.0, 30.0)))
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        s = rng.uniform(0, 1, 2)
+        raw = np.array([-2.0, 10.0]) + s * np.array([4.0, 20.0])
+        np.testing.assert_array_equal(wide._active(raw), unit._active(s))
+        unit.learn(s, [0.5], 0.01)
+        wide.learn(raw, [0.5], 0.01)
+        np.testing.assert_allclose(wide(raw), unit(s))
