@@ -135,6 +135,28 @@ def mutate(tree, index: int, kind: str):
     return t, line, desc
 
 
+def _relocate(m: dict) -> int:
+    """The index of a recorded mutant in the module as it is now (the code may have
+    moved since): the point of the same kind and change on a line with the same text."""
+    src = (SRC / m["module"]).read_text()
+    tree = ast.parse(src)
+    lines = src.splitlines()
+    for i, kind in points(tree):
+        if kind != m["kind"]:
+            continue
+        _, line, desc = mutate(tree, i, kind)
+        if desc == m["change"] and line and lines[line - 1].strip() == m["code"]:
+            if i == m["index"]:
+                return i
+            best = i
+            break
+    else:
+        print(f"  {m['package']:10s} GONE     {m['module']}:{m['line']} {m['change']} (that code "
+              f"has changed since)", flush=True)
+        return -1
+    return best
+
+
 def run_tests(src_root: Path, tests: list[str], timeout: float) -> tuple[str, float]:
     tests = [t for t in tests if (ROOT / t).exists()]
     env = dict(os.environ, PYTHONPATH=str(src_root), MPLBACKEND="Agg",
@@ -171,7 +193,9 @@ def main(argv=None) -> int:
     if a.keys:
         for m in json.loads(Path(a.keys).read_text()):
             if not a.only or m["package"] in a.only.split(","):
-                plan.setdefault(m["package"], []).append((m["module"], m["index"], m["kind"]))
+                i = _relocate(m)
+                if i >= 0:
+                    plan.setdefault(m["package"], []).append((m["module"], i, m["kind"]))
     else:
         only = set(a.only.split(",")) if a.only else set(PACKAGES)
         for pkg, (mods, _) in PACKAGES.items():
