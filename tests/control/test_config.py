@@ -73,6 +73,16 @@ def test_missing_file_is_a_one_line_error(tmp_path):
         load_config(tmp_path / "nope.toml")
 
 
+@pytest.mark.parametrize("content, word", [(b"", "empty"), (b"  \n\n", "empty"),
+                                           (b"\xff\xfe\x00binary", "not a TOML text")])
+def test_empty_or_binary_config_file_is_refused_naming_the_file(tmp_path, content, word):
+    p = tmp_path / "c.toml"
+    p.write_bytes(content)
+    with pytest.raises(ConfigError, match=word) as e:
+        load_config(p)
+    assert "c.toml" in str(e.value)
+
+
 def test_asymmetric_force_limits_and_rate_limits_act_and_are_logged():
     lim = LimitsConfig(u_min=(-3.0, -40.0, -40.0), u_max=(1.0, 40.0, 40.0),
                        rate_max=(math.inf, 100.0, math.inf))

@@ -709,9 +709,14 @@ def load_config(path) -> ControllerConfig:
     """Read a TOML controller configuration; errors name the file and the bad value."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise ConfigError(f"cannot read config {str(path)!r}: {e.strerror or e}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a TOML text file (not UTF-8)") from None
+    if not text.strip():
+        raise ConfigError(f"{path}: the config file is empty; write at least one section "
+                          "(a complete example: cranectl tune's output, or ControllerConfig().save)")
     try:
         return loads(text)
     except (ConfigError, TypeError) as e:
@@ -742,11 +747,7 @@ def packaged_config_path(name: str) -> Path:
 
 def packaged_config(name: str) -> ControllerConfig:
     """The config shipped with the package under ``name`` (e.g. ``chapter-tuned``)."""
-    p = CONFIG_DIR / f"{name}.toml"
-    if not p.exists():
-        avail = sorted(q.stem for q in p.parent.glob("*.toml")) if p.parent.exists() else []
-        raise ConfigError(f"no packaged config {name!r}; available: {', '.join(avail) or 'none'}")
-    return load_config(p)
+    return load_config(packaged_config_path(name))
 
 
 __all__ = ["ANTISWING_KINDS", "CHAPTER_INPUTS", "INPUT_SOURCES", "POSITION_KINDS", "Actuation",
