@@ -155,3 +155,14 @@ def test_gain_validation_names_the_value():
         PID(ki=(-3, 0, 0))
     with pytest.raises(ValueError, match="K_d"):
         PDFCMAC(kd=(0, 80, 10), networks=make_networks())
+
+
+@pytest.mark.parametrize("build, word", [
+    (lambda: PD(kp=(1.0, 2.0)), "kp"),
+    (lambda: PID(ki=[[1.0, 2.0, 3.0]]), "ki"),
+    (lambda: PD(kd="fast"), "kd"),
+    (lambda: AntiSwingPID(kp=(1.0, 2.0, 3.0)), "kp"),
+])
+def test_gain_of_the_wrong_length_is_named(build, word):
+    with pytest.raises(ValueError, match=rf"gain {word} must be"):
+        build()

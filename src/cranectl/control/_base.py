@@ -50,11 +50,24 @@ class Controller(Protocol):
     def __call__(self, t: float, x: np.ndarray, ref: RefSample) -> np.ndarray: ...
 
 
-def check_gains(owner: str, **gains) -> dict[str, np.ndarray]:
-    """Validate named gain vectors: finite and >= 0. Returns them as float arrays."""
+def check_gains(owner: str, axes: int | None = None, **gains) -> dict[str, np.ndarray]:
+    """Validate named gain vectors: finite and >= 0, and (given ``axes``) one number or one
+    per axis. Returns them as float arrays.
+
+    >>> check_gains("PD", axes=3, kp=(1.0, 2.0))
+    Traceback (most recent call last):
+    ...
+    ValueError: PD: gain kp must be one number or 3 (one per axis), got (1.0, 2.0)
+    """
     out = {}
     for name, g in gains.items():
-        a = np.atleast_1d(np.asarray(g, dtype=float))
+        try:
+            a = np.atleast_1d(np.asarray(g, dtype=float))
+        except (TypeError, ValueError):
+            raise ValueError(f"{owner}: gain {name} must be numbers, got {g!r}") from None
+        if axes is not None and (a.ndim != 1 or a.size not in (1, axes)):
+            raise ValueError(f"{owner}: gain {name} must be one number or {axes} (one per axis), "
+                             f"got {g!r}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{owner}: gain {name} must be finite, got {g!r}")
         if np.any(a < 0):

@@ -31,7 +31,7 @@ class AntiSwingPID:
 
     def __init__(self, kp=CHAPTER_ANTISWING["kp"], kd=CHAPTER_ANTISWING["kd"],
                  ki=CHAPTER_ANTISWING["ki"], ts: float = 0.01, scale: float = 1.0):
-        g = check_gains("AntiSwingPID", kp=kp, kd=kd, ki=ki, scale=scale)
+        g = check_gains("AntiSwingPID", axes=2, kp=kp, kd=kd, ki=ki, scale=scale)
         s = float(g["scale"][0])
         self.kp = np.broadcast_to(g["kp"], 2) * s
         self.kd = np.broadcast_to(g["kd"], 2) * s
@@ -233,7 +233,7 @@ class SwingDamper:
                              f"got {t_return!r}")
         if not (isinstance(max_shift, (int, float)) and max_shift > 0 and not math.isnan(max_shift)):
             raise ValueError(f"SwingDamper: max_shift must be > 0 m (inf: none), got {max_shift!r}")
-        g = check_gains("SwingDamper", kp=kp, kd=kd)
+        g = check_gains("SwingDamper", axes=2, kp=kp, kd=kd)
         self.zeta = z
         self.composition = composition
         self.lean = bool(lean)

@@ -119,7 +119,7 @@ class PDSwitching:
                  learn: bool = True, name: str = "pd+switching", inputs=None, **switching):
         from ..fcmac._switching import SwitchingEnsemble
 
-        g = check_gains("PDSwitching", kp=kp, kd=kd)
+        g = check_gains("PDSwitching", axes=3, kp=kp, kd=kd)
         self.kp = np.broadcast_to(g["kp"], 3).copy()
         self.K = np.broadcast_to(g["kd"], 3).copy()
         if np.any(self.K <= 0):

@@ -98,7 +98,7 @@ class PDFCMAC:
 
     def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ts: float = 0.01, networks=None,
                  learn: bool = True, name: str = "pd+fcmac", record: bool = False):
-        g = check_gains("PDFCMAC", kp=kp, kd=kd)
+        g = check_gains("PDFCMAC", axes=3, kp=kp, kd=kd)
         self.kp = np.broadcast_to(g["kp"], 3).copy()
         self.K = np.broadcast_to(g["kd"], 3).copy()
         if np.any(self.K <= 0):

@@ -50,7 +50,7 @@ class PD:
     learned_keys: tuple[str, ...] = ()
 
     def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ts: float = 0.01):
-        g = check_gains("PD", kp=kp, kd=kd)
+        g = check_gains("PD", axes=3, kp=kp, kd=kd)
         self.kp = np.broadcast_to(g["kp"], 3).copy()
         self.kd = np.broadcast_to(g["kd"], 3).copy()
         self.ts = check_positive("PD", "ts", ts)
@@ -88,7 +88,7 @@ class PID:
 
     def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ki=CHAPTER_KI, ts: float = 0.01,
                  u_max=None):
-        g = check_gains("PID", kp=kp, kd=kd, ki=ki)
+        g = check_gains("PID", axes=3, kp=kp, kd=kd, ki=ki)
         self.kp = np.broadcast_to(g["kp"], 3).copy()
         self.kd = np.broadcast_to(g["kd"], 3).copy()
         self.ki = np.broadcast_to(g["ki"], 3).copy()
