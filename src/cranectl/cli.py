@@ -166,9 +166,30 @@ LONG_RUN_STEPS = 20_000_000
 SIMULATE_FILES = ("run.npz", "run.csv", "run.json", "run.png", "summary.json")
 
 
+def _controller_from_args(a, params, gains):
+    """The controller of ``--config FILE`` (its warnings printed as one line each) or of
+    ``--controller NAME`` with the given gains, at the sample time ``--ts``."""
+    from .control import registry
+    from .plant import CraneModel
+
+    if a.config is not None:
+        import warnings
+
+        from .control.config import load_config
+
+        cfg = load_config(a.config)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ctrl = registry.build("", ts=a.ts, config=cfg)
+        for w in caught:
+            print(f"cranectl: warning: {w.message}", file=sys.stderr)
+        return ctrl
+    return registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
+                          model=CraneModel(params), R_d=a.R_d, **gains)
+
+
 def cmd_simulate(a) -> int:
     from ._io import OutputError, check_output_dir, write_manifest
-    from .control import registry
     from .metrics import summary
     from .plant import CraneModel, preset
     from .reference import TRAJECTORIES
@@ -207,20 +228,7 @@ def cmd_simulate(a) -> int:
         text = getattr(a, name)
         gains[name] = (_floats(text, 3, "--" + name) if text is not None
                        else tuple(float(v) for v in base[name]))
-    if a.config is not None:
-        import warnings
-
-        from .control.config import load_config
-
-        cfg = load_config(a.config)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            ctrl = registry.build("", ts=a.ts, config=cfg)
-        for w in caught:
-            print(f"cranectl: warning: {w.message}", file=sys.stderr)
-    else:
-        ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
-                              model=CraneModel(params), R_d=a.R_d, **gains)
+    ctrl = _controller_from_args(a, params, gains)
     if plan.steps > LONG_RUN_STEPS and not a.quiet:
         print(f"cranectl: a long run: {plan.n_samples} samples, {plan.steps:.3g} RK4 steps, "
               f"about {plan.bytes_needed / 1e6:.0f} MB; the bar shows the time left",
@@ -283,7 +291,7 @@ def cmd_chapter(a) -> int:
 def cmd_run(a) -> int:
     """Run a controller in real time against a rig (``cranectl run``)."""
     from ._io import atomic_write
-    from .control import chapter_gains, registry
+    from .control import chapter_gains
     from .metrics import summary
     from .plant import preset
     from .realtime import Quantise, RealTimeLoop, RigError, RigMismatch, SimRig
@@ -301,24 +309,10 @@ def cmd_run(a) -> int:
         v = getattr(a, name)
         if not (math.isfinite(v) and v > 0):
             raise UserError(f"--{name.replace('_', '-')} must be a finite number > 0, got {v!r}")
-    from .plant import CraneModel
 
     base = chapter_gains(a.gains)
-    if a.config is not None:
-        import warnings
-
-        from .control.config import load_config
-
-        cfg = load_config(a.config)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            ctrl = registry.build("", ts=a.ts, config=cfg)
-        for w in caught:
-            print(f"cranectl: warning: {w.message}", file=sys.stderr)
-    else:
-        ctrl = registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
-                              model=CraneModel(params), R_d=a.R_d,
-                              **{k: tuple(float(v) for v in base[k]) for k in ("kp", "kd", "ki")})
+    ctrl = _controller_from_args(a, params, {k: tuple(float(v) for v in base[k])
+                                             for k in ("kp", "kd", "ki")})
     if a.load_state:
         load_controller_state(ctrl, a.load_state)
     ref = TRAJECTORIES[a.trajectory](a.R_d)
