@@ -181,6 +181,8 @@ def test_targets_use_the_fixed_baselines_and_can_fail():
          baseline_key("tuned", "model"): row(0.005, 1.5)}
     got = {t["target"].split(":")[0]: t["met"] for t in targets(m, "tuned")}
     assert all(got.values()), got
+    first = targets(m, "tuned")[0]["values"]  # tracking values are reported in mm
+    assert first["main_mm"] == pytest.approx(4.0) and first["model_mm"] == pytest.approx(5.0)
     m["tuned/fcmac42+as"] = row(0.011, 0.6, resid=0.6)  # > 2x model, > 1/3 swing, residual
     got = [t["met"] for t in targets(m, "tuned")]
     assert got == [False, False, False, False, False, True]

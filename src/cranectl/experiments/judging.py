@@ -245,7 +245,8 @@ def targets(m: dict, reading: str) -> list[dict]:
         met = math.isfinite(r) and r <= TRACKING_RATIO and ok_model
         out.append({"target": f"RMS e_{ax} over the {window}: <= 1/{1 / TRACKING_RATIO:g} of "
                               f"the tracking baseline and {vs_model}",
-                    "values": {"main": fc, "ratio_to_tracking_baseline": r, "model": lq},
+                    "values": {"main_mm": 1e3 * fc, "ratio_to_tracking_baseline": r,
+                               "model_mm": 1e3 * lq},
                     "met": bool(met)})
     pk, ps, pm = _peak(main), _peak(swing), _peak(model)
     r = _ratio(pk, ps)
