@@ -105,15 +105,9 @@ def start_server(*args) -> tuple[subprocess.Popen, int]:
 
 
 def stop(p: subprocess.Popen) -> None:
-    if p.poll() is None:
-        p.terminate()
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
-    if p.stdout is not None:
-        p.stdout.close()
+    from cranectl.realtime.server import stop_server_process
+
+    stop_server_process(p)
 
 
 class Burner:

@@ -72,11 +72,6 @@ def test_run_refuses_a_rig_server_configured_otherwise(tmp_path):
         assert "refusing the rig" in err and "sample time 0.002 s, the loop runs at 0.01" in err
         assert "Traceback" not in err
     finally:
-        p.terminate()
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
-        p.stdout.close()
-        p.stderr.close()
+        from cranectl.realtime.server import stop_server_process
+
+        stop_server_process(p)

@@ -23,7 +23,7 @@ from cranectl.control import PID, AntiSwingPID, Composite  # noqa: E402
 from cranectl.plant import preset  # noqa: E402
 from cranectl.realtime import RealTimeLoop, RigError, RigMismatch, SafetyLimits  # noqa: E402
 from cranectl.realtime.client import ModbusRig  # noqa: E402
-from cranectl.realtime.server import regs_to_f32  # noqa: E402
+from cranectl.realtime.server import regs_to_f32, stop_server_process  # noqa: E402
 from cranectl.reference import Circle  # noqa: E402
 from cranectl.sim import SimResult  # noqa: E402
 
@@ -52,16 +52,7 @@ def _port(p) -> int:
 
 def _stop(p):
     """End a server process we started, whatever state it is in; close its pipes."""
-    if p.poll() is None:
-        p.terminate()
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
-    for f in (p.stdout, p.stderr):
-        if f is not None:
-            f.close()
+    stop_server_process(p)
 
 
 @pytest.fixture(scope="module")

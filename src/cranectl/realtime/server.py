@@ -110,6 +110,24 @@ WRITABLE = {PWM, MODE} | set(INJECT_FIELDS)
 STATUS_SAFE, STATUS_WATCHDOG, STATUS_INJECTED, STATUS_DROPOUT = 1, 2, 4, 8
 
 
+def stop_server_process(p, timeout: float = 5.0) -> None:
+    """End a ``cranectl rig serve`` process started with :class:`subprocess.Popen`,
+    whatever state it is in (SIGTERM, then SIGKILL after ``timeout`` s), and close its
+    pipes."""
+    import subprocess
+
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout)
+    for f in (p.stdin, p.stdout, p.stderr):
+        if f is not None:
+            f.close()
+
+
 def f32_to_regs(vals) -> list[int]:
     return np.asarray(vals, dtype=">f4").view(">u2").astype(int).tolist()
 
