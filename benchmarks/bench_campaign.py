@@ -15,6 +15,10 @@
    manoeuvres; per controller the median and 90th percentile of each metric, and the
    paired comparison of the best model-free cranectl controller (lowest mean rank of the
    median ISE and median residual swing over the manoeuvres) against each baseline.
+
+Both take part with the committed tuned configuration of the preset
+(``src/cranectl/configs/chapter-tuned.toml``, labelled ``chapter-tuned``), a model-free
+cranectl controller like the registry's PD/PID/FCMAC entries.
 """
 
 from __future__ import annotations
@@ -28,6 +32,14 @@ from pathlib import Path
 STATS = ("pid+antiswing", "pd+fcmac+antiswing", "pd+damper", "pd+fcmac+damper",
          "pd+tiled+damper", "pid+ff", "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff", "smc", "lqr+i")
 BASELINES = ("pid+ff", "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff", "smc", "lqr+i", "mpc")
+
+
+def tuned():
+    """(label, TOML) of the committed tuned config of the chapter preset."""
+    from cranectl.campaigns.cli import resolve_controllers
+
+    labels, configs = resolve_controllers("tuned", "chapter")
+    return configs
 
 
 def timed(cfg, out, executor=None, workers=2):
@@ -57,9 +69,10 @@ def main(argv=None):
     out = Path(a.out)
     rows_out = {}
     if not a.skip_timing:
-        ctrls = tuple(n for n in registry.names() if n != "mpc")
+        configs = tuned()
+        ctrls = tuple(n for n in registry.names() if n != "mpc") + tuple(dict(configs))
         cfg = CampaignConfig(controllers=ctrls, reference="pid+antiswing", samples=a.samples,
-                             seed=11, sensor=a.sensor == "on")
+                             seed=11, sensor=a.sensor == "on", configs=configs)
         wall, info = timed(cfg, out / f"pool-{a.sensor}", workers=a.workers)
         cells = info["total"]
         per = wall / cells
@@ -100,8 +113,10 @@ def main(argv=None):
     if not a.skip_stats:
         from cranectl.campaigns.report import paired_table, quantile_table
 
-        cfg = CampaignConfig(controllers=STATS, reference="pid+antiswing",
-                             samples=a.stats_samples, seed=2027)
+        configs = tuned()
+        stats = STATS + tuple(dict(configs))
+        cfg = CampaignConfig(controllers=stats, reference="pid+antiswing",
+                             samples=a.stats_samples, seed=2027, configs=configs)
         wall, info = timed(cfg, out / "stats", workers=a.workers)
         print(f"\nstatistics campaign: {info['total']} runs in {wall:.0f} s")
         rows = results(out / "stats")
@@ -110,7 +125,7 @@ def main(argv=None):
             print("\n".join(quantile_table(rows, cfg, m)))
         import numpy as np
 
-        free = [c for c in STATS if not registry.REGISTRY[c].needs_model]
+        free = [c for c in stats if not cfg.model_based(c)]
         score = {}
         for c in free:
             rk = []
@@ -130,7 +145,7 @@ def main(argv=None):
             print("\n".join(paired_table(rows, cfg, m, best,
                                          metrics=("ise", "settling_time", "residual_swing",
                                                   "peak_swing", "effort", "command_tv"),
-                                         controllers=[c for c in BASELINES if c in STATS])))
+                                         controllers=[c for c in BASELINES if c in stats])))
 
 
 if __name__ == "__main__":

@@ -30,15 +30,76 @@ def _limits(items) -> tuple[tuple[str, int], ...]:
     return tuple(out)
 
 
+DEFAULT_CONTROLLERS = "pid+antiswing,pd+fcmac+antiswing,tuned,zvd+pid+ff,smc"
+
+
+def _config(entry: str, preset: str) -> tuple[str, str]:
+    """(label, TOML text) of a controller entry that is not a registry name: ``tuned``
+    (the packaged tuned config of the preset, ``<preset>-tuned``), the name of a packaged
+    config, or a path to a TOML file (labelled by its stem)."""
+    from ..control.config import ConfigError, loads, packaged_config_path
+
+    if entry.endswith(".toml"):
+        path, label = Path(entry), Path(entry).stem
+    else:
+        name = f"{preset}-tuned" if entry == "tuned" else entry
+        try:
+            path = packaged_config_path(name)
+        except ConfigError as e:
+            from ..control import registry
+
+            raise UserError(f"unknown controller {entry!r}: neither a registry name "
+                            f"({', '.join(registry.names())}) nor a config ({e}) nor a "
+                            "FILE.toml") from None
+        label = name
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise UserError(f"--controllers: cannot read config {str(path)!r}: "
+                        f"{getattr(e, 'strerror', None) or e}") from None
+    try:
+        loads(text)
+    except ConfigError as e:
+        raise UserError(f"--controllers: config {str(path)!r}: {e}") from None
+    return label, text
+
+
+def resolve_controllers(text: str, preset: str):
+    """The campaign's controller labels and its ``(label, TOML)`` configs from the
+    ``--controllers`` text. ``all``: every registry controller and the preset's packaged
+    tuned config, if it has one."""
+    from ..control import registry
+    from ..control.config import CONFIG_DIR
+
+    if text is None:  # the default: the preset's tuned config where it has one
+        have = (CONFIG_DIR / f"{preset}-tuned.toml").exists()
+        text = DEFAULT_CONTROLLERS if have else DEFAULT_CONTROLLERS.replace(",tuned", "")
+    if text == "all":
+        entries = list(registry.names())
+        if (CONFIG_DIR / f"{preset}-tuned.toml").exists():
+            entries.append("tuned")
+    else:
+        entries = list(_names(text, "--controllers"))
+    labels, configs = [], []
+    for e in entries:
+        if e in registry.REGISTRY:
+            labels.append(e)
+        else:
+            label, toml = _config(e, preset)
+            if label in registry.REGISTRY:
+                raise UserError(f"--controllers: config {e!r} has the name of a registry "
+                                "controller; rename the file")
+            labels.append(label)
+            if label not in dict(configs):
+                configs.append((label, toml))
+    return tuple(labels), tuple(configs)
+
+
 def cmd_campaign(a) -> int:
     from . import CampaignConfig, run_campaign
     from .engine import dask_executor
-    from ..control import registry
 
-    if a.controllers == "all":
-        controllers = tuple(registry.names())
-    else:
-        controllers = _names(a.controllers, "--controllers")
+    controllers, configs = resolve_controllers(a.controllers, a.preset)
     limits = _limits(a.limit)
     if a.controllers == "all" and "mpc" in controllers and not any(n == "mpc" for n, _ in limits):
         limits += (("mpc", min(a.samples, 10)),)  # stated in the help and the summary
@@ -46,7 +107,7 @@ def cmd_campaign(a) -> int:
                          samples=a.samples, seed=a.seed, manoeuvres=_names(a.manoeuvres,
                                                                            "--manoeuvres"),
                          preset=a.preset, ts=a.ts, time_scale=a.time_scale, limits=limits,
-                         gains=a.gains)
+                         gains=a.gains, configs=configs)
     from .report import FORMATS
 
     if a.format not in FORMATS:
@@ -85,9 +146,12 @@ def add_parser(sub, presets) -> None:
                     "sensor noise, a push and wind, on each manoeuvre; paired comparisons "
                     "against a reference controller. Run the same command again to resume.")
     m.add_argument("--out", default="cranectl-out/campaign", help="output folder (resumable)")
-    m.add_argument("--controllers", default="pid+antiswing,pd+fcmac+antiswing,zvd+pid+ff,smc",
-                   help="comma-separated registry names, or 'all' (then mpc runs on the first "
-                        "10 samples unless --limit says otherwise); default %(default)s")
+    m.add_argument("--controllers", default=None,
+                   help="comma-separated registry names or configs ('tuned': the preset's "
+                        "packaged tuned config; a packaged config's name; a FILE.toml), or "
+                        "'all' (every registry controller and 'tuned'; mpc runs on the first "
+                        "10 samples unless --limit says otherwise); default "
+                        f"{DEFAULT_CONTROLLERS} ('tuned' where the preset has one)")
     m.add_argument("--reference", default=None,
                    help="controller the paired differences are taken against (default: the first)")
     m.add_argument("--samples", type=int, default=20, help="number of samples (default %(default)s)")

@@ -62,6 +62,7 @@ class CampaignConfig:
     limits: tuple[tuple[str, int], ...] = field(default_factory=tuple)
     gains: str = "lambda"  # reading of the chapter's position gains for the registry's PD/PID
     sensor: bool = True  # sensor noise and quantisation (False: exact measurements)
+    configs: tuple[tuple[str, str], ...] = field(default_factory=tuple)  # (label, TOML text)
 
     def __post_init__(self):
         from ..control import registry
@@ -73,9 +74,26 @@ class CampaignConfig:
         chapter_gains(self.gains)  # a clear error for an unknown reading
         if not self.controllers:
             raise ValueError("a campaign needs at least one controller")
+        labels = [label for label, _ in self.configs]
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"config labels listed twice: {', '.join(labels)}")
+        from ..control.config import ConfigError, loads
+
+        for label, text in self.configs:
+            if label in registry.REGISTRY:
+                raise ValueError(f"config label {label!r} is a registry controller's name; "
+                                 "give the config another name")
+            try:
+                loads(text)
+            except ConfigError as e:
+                raise ValueError(f"config {label!r}: {e}") from None
         for c in self.controllers:
-            if c not in registry.REGISTRY:
-                raise ValueError(f"unknown controller {c!r}; choose from {', '.join(registry.names())}")
+            if c not in registry.REGISTRY and c not in labels:
+                raise ValueError(f"unknown controller {c!r}; choose from "
+                                 f"{', '.join(registry.names() + labels)}")
+        unused = [label for label in labels if label not in self.controllers]
+        if unused:
+            raise ValueError(f"config {unused[0]!r} is given but not among the controllers")
         if len(set(self.controllers)) != len(self.controllers):
             raise ValueError(f"controllers listed twice: {', '.join(self.controllers)}")
         if self.reference not in self.controllers:
@@ -101,6 +119,17 @@ class CampaignConfig:
             if not (isinstance(n, int) and n >= 1):
                 raise ValueError(f"limit for {name!r} must be an integer >= 1, got {n!r}")
 
+    def is_config(self, controller: str) -> bool:
+        """True when ``controller`` is one of the campaign's configurations (model-free
+        cranectl controllers built by :func:`cranectl.control.config.build_controller`)."""
+        return controller in dict(self.configs)
+
+    def model_based(self, controller: str) -> bool:
+        """True for a controller built on the nominal crane model (a baseline)."""
+        from ..control import registry
+
+        return not self.is_config(controller) and registry.REGISTRY[controller].needs_model
+
     def samples_of(self, controller: str) -> int:
         return min(self.samples, dict(self.limits).get(controller, self.samples))
 
@@ -114,6 +143,7 @@ class CampaignConfig:
         d["controllers"] = list(self.controllers)
         d["manoeuvres"] = list(self.manoeuvres)
         d["limits"] = [list(x) for x in self.limits]
+        d["configs"] = [list(x) for x in self.configs]
         return d
 
     @classmethod
@@ -122,6 +152,7 @@ class CampaignConfig:
         d["controllers"] = tuple(d["controllers"])
         d["manoeuvres"] = tuple(d["manoeuvres"])
         d["limits"] = tuple((str(a), int(b)) for a, b in d.get("limits", ()))
+        d["configs"] = tuple((str(a), str(b)) for a, b in d.get("configs", ()))
         return cls(**d)
 
 
@@ -147,10 +178,16 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
     F, noise = disturbances(s, duration, cfg.ts)
     from ..control import chapter_gains
 
-    options = {k: tuple(float(x) for x in v) for k, v in chapter_gains(cfg.gains).items()}
-    if registry.REGISTRY[c].needs_model:  # designed on the nominal crane, never the sample's
-        options.update(model=CraneModel(nominal), R_d=s.R0)
-    spec = RunSpec(controller=c, options=options, params=sample_params(nominal, s),
+    if cfg.is_config(c):  # a configuration: its own gains and limits, no model
+        from ..control.config import loads
+
+        controller, options = loads(dict(cfg.configs)[c]), {}
+    else:
+        controller = c
+        options = {k: tuple(float(x) for x in v) for k, v in chapter_gains(cfg.gains).items()}
+        if registry.REGISTRY[c].needs_model:  # designed on the nominal crane, never the sample's
+            options.update(model=CraneModel(nominal), R_d=s.R0)
+    spec = RunSpec(controller=controller, options=options, params=sample_params(nominal, s),
                    reference=ref, R_d=s.R0, duration=duration, ts=cfg.ts, h=cfg.h, seed=0,
                    sensor=NoisySensor(noise) if cfg.sensor else None, payload_force=F,
                    meta={"sample": i, "manoeuvre": m})

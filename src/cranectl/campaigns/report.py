@@ -93,8 +93,9 @@ def _fmt(v: float) -> str:
 
 def quantile_table(rows, cfg, manoeuvre: str) -> list[str]:
     mets = list(RUN_METRICS)
-    head = "| controller | n | " + " | ".join(f"{m} [{RUN_METRICS[m]}]" for m in mets) + " |"
-    lines = [head, "|---|---|" + "---|" * len(mets)]
+    head = ("| controller | kind | n | " + " | ".join(f"{m} [{RUN_METRICS[m]}]" for m in mets)
+            + " |")
+    lines = [head, "|---|---|---|" + "---|" * len(mets)]
     for c in cfg.controllers:
         rs = [r for r in rows if r["controller"] == c and r["manoeuvre"] == manoeuvre]
         cells = []
@@ -104,7 +105,9 @@ def quantile_table(rows, cfg, manoeuvre: str) -> list[str]:
             else:
                 p50, p90 = quantiles([r[m] for r in rs])
                 cells.append(f"{_fmt(p50)} / {_fmt(p90)}")
-        lines.append(f"| {c} | {len(rs)} | " + " | ".join(cells) + " |")
+        kind = ("model-based" if cfg.model_based(c)
+                else "config, model-free" if cfg.is_config(c) else "model-free")
+        lines.append(f"| {c} | {kind} | {len(rs)} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -137,6 +140,10 @@ def summary_markdown(rows, cfg, info: dict | None = None) -> str:
                  "specified, a different (harder) campaign.")
     for c, n in cfg.limits:
         L.append(f"`{c}` ran on the first {n} samples only; its comparisons use those.")
+    for label, text in cfg.configs:
+        head = [ln[1:].strip() for ln in text.splitlines() if ln.startswith("#")][:1]
+        L.append(f"`{label}` is a controller configuration (its TOML is kept in "
+                 f"campaign.json){': ' + head[0] if head else ''}.")
     L += ["", "Factors: payload x U(0.5, 1.5), line length over the working range, "
           "friction x log-U(0.5, 2), sensor noise and quantisation, a push on the payload "
           "at a random time, wind-like force noise (cranectl.campaigns.design). "
