@@ -12,7 +12,7 @@ each was tuned once on the nominal ``chapter`` preset by the procedure stated wi
 | ``zv+pid+ff``, ``zvd+pid+ff``, ``ei+pid+ff`` | input shaper on the reference, re-tuned to sqrt(g/R), in front of PID + drive feedforward | Singer and Seering 1990; Singhose et al. 1994 | none: frequency from the measured line; PID gains = the chapter's lambda reading on x, y, used on all three axes |
 | ``pid+ff`` | the same inner loop without a shaper | - | as above |
 | ``smc`` | hierarchical sliding-mode control | Wang, Yi, Zhao and Liu 2004 | grid over (a, c1, c2, kappa), cost ISE + RMS swing on two nominal transfers |
-| ``mpc`` | nonlinear MPC by real-time iterations (CasADi, QRQP) | Diehl, Bock and Schloeder 2005 | Bryson's rule with the LQR baseline's tolerances; horizon 2 s (above one swing period at the longest line) |
+| ``mpc`` | nonlinear MPC by real-time iterations (CasADi, DAQP) | Diehl, Bock and Schloeder 2005 | Bryson's rule with the LQR baseline's tolerances; horizon 2 s (above one swing period at the longest line) |
 """
 
 from __future__ import annotations

@@ -23,9 +23,17 @@ cost's own (constant, positive definite); each step is one convex QP
 with A_k, B_k the Jacobians of F at the guess (exact, from CasADi's algorithmic
 differentiation of the same symbolic model). The states are eliminated (condensing:
 dX = G dU + c), leaving a dense QP in the 3 N input steps with the bounded states as
-general constraints, solved with qpOASES (shipped with CasADi). A step whose solution
-breaks a bound (an infeasible QP) is not taken: the previous plan, shifted, is applied. The first call (no previous solution) iterates ``first_iters`` SQP
+general constraints, solved with DAQP (a dual active-set solver shipped with CasADi;
+it gives the same solution for the same numbers, so campaigns replay exactly). A step
+whose solution breaks a bound (an infeasible QP) is not taken: the previous plan,
+shifted, is applied. The first call (no previous solution) iterates ``first_iters`` SQP
 steps from the state held still.
+
+Compute: on a 2-core machine about 30 ms per sample, of which about 24 ms evaluate the
+prediction's Jacobians (CasADi's SX virtual machine, 20 intervals x 8 RK4 substeps);
+CasADi's C just-in-time compilation of that function cuts it to about 12 ms but takes
+about two minutes to compile, so it is not used. The MPC is therefore not real-time at
+``ts`` = 10 ms here; campaigns run it on a stated subset of samples.
 
 The reference over the horizon is the current reference sample extrapolated with its
 velocity (the loop hands a controller one sample, not the future): r_k = q_d + k dt qd_d
