@@ -257,16 +257,16 @@ def main(argv=None):
     from cranectl._compile import njit
 
     @njit(cache=False)
-    def many(L, p, s, s2, xs, q, qd, u, log, phis, w, n):
+    def many(L, sel, p, s, s2, xs, q, qd, u, log, phis, w, n):
         for k in range(n):
-            K.pdfcmac_law(L, p, s, s2, xs[k % xs.shape[0]], q[k % q.shape[0]], qd[k % q.shape[0]],
+            K.pdfcmac_law(L, sel, p, s, s2, xs[k % xs.shape[0]], q[k % q.shape[0]], qd[k % q.shape[0]],
                           True, False, u, log, phis, w)
             s[:] = s2
         return u[0]
 
-    L, p = c._fused
+    L, sel, p = c._fused
     s = c.kernel_state()
-    args = (L, p, s, np.empty_like(s), xs, np.array([r.q for r in rs]),
+    args = (L, sel, p, s, np.empty_like(s), xs, np.array([r.q for r in rs]),
             np.array([r.qd for r in rs]), np.empty(3), np.empty(15), np.empty(60),
             np.empty(K.FCMAC_WORK))
     many(*args, 10)

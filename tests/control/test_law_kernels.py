@@ -1,6 +1,7 @@
 """The law kernels against independent NumPy statements of the laws, over random
-sequences of states: PID with its anti-windup, the anti-swing PID (4.9) and the LQR
-with integral action."""
+sequences of states: PID with its anti-windup, the anti-swing PID (4.9), the LQR
+with integral action, PD + FCMAC with configured inputs against the networks evaluated
+one by one, and the actuation stage (feed-forward, rate and force limits)."""
 
 from __future__ import annotations
 
@@ -85,3 +86,66 @@ def test_lqi_state_feedback_with_integral():
         I = I + np.where(block, 0.0, ea * 0.01)
         np.testing.assert_allclose(c.integral, I, rtol=1e-12, atol=1e-15)
     assert 0 < blocked < 3 * len(xs)
+
+
+def test_configured_inputs_reach_the_networks_the_kernel_evaluates():
+    """PD + FCMAC whose networks see chosen inputs (3, 7 and 2 of [x, e]): each sample's
+    compensator force and learning step equal those of the FCMAC objects fed the inputs
+    gathered by NumPy indexing, learning from their own axis's filtered error."""
+    from cranectl.control.pd_fcmac import PDFCMAC
+    from cranectl.fcmac import FCMAC, FCMACConfig
+
+    sel = ((0, 5, 10), (1, 3, 6, 8, 11, 4, 2), (9, 12))
+    lo = [(-1.0,) * len(t) for t in sel]
+    hi = [(1.0,) * len(t) for t in sel]
+
+    def nets():
+        return [FCMAC(FCMACConfig(n_inputs=len(t), n_rules=6, lo=a, hi=b, law=law, k_w=40.0,
+                                  k_c=1.0, k_b=1.0), seed=k)
+                for k, (t, a, b, law) in enumerate(zip(sel, lo, hi, ("full", "weights", "full")))]
+
+    c = PDFCMAC(kp=(400, 300, 200), kd=(80, 60, 40), ts=0.01, networks=nets(), inputs=sel)
+    assert c.fused
+    ref_nets = nets()
+    xs, refs = _sequence(5, n=60)
+    for x, r in zip(xs, refs):
+        u = c(0.0, x, r)
+        e = x[ACT] - r.q[ACT]
+        rr = (x[5:][ACT] - r.qd[ACT]) + c.Lam * e
+        z = np.concatenate((x, e))
+        f = np.array([net(z[list(t)])[0] for net, t in zip(ref_nets, sel)])
+        for p, (net, t) in enumerate(zip(ref_nets, sel)):
+            net.learn(z[list(t)], rr[p:p + 1], 0.01)
+        np.testing.assert_allclose([c.log[f"f_hat_{a}"] for a in "xyR"], f, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(u, -c.K * rr - f, rtol=1e-12, atol=1e-9)
+    for net, ref in zip(c.nets, ref_nets):
+        np.testing.assert_allclose(net.params.W, ref.params.W, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(net.params.c, ref.params.c, rtol=1e-12, atol=1e-12)
+    assert np.abs(c.nets[0].params.W).max() > 1e-3  # it learned: the comparison has content
+
+
+def test_actuation_feedforward_then_rate_then_force_limits():
+    """Against a NumPy statement: ``u = clip(clip(u_in + ff, u_prev -/+ rate), u_min,
+    u_max)`` with no rate limit on the first sample, and each limit logged where it acted."""
+    from cranectl.control import _kernels as K
+
+    rng = np.random.default_rng(2)
+    u_min, u_max = np.array([-5.0, -40.0, -3.0]), np.array([4.0, 30.0, 50.0])
+    rate, ff = np.array([2.0, np.inf, 0.5]), np.array([0.3, -1.0, 2.0])
+    p = np.concatenate([u_min, u_max, rate, ff, [1.0]])
+    s = np.zeros(4)
+    prev = None
+    hits = np.zeros(6)
+    for _ in range(300):
+        u_in = rng.normal(0.0, 25.0, 3)
+        u, lg = u_in.copy(), np.empty(6)
+        K.actuation_law(p, s, u, lg)
+        v = u_in + ff
+        r = v if prev is None else np.clip(v, prev - rate, prev + rate)
+        c = np.clip(r, u_min, u_max)
+        np.testing.assert_array_equal(u, c)
+        np.testing.assert_array_equal(lg, np.concatenate([(r != v), (c != r)]).astype(float))
+        np.testing.assert_array_equal(s, np.concatenate([c, [1.0]]))
+        prev = c
+        hits += lg
+    assert hits[[0, 2, 3, 4, 5]].min() > 0 and hits[1] == 0  # every limit acted, but y's rate

@@ -9,6 +9,8 @@ run that diverges.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -179,3 +181,119 @@ def test_rk4_at_the_default_step_against_solve_ivp_over_100_s():
                         np.abs(pay_rk4 - pay_ivp).max()))
     assert abs(x[0] - x0[0]) > 1.0  # it moved: the comparison is not of two rests
     assert max(errs) < 1e-6, errs
+
+
+# ---------------------------------------------------------------- config-built controllers
+
+
+def _cfg_base():
+    from cranectl.control.config import load_config, packaged_config_path
+
+    return load_config(packaged_config_path("chapter-tuned"))
+
+
+def _variants():
+    """Configs exercising every part of a built controller the compiled loop takes:
+    configured inputs (3 to 7 per network), both laws, robust modes, the three
+    anti-swing choices, PID, asymmetric force limits, rate limits and feed-forward."""
+    from dataclasses import replace
+
+    from cranectl.control.config import load_config, packaged_config_path
+
+    base = load_config(packaged_config_path("chapter-tuned"))
+    comp, lim, pos, aws = base.compensator, base.limits, base.position, base.antiswing
+    wide = replace(comp.x, inputs=("x_w", "alpha", "x_w_dot", "alpha_dot", "e_x_w", "R", "e_R"),
+                   lo=(-0.75, -0.05, -0.3, -0.2, -0.15, 0.05, -0.15),
+                   hi=(0.75, 0.05, 0.3, 0.2, 0.15, 1.5, 0.15), n_rules=7, law="weights")
+    yr = replace(comp.y, robust="sigma")
+    Rr = replace(comp.R, robust="deadzone", n_rules=9)
+    tight = replace(lim, u_min=(-6.0, -40.0, -30.0), u_max=(40.0, 5.0, 40.0),
+                    rate_max=(300.0, math.inf, 2000.0))
+    return {
+        "chapter-tuned": {},
+        "inputs+robust+rate+asym+ff": dict(
+            compensator=replace(comp, x=wide, y=yr, R=Rr), limits=tight,
+            position=replace(pos, feedforward=(0.5, -0.3, -2.0))),
+        "chapter antiswing, projection": dict(
+            antiswing=replace(aws, kind="chapter"),
+            compensator=replace(comp, x=replace(comp.x, robust="projection"))),
+        "force damper, no lean": dict(antiswing=replace(aws, composition="force", lean=False)),
+        "no antiswing, rate limit": dict(antiswing=replace(aws, kind="none"),
+                                         limits=replace(lim, rate_max=(500.0, 500.0, 500.0))),
+        "pid + damper, limits": dict(position=replace(pos, kind="pid", ki=(5.0, 5.0, 5.0)),
+                                     limits=tight),
+        "pd, none": dict(position=replace(pos, kind="pd"), antiswing=replace(aws, kind="none")),
+    }
+
+
+VARIANTS = _variants()
+
+
+@pytest.mark.parametrize("key", list(VARIANTS))
+def test_config_built_controllers_run_compiled_and_equal_the_per_sample_loop(key):
+    """What build_controller makes of the packaged tuned config and variations of it:
+    the compiled loop takes it and gives the per-sample run; the controller's state and
+    log after the run agree too."""
+    from cranectl.control.config import build_controller
+
+    cfg = _cfg_base().replace(**VARIANTS[key])
+
+    def make():
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return build_controller(cfg, ts=0.01)
+
+    assert compiled_engine_for(MODEL, make()) is not None
+    a, b, c1, c2 = _pair(make, 8.0, h=0.002)
+    assert a.ok, a.status
+    assert b.meta["engine"] == "compiled"
+    _same(a, b)
+    if "asym" in key or "limits" in key:  # the force limits did act in these
+        assert np.nansum(a["ctrl.lim_x"]) + np.nansum(a["ctrl.lim_y"]) > 0
+    if "rate" in key:
+        assert sum(np.nansum(a[f"ctrl.rate_lim_{x}"]) for x in "xyR") > 0
+    s1, s2 = c1.state_dict(), c2.state_dict()
+    assert list(s1) == list(s2)
+    for k in s1:
+        np.testing.assert_array_equal(s2[k], s1[k], err_msg=k)
+    assert list(c1.log) == list(c2.log)
+    np.testing.assert_array_equal(list(c2.log.values()), list(c1.log.values()))
+    if hasattr(c1.inner, "position"):  # the position law's own log, inside a composition
+        assert c1.inner.position.log and c1.inner.position.log == c2.inner.position.log
+
+
+def test_industrial_tuned_config_runs_compiled_on_its_crane():
+    """The industrial tuned config on the industrial preset: a point-to-point transfer,
+    compiled and per-sample, equal."""
+    import warnings
+
+    from cranectl.control.config import build_controller, load_config, packaged_config_path
+
+    cfg = load_config(packaged_config_path("industrial-tuned"))
+    m = CraneModel("industrial")
+
+    def make():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return build_controller(cfg, ts=0.01)
+
+    ref = PointToPoint(start=(-5.0, -3.0, 8.0), goal=(5.0, 3.0, 5.0), duration=15.0, t0=1.0)
+    a, b, _, _ = _pair(make, 20.0, model=m, ref=ref, h=0.002)
+    assert a.ok, a.status
+    _same(a, b)
+    assert abs(a["x_w"][-1] - 5.0) < 0.5  # it moved the load across
+
+
+def test_record_on_a_configured_fcmac_and_learning_off():
+    from cranectl.control.config import build_controller
+
+    def make():
+        c = build_controller(_cfg_base(), ts=0.01, record=True)
+        c.learning = False
+        return c
+
+    a, b, _, _ = _pair(make, 2.0)
+    assert "ctrl.phi_x_19" in a.channels and "ctrl.W_R_0" in a.channels
+    _same(a, b)

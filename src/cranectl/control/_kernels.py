@@ -133,10 +133,23 @@ def lqi_law(p, s, x, rq, rqd, u, log):
 
 #: Inputs per subsystem (X, Y, R) of (4.12).
 FCMAC_INPUTS = (5, 5, 3)
+#: The antecedents of (4.12) as positions in the vector ``z = [x (10), e (3)]`` (state,
+#: then the tracking errors on x_w, y_w, R): X (x_w, alpha, x_w_dot, alpha_dot, e_x),
+#: Y (y_w, beta, y_w_dot, beta_dot, e_y), R (R, R_dot, e_R).
+CHAPTER_SELECTION = ((0, 2, 5, 7, 10), (1, 3, 6, 8, 11), (4, 9, 12))
+#: Most inputs one subsystem can see (every entry of ``z`` once).
+FCMAC_MAX_INPUTS = 13
 #: Per-network configuration entries in ``p`` before ``lo`` and ``inv``.
 FCMAC_CFG = 9
 #: Scratch floats :func:`pdfcmac_law` needs.
-FCMAC_WORK = 21
+FCMAC_WORK = 11 + 2 * FCMAC_MAX_INPUTS
+
+
+def selection_array(selection) -> np.ndarray:
+    """The ``sel`` argument of :func:`pdfcmac_law` for three index tuples into ``z``:
+    ``[n_X, n_Y, n_R, X's indices, Y's, R's]`` (int64)."""
+    sel = [len(t) for t in selection] + [int(i) for t in selection for i in t]
+    return np.array(sel, dtype=np.int64)
 
 
 @_k
@@ -148,12 +161,15 @@ def _norm(a):
 
 
 @_k
-def pdfcmac_law(L, p, s, s_new, x, rq, rqd, learning, record, u, log, phis, w):
-    """PD with fuzzy CMAC compensation (4.14), three subsystems (X, Y, R) of (4.12).
+def pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, learning, record, u, log, phis, w):
+    """PD with fuzzy CMAC compensation (4.14), three subsystems (X, Y, R).
 
-    ``L`` (int, 3): rules per subsystem. ``p = [K(3), Lambda(3), ts]`` then per
+    ``L`` (int, 3): rules per subsystem. ``sel`` (int, :func:`selection_array`): the
+    number of inputs ``n`` of each subsystem, then the positions of its inputs in
+    ``z = [x (10), e (3)]`` (the antecedents of (4.12) are :data:`CHAPTER_SELECTION`;
+    a configured compensator sees others). ``p = [K(3), Lambda(3), ts]`` then per
     subsystem ``[k_w, k_c, k_b, sigma_min, full, robust, sigma_mod, deadzone, w_max,
-    lo(n), inv(n)]`` (``n`` = 5, 5, 3; ``inv = 1/(hi - lo)``). ``s`` holds per subsystem
+    lo(n), inv(n)]`` (``inv = 1/(hi - lo)``). ``s`` holds per subsystem
     ``W (1 x L), c (L x n), sigma (L x n)``; the learned parameters after the sample go to
     ``s_new`` (a copy of ``s`` when ``learning`` is false). ``log = [f_hat(3), r(3),
     |W|, |c|, |sigma| per subsystem, then with ``record`` per subsystem w_i, phi_i for
@@ -176,23 +192,18 @@ def pdfcmac_law(L, p, s, s_new, x, rq, rqd, learning, record, u, log, phis, w):
     fh = w[6:9]
     y = w[9:10]
     ra = w[10:11]
+    qo = 3
     for a in range(3):
-        n = 3 if a == 2 else 5
+        n = sel[a]
         nl = L[a]
         raw = w[11:11 + n]
-        if a == 2:
-            raw[0] = x[4]
-            raw[1] = x[9]
-            raw[2] = e[2]
-        else:
-            raw[0] = x[a]
-            raw[1] = x[2 + a]
-            raw[2] = x[5 + a]
-            raw[3] = x[7 + a]
-            raw[4] = e[a]
+        for j in range(n):
+            q = sel[qo + j]
+            raw[j] = x[q] if q < 10 else e[q - 10]
+        qo += n
         lo = p[po + FCMAC_CFG:po + FCMAC_CFG + n]
         inv = p[po + FCMAC_CFG + n:po + FCMAC_CFG + 2 * n]
-        sc = w[16:16 + n]
+        sc = w[11 + FCMAC_MAX_INPUTS:11 + FCMAC_MAX_INPUTS + n]
         for j in range(n):
             sc[j] = (raw[j] - lo[j]) * inv[j]
         W = s[so:so + nl].reshape((1, nl))
@@ -241,6 +252,45 @@ def pdfcmac_law(L, p, s, s_new, x, rq, rqd, learning, record, u, log, phis, w):
         log[a] = fh[a]
         log[3 + a] = r[a]
     return 0
+
+
+# ------------------------------------------------------------------ actuation
+
+
+@_k
+def _clip(v, lo, hi):
+    """numpy.clip of one float (NaN stays NaN)."""
+    if v < lo:
+        v = lo
+    if v > hi:
+        v = hi
+    return v
+
+
+@_k
+def actuation_law(p, s, u, log):
+    """Feed-forward, force-rate limit and per-axis force limits of a command ``u`` (3,
+    changed in place), in that order. ``p = [u_min(3), u_max(3), rate(3) (N per sample),
+    u_ff(3), rate_on]``; ``s = [u_prev(3), started]`` (advanced: the force sent, and 1);
+    ``log = [rate_lim(3) (only with rate_on), lim(3)]``, each 1 where that limit acted
+    (no rate limit before the first force)."""
+    o = 0
+    for a in range(3):
+        u[a] = u[a] + p[9 + a]
+    if p[12] != 0.0:
+        for a in range(3):
+            v = u[a]
+            if s[3] != 0.0:
+                v = _clip(v, s[a] - p[6 + a], s[a] + p[6 + a])
+            log[a] = 1.0 if v != u[a] else 0.0
+            u[a] = v
+        o = 3
+    for a in range(3):
+        v = _clip(u[a], p[a], p[3 + a])
+        log[o + a] = 1.0 if v != u[a] else 0.0
+        u[a] = v
+        s[a] = v
+    s[3] = 1.0
 
 
 # ------------------------------------------------------------------ swing damper

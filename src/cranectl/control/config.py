@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .._layout import IA, IB, IR, IX, IY
+from . import _kernels as K
 from .antiswing import COMPOSITIONS, AntiSwingPID, Composite, DampedComposite, SwingDamper
 from .ensemble import SwitchingConfig
 
@@ -423,8 +424,9 @@ class SelectInputs:
 
 
 class ConfiguredFCMAC:
-    """PD + FCMAC (4.14) whose networks see the inputs of their config; otherwise the
-    same law as :class:`~cranectl.control.pd_fcmac.PDFCMAC` (built on it)."""
+    """PD + FCMAC (4.14) whose networks see the inputs of their config: the law of
+    :class:`~cranectl.control.pd_fcmac.PDFCMAC` (``inner``, built with the selection of
+    ``selectors`` as its ``inputs``), which it runs."""
 
     def __init__(self, pdfcmac, selectors):
         self.inner = pdfcmac
@@ -449,32 +451,15 @@ class ConfiguredFCMAC:
         return self.inner.log
 
     def __call__(self, t, x, ref):
-        c = self.inner
-        r, e = c.filtered_error(x, ref)
-        ins = [sel.gather(x, e) for sel in self.selectors]
-        f_hat = np.array([float(sel.net(s)[0]) for sel, s in zip(self.selectors, ins)])
-        u = -c.K * r - f_hat
-        W_used = ({a: sel.net.params.W[0].copy() for a, sel in zip(("x", "y", "R"), self.selectors)}
-                  if c.record else None)
-        if c.learning:
-            for p, (sel, s) in enumerate(zip(self.selectors, ins)):
-                sel.net.learn(s, r[p:p + 1], c.ts)
-        log = {"f_hat_x": f_hat[0], "f_hat_y": f_hat[1], "f_hat_R": f_hat[2],
-               "r_x": r[0], "r_y": r[1], "r_R": r[2]}
-        if c.record:  # the weights and firing strengths the output was computed with
-            for axis, sel in zip(("x", "y", "R"), self.selectors):
-                for i, (w, ph) in enumerate(zip(W_used[axis], sel.net.last_phi)):
-                    log[f"W_{axis}_{i}"] = w
-                    log[f"phi_{axis}_{i}"] = ph
-        c.log = log
-        return u
+        return self.inner(t, x, ref)
 
 
 class Actuation:
     """Feed-forward, force-rate limit and asymmetric per-axis force limits around a
-    controller, in that order: ``u = clip(rate_limit(inner(t, x, ref) + u_ff))``. Every
-    limit that acts is logged (``lim_<axis>`` = 1, ``rate_lim_<axis>`` = 1): nothing is
-    clipped silently."""
+    controller, in that order: ``u = clip(rate_limit(inner(t, x, ref) + u_ff))``
+    (the kernel :func:`cranectl.control._kernels.actuation_law`). Every limit that acts
+    is logged (``lim_<axis>`` = 1, ``rate_lim_<axis>`` = 1): nothing is clipped
+    silently. The first sample has no previous force, so no rate limit."""
 
     def __init__(self, inner, limits: LimitsConfig, feedforward=(0.0, 0.0, 0.0), ts: float = 0.01):
         self.inner = inner
@@ -485,6 +470,12 @@ class Actuation:
         self._rate_on = bool(np.isfinite(self.rate).any())
         self.ts = float(ts)
         self.name = inner.name
+        #: the law's parameters as its kernel takes them
+        self.kernel_params = np.concatenate([self.u_min, self.u_max, self.rate, self.ff,
+                                             [float(self._rate_on)]])
+        #: the channels the kernel logs, in order
+        self.LOG = ((("rate_lim_x", "rate_lim_y", "rate_lim_R") if self._rate_on else ())
+                    + ("lim_x", "lim_y", "lim_R"))
         self.reset()
 
     @property
@@ -520,21 +511,18 @@ class Actuation:
         self.log = {}
 
     def __call__(self, t, x, ref):
-        u = np.asarray(self.inner(t, x, ref), dtype=float) + self.ff
+        u = np.array(self.inner(t, x, ref), dtype=float)
+        if u.shape != (3,):
+            raise ValueError(f"Actuation {self.name}: the controller returned forces of shape "
+                             f"{u.shape}, not (3,)")
+        s = np.concatenate([self._u_prev, self._started])
+        lg = np.empty(len(self.LOG))
+        K.actuation_law(self.kernel_params, s, u, lg)
+        self._u_prev, self._started = s[:3].copy(), s[3:].copy()
         log = dict(self.inner.log)
-        if self._rate_on and self._started[0]:
-            lo, hi = self._u_prev - self.rate, self._u_prev + self.rate
-            r = np.clip(u, lo, hi)
-            for i, a in enumerate("xyR"):
-                log[f"rate_lim_{a}"] = float(r[i] != u[i])
-            u = r
-        c = np.clip(u, self.u_min, self.u_max)
-        for i, a in enumerate("xyR"):
-            log[f"lim_{a}"] = float(c[i] != u[i])
-        self._u_prev = c
-        self._started = np.ones(1)
+        log.update(zip(self.LOG, lg.tolist()))
         self.log = log
-        return c
+        return u
 
 
 def _network(net: NetworkConfig, seed: int):
@@ -606,7 +594,7 @@ def build_controller(cfg: ControllerConfig, ts: float = 0.01, warn: bool = True,
     else:
         sels = _networks(cfg.compensator)
         inner = PDFCMAC(p.kp, p.kd, ts=ts, networks=[s.net for s in sels], name="pd+fcmac",
-                        record=record)
+                        record=record, inputs=[tuple(s._idx) for s in sels])
         pos = ConfiguredFCMAC(inner, sels)
     a = cfg.antiswing
     if a.kind == "chapter":

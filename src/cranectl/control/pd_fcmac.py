@@ -52,8 +52,13 @@ class InputRanges:
         return tuple(r[0] for r in rs), tuple(r[1] for r in rs)
 
 
-def subsystem_inputs(x: np.ndarray, e: np.ndarray):
-    """The antecedent vectors of (4.12) for the X, Y and R subsystems."""
+def subsystem_inputs(x: np.ndarray, e: np.ndarray, selection=None):
+    """The antecedent vectors of (4.12) for the X, Y and R subsystems, or with
+    ``selection`` (three index tuples into ``[x (10), e (3)]``, see
+    :data:`cranectl.control._kernels.CHAPTER_SELECTION`) the inputs it names."""
+    if selection is not None:
+        z = np.concatenate((x, e))
+        return tuple(z[np.asarray(t, dtype=np.int64)] for t in selection)
     return (
         np.array([x[IX], x[IA], x[5 + IX], x[5 + IA], e[0]]),
         np.array([x[IY], x[IB], x[5 + IY], x[5 + IB], e[1]]),
@@ -94,10 +99,13 @@ AXES = ("x", "y", "R")
 
 class PDFCMAC:
     """PD with FCMAC compensation (4.14). ``networks`` are three objects with
-    ``__call__(x) -> y (1,)``, ``learn(x, r, dt)``, ``reset()`` and ``norms()``."""
+    ``__call__(x) -> y (1,)``, ``learn(x, r, dt)``, ``reset()`` and ``norms()``.
+    ``inputs``: what each network sees, three tuples of positions in ``[x (10), e (3)]``
+    (default: the antecedents of (4.12), :data:`_kernels.CHAPTER_SELECTION`)."""
 
     def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ts: float = 0.01, networks=None,
-                 learn: bool = True, name: str = "pd+fcmac", record: bool = False):
+                 learn: bool = True, name: str = "pd+fcmac", record: bool = False,
+                 inputs=None):
         g = check_gains("PDFCMAC", axes=3, kp=kp, kd=kd)
         self.kp = np.broadcast_to(g["kp"], 3).copy()
         self.K = np.broadcast_to(g["kd"], 3).copy()
@@ -109,6 +117,15 @@ class PDFCMAC:
         self.nets = list(networks) if networks is not None else make_networks()
         if len(self.nets) != 3:
             raise ValueError(f"PDFCMAC needs three networks (X, Y, R), got {len(self.nets)}")
+        sel = K.CHAPTER_SELECTION if inputs is None else inputs
+        sel = tuple(tuple(int(i) for i in t) for t in sel)
+        if len(sel) != 3 or any(not t or min(t) < 0 or max(t) >= 13 or len(set(t)) != len(t)
+                                for t in sel):
+            raise ValueError(f"PDFCMAC: inputs must be three non-empty tuples of distinct "
+                             f"positions in [x (10), e (3)] (0..12), got {inputs!r}")
+        #: what each network sees: positions in [x (10), e (3)]
+        self.selection = sel
+        self._chapter_inputs = sel == K.CHAPTER_SELECTION
         self.learning = bool(learn)
         #: also log every weight and normalised firing strength (for the Lyapunov check)
         self.record = record
@@ -117,14 +134,16 @@ class PDFCMAC:
         self._fused = self._fused_plan()
 
     def _fused_plan(self):
-        """``(L, p)`` of :func:`_kernels.pdfcmac_law` when the three networks are fuzzy
-        CMACs (one output; 5, 5 and 3 inputs), else None (the generic path)."""
+        """``(L, sel, p)`` of :func:`_kernels.pdfcmac_law` when the three networks are
+        fuzzy CMACs (one output each, as many inputs as ``inputs`` gives them), else
+        None (the generic path)."""
         from ..fcmac import FCMAC
 
         if not all(type(n) is FCMAC for n in self.nets):
             return None
         cfgs = [n.config for n in self.nets]
-        if [c.n_inputs for c in cfgs] != list(K.FCMAC_INPUTS) or any(c.n_outputs != 1 for c in cfgs):
+        if [c.n_inputs for c in cfgs] != [len(t) for t in self.selection] \
+                or any(c.n_outputs != 1 for c in cfgs):
             return None
         L = np.array([c.n_rules for c in cfgs], dtype=np.int64)
         p = [self.K, self.Lam, [self.ts]]
@@ -132,7 +151,8 @@ class PDFCMAC:
             p.append([c.k_w, c.k_c, c.k_b, c.sigma_min, float(c.law == "full"),
                       float(K_ROBUST[c.robust]), c.sigma_mod, c.deadzone, c.w_max])
             p += [c._lo, c._inv_range]
-        return L, np.concatenate([np.asarray(a, dtype=float) for a in p])
+        return L, K.selection_array(self.selection), np.concatenate([np.asarray(a, dtype=float)
+                                                                     for a in p])
 
     @property
     def fused(self) -> bool:
@@ -176,14 +196,14 @@ class PDFCMAC:
             q += L
 
     def _call_fused(self, x, ref):
-        L, p = self._fused
+        L, sel, p = self._fused
         s = self.kernel_state()
         s_new = np.empty_like(s)
         phis = np.empty(int(L.sum()))
         names = self.log_names()
         u, lg = np.empty(3), np.empty(len(names))
         x = np.asarray(x, dtype=float)
-        if K.pdfcmac_law(L, p, s, s_new, x, ref.q, ref.qd, bool(self.learning),
+        if K.pdfcmac_law(L, sel, p, s, s_new, x, ref.q, ref.qd, bool(self.learning),
                          bool(self.record), u, lg, phis, np.empty(K.FCMAC_WORK)):
             raise ValueError(f"PDFCMAC {self.name}: the compensator needs a finite state, got {x!r}")
         self.set_kernel_state(s_new, phis)
@@ -233,7 +253,7 @@ class PDFCMAC:
         if self._fused is not None:  # three fuzzy CMACs: the compiled law
             return self._call_fused(x, ref)
         r, e = self.filtered_error(x, ref)
-        ins = subsystem_inputs(x, e)
+        ins = subsystem_inputs(x, e, None if self._chapter_inputs else self.selection)
         f_hat = np.array([float(net(s)[0]) for net, s in zip(self.nets, ins)])
         u = -self.K * r - f_hat
         rec = {}

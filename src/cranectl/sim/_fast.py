@@ -13,12 +13,16 @@ agree.
 
 :func:`plan` maps a controller object onto the flat arrays the loop takes, or returns
 None when the controller is not one the compiled loop knows (any user controller, the
-tiled FCMAC and the Albus CMAC compensators, nested compositions): ``simulate`` then
-runs the per-sample loop.
+tiled FCMAC and the Albus CMAC compensators, the switching ensemble, nested
+compositions): ``simulate`` then runs the per-sample loop.
 
 Supported: PD, PID, LQR + integral (:class:`LQI`), PD + fuzzy CMAC (both learning
-laws, every robust mode), each alone, with the anti-swing PID (4.7), (4.9), or with
-the swing damper in either composition.
+laws, every robust mode, the chapter's inputs or a configured selection), each alone,
+with the anti-swing PID (4.7), (4.9), or with the swing damper in either composition;
+and any of these inside the actuation stage of a built config
+(:class:`cranectl.control.config.Actuation`: feed-forward, force-rate limits,
+asymmetric per-axis force limits), i.e. what ``build_controller`` makes of a config
+with dense fuzzy CMAC networks.
 """
 
 from __future__ import annotations
@@ -48,12 +52,14 @@ def _k(f):
 
 
 @_k
-def controller_step(kinds, L, pp, ps, pw, op, os_, learning, record, x, rq, rqd, rqdd,
-                    q2, qd2, qdd2, up, f, u, log, phis, work):
+def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, x, rq, rqd,
+                    rqdd, q2, qd2, qdd2, up, f, u, log, phis, work):
     """One sample of a composed controller: the position law ``kinds[0]`` (parameters
     ``pp``, state ``ps``, work ``pw``) and the outer law ``kinds[1]`` (``op``, ``os_``);
-    forces to ``u``, channels to ``log`` (``kinds[2]`` of them from the position law
-    first). Returns 0, or the position law's error code."""
+    then, when ``kinds[3]`` is set, the actuation stage (feed-forward, rate and force
+    limits; ``ap``, ``as_``) whose channels start at ``kinds[4]``; forces to ``u``,
+    channels to ``log`` (``kinds[2]`` of them from the position law first). Returns 0,
+    or the position law's error code."""
     pos = kinds[0]
     outer = kinds[1]
     npos = kinds[2]
@@ -69,8 +75,8 @@ def controller_step(kinds, L, pp, ps, pw, op, os_, learning, record, x, rq, rqd,
     elif pos == POS_LQI:
         K.lqi_law(pp, ps, x, lq, lqd, up, log[:npos])
     else:
-        st = K.pdfcmac_law(L, pp, ps, pw, x, lq, lqd, learning, record, up, log[:npos], phis,
-                           work)
+        st = K.pdfcmac_law(L, sel, pp, ps, pw, x, lq, lqd, learning, record, up, log[:npos],
+                           phis, work)
         for i in range(ps.size):
             ps[i] = pw[i]
     if outer == OUT_ANTISWING or outer == OUT_DAMPER_FORCE:
@@ -88,11 +94,13 @@ def controller_step(kinds, L, pp, ps, pw, op, os_, learning, record, x, rq, rqd,
             log[npos + 1] = up[1]
         for a in range(3):
             u[a] = up[a]
+    if kinds[3] != 0:
+        K.actuation_law(ap, as_, u, log[kinds[4]:])
     return st
 
 
 @_k
-def closed_loop(kinds, L, pp, ps, pw, op, os_, learning, record, RQ, RQD, RQDD, FP,
+def closed_loop(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, RQ, RQD, RQDD, FP,
                 plant_p, fr, u_max, saturate, h, n_sub, bounds, X, U, UC, LOG, phis, k0, k1):
     """Samples ``k0 .. k1 - 1`` of the closed loop from the state ``X[k0]``.
 
@@ -114,8 +122,9 @@ def closed_loop(kinds, L, pp, ps, pw, op, os_, learning, record, RQ, RQD, RQDD, 
     Mw = np.empty((5, 5))
     Jw = np.empty((3, 5))
     for k in range(k0, k1):
-        st = controller_step(kinds, L, pp, ps, pw, op, os_, learning, record, x, RQ[k],
-                             RQD[k], RQDD[k], q2, qd2, qdd2, up, f, uc, LOG[k], phis, work)
+        st = controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, x,
+                             RQ[k], RQD[k], RQDD[k], q2, qd2, qdd2, up, f, uc, LOG[k], phis,
+                             work)
         if st != 0:
             return k, -st
         for a in range(3):
@@ -152,48 +161,68 @@ CHECKED_IDX = np.array([i for i, _ in CHECKED], dtype=np.int64)
 class Plan:
     """A controller as the compiled loop takes it."""
 
-    kinds: np.ndarray  # [position law, outer law, position log size]
+    kinds: np.ndarray  # [position law, outer law, position log size, actuation, its log start]
     L: np.ndarray  # rules per FCMAC subsystem (int64, 3)
+    sel: np.ndarray  # the FCMAC subsystems' inputs (_kernels.selection_array)
     pp: np.ndarray
     ps: np.ndarray
     op: np.ndarray
     os: np.ndarray
+    ap: np.ndarray  # actuation parameters (_kernels.actuation_law), empty without
+    as_: np.ndarray  # actuation state
     learning: bool
     record: bool
     names: tuple[str, ...]
-    write_back: Callable  # (ps, os, phis, last log row) -> None: the state after the run
+    write_back: Callable  # (ps, os, as_, phis, last log row) -> None: the state after the run
 
 
 def _position(c):
-    """(kind, L, params, state, names, setter) of a position law, or None."""
+    """(kind, L, sel, params, state, names, setter) of a position law, or None."""
+    from ..control.config import ConfiguredFCMAC
     from ..control.lqr import LQI
     from ..control.pd_fcmac import PDFCMAC
     from ..control.pid import PD, PID
 
     none = np.zeros(3, dtype=np.int64)
+    nosel = np.zeros(3, dtype=np.int64)
     t = type(c)
+    if t is ConfiguredFCMAC:  # its inner PD + FCMAC with the configured inputs
+        c, t = c.inner, type(c.inner)
     if t is PD:
-        return POS_PD, none, c.kernel_params, np.zeros(0), (), lambda s, phis: None
+        return POS_PD, none, nosel, c.kernel_params, np.zeros(0), (), lambda s, phis: None
     if t is PID or t is LQI:
 
         def put(s, phis, c=c):
             c.integral = s.copy()
 
-        return (POS_PID if t is PID else POS_LQI), none, c.kernel_params, c.integral.copy(), \
-            c.LOG, put
+        return (POS_PID if t is PID else POS_LQI), none, nosel, c.kernel_params, \
+            c.integral.copy(), c.LOG, put
     if t is PDFCMAC and c.fused:
 
         def put(s, phis, c=c):
             c.set_kernel_state(s.copy(), phis.copy())
 
-        return POS_FCMAC, c._fused[0], c._fused[1], c.kernel_state(), c.log_names(), put
+        L, sel, p = c._fused
+        return POS_FCMAC, L, sel, p, c.kernel_state(), c.log_names(), put
     return None
+
+
+def _set_log(obj, log):
+    from ..control.config import ConfiguredFCMAC
+
+    if type(obj) is ConfiguredFCMAC:  # its log is its inner law's
+        obj = obj.inner
+    obj.log = log
 
 
 def plan(ctrl) -> Plan | None:
     """The compiled loop's form of ``ctrl``, or None when it has none."""
     from ..control.antiswing import AntiSwingPID, Composite, DampedComposite
+    from ..control.config import Actuation
 
+    act = None
+    if type(ctrl) is Actuation:  # feed-forward and limits around a composition
+        act, ctrl = ctrl, ctrl.inner
     t = type(ctrl)
     if t is Composite:
         pos, outer_obj = ctrl.position, ctrl.antiswing
@@ -217,23 +246,36 @@ def plan(ctrl) -> Plan | None:
     p = _position(pos)
     if p is None:
         return None
-    kind, L, pp, ps, pnames, put = p
-    names = tuple(pnames) + tuple(onames)
+    kind, L, sel, pp, ps, pnames, put = p
+    inner_names = tuple(pnames) + tuple(onames)
+    names = inner_names + (act.LOG if act is not None else ())
     if len(set(names)) != len(names):  # a composite's log would merge channels
         return None
+    if act is not None:
+        ap, as_ = act.kernel_params, np.concatenate([act._u_prev, act._started])
+    else:
+        ap, as_ = np.zeros(0), np.zeros(0)
 
-    def write_back(ps_end, os_end, phis, row):
+    def write_back(ps_end, os_end, as_end, phis, row):
         put(ps_end, phis)
         if outer == OUT_ANTISWING:
             outer_obj.integral = os_end.copy()
         elif outer in (OUT_DAMPER_REF, OUT_DAMPER_FORCE):
             outer_obj.shift = os_end.copy()
+        if act is not None:
+            act._u_prev, act._started = as_end[:3].copy(), as_end[3:].copy()
         if row is not None:
-            ctrl.log = dict(zip(names, row.tolist()))
+            if act is not None:
+                act.log = dict(zip(names, row.tolist()))
+            if pos is not ctrl:
+                _set_log(pos, dict(zip(pnames, row[:len(pnames)].tolist())))
+            _set_log(ctrl, dict(zip(inner_names, row[:len(inner_names)].tolist())))
 
     record = bool(getattr(pos, "record", False))
-    return Plan(np.array([kind, outer, len(pnames)], dtype=np.int64), L, pp, ps.copy(), op,
-                os_.copy(), bool(getattr(pos, "learning", False)), record, names, write_back)
+    kinds = np.array([kind, outer, len(pnames), int(act is not None), len(inner_names)],
+                     dtype=np.int64)
+    return Plan(kinds, L, sel, pp, ps.copy(), op, os_.copy(), ap, as_.copy(),
+                bool(getattr(pos, "learning", False)), record, names, write_back)
 
 
 def supports(ctrl) -> bool:
@@ -284,8 +326,8 @@ def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, sa
     step = N if progress is None else max(1, chunk)
     while k < N:
         k1 = min(N, k + step)
-        k, status = closed_loop(pl.kinds, pl.L, pl.pp, pl.ps, pw, pl.op, pl.os, pl.learning,
-                                pl.record, RQ, RQD, RQDD, FPa, model._p, model._fr, u_max,
+        k, status = closed_loop(pl.kinds, pl.L, pl.sel, pl.pp, pl.ps, pw, pl.op, pl.os, pl.ap,
+                                pl.as_, pl.learning, pl.record, RQ, RQD, RQDD, FPa, model._p, model._fr, u_max,
                                 bool(saturate), float(h), int(n_sub), bounds, X, U, UC, LOG,
                                 phis, k, k1)
         if status != OK:

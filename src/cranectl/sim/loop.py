@@ -266,7 +266,7 @@ def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub,
             REF[k + 1, :5], REF[k + 1, 5:] = ref.q, ref.qd
         else:
             REF[k + 1] = np.nan
-    pl.write_back(pl.ps, pl.os, phis, LOG[n_rows - 1] if n_rows >= 1 else None)
+    pl.write_back(pl.ps, pl.os, pl.as_, phis, LOG[n_rows - 1] if n_rows >= 1 else None)
     if progress is not None:
         progress(1.0)
     names = pl.names if n_rows else ()  # channels exist once the controller has run
