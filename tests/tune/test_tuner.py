@@ -64,3 +64,59 @@ def test_cli_bad_values_are_one_line_errors(tmp_path, capsys):
         assert main(["tune", "--out", str(tmp_path / "t"), "--quiet", *argv]) == 2
         err = capsys.readouterr().err
         assert word in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_tuner_workers_die_with_the_parent(tmp_path):
+    """SIGKILL a tuning mid-generation: the processes it runs candidates in go with it
+    (the tuner runs them through ``run_batch``, whose workers die with their parent)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    script = textwrap.dedent(f"""
+        import multiprocessing as mp, os, signal, threading, time
+        import tests.tune.test_tuner as t
+        from cranectl.tune import tune
+        from cranectl.tune.scenarios import Manoeuvre
+
+        def killer():
+            while len(mp.active_children()) < 2:
+                time.sleep(0.05)
+            time.sleep(1.0)
+            print(" ".join(str(p.pid) for p in mp.active_children()), flush=True)
+            os.kill(os.getpid(), signal.SIGKILL)
+
+        threading.Thread(target=killer, daemon=True).start()
+        spec = t._spec(manoeuvre=Manoeuvre(kind="p2p", duration=3.0, hold=3000.0), popsize=8)
+        tune(spec, {str(tmp_path / "run")!r}, workers=2, progress=False)
+    """)
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, *(p for p in sys.path if p)]))
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env=env, timeout=120)
+    assert out.returncode == -signal.SIGKILL, out.stderr
+    pids = [int(p) for p in out.stdout.split()]
+    assert len(pids) == 2
+    deadline = time.time() + 10
+    alive = pids
+    while alive and time.time() < deadline:
+        time.sleep(0.1)
+        alive = [p for p in pids if _alive(p)]
+    assert not alive, f"tuner workers {alive} outlived their parent"
+
+
+def _alive(pid):
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie waiting for its (dead) parent's reaper counts as gone
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split()[2] != "Z"
+    except FileNotFoundError:
+        return False
