@@ -557,6 +557,11 @@ def main(argv=None) -> int:
             import signal
 
             term = INTERRUPTS.signum == signal.SIGTERM
+            # a KeyboardInterrupt raised inside exec() of a string (scipy runs one while
+            # importing) leaves CPython < 3.12 flagged as if it went unhandled, and under
+            # ``python -m`` it would then end itself by SIGINT instead of our exit status;
+            # a clean exec() of a string clears that flag
+            exec("None")
             print(f"cranectl: {'terminated' if term else 'interrupted'}; nothing "
                   f"half-written was left behind", file=sys.stderr)
             return 143 if term else 130

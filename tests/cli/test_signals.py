@@ -148,3 +148,29 @@ def test_ctrl_c_while_the_command_line_is_being_built_is_one_line(monkeypatch, c
     assert cli.main(["simulate"]) == 130
     err = capsys.readouterr().err
     assert err.strip() == "cranectl: interrupted; nothing half-written was left behind"
+
+
+def test_sigterm_inside_an_exec_string_still_exits_143_under_python_m(tmp_path):
+    """A signal that lands while a library runs ``exec("...")`` (scipy's array-API shim
+    does, during the imports) leaves CPython 3.11 believing a KeyboardInterrupt went
+    unhandled, and under ``python -m`` the process would then end by SIGINT (-2) after
+    printing 'terminated'. Here the job's own code is that exec, so it is deterministic."""
+    (tmp_path / "execjob.py").write_text(
+        "import sys\n"
+        "import cranectl.cli as cli\n"
+        "def job(a):\n"
+        "    exec('import os, signal, time\\nos.kill(os.getpid(), signal.SIGTERM)\\n'\n"
+        "         'time.sleep(5)')\n"
+        "    return 0\n"
+        "cli.cmd_simulate = job\n"
+        "sys.exit(cli.main(['simulate', '--out', sys.argv[1]]))\n")
+    import cranectl
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(tmp_path), str(Path(cranectl.__file__).resolve().parent.parent)]))
+    p = subprocess.run([sys.executable, "-m", "execjob", str(tmp_path / "o")], cwd=tmp_path,
+                       env=env, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 143, (p.returncode, p.stderr[-500:])
+    assert p.stderr.strip().splitlines() == [
+        "cranectl: terminated; nothing half-written was left behind"]
+    assert not (tmp_path / "o").exists()
