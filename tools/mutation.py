@@ -2,7 +2,8 @@
 is wrong? Not part of the test suite.
 
     MPLBACKEND=Agg python tools/mutation.py [--per-package N] [--seed S] [--only PKG]
-                                            [--keys FILE] [--out FILE]
+                                            [--keys FILE] [--out FILE] [--resume]
+                                            [--equivalent FILE]
 
 For each package (plant, sim, control, fcmac, metrics, reference, experiments/judging)
 it lists every mutation point of its modules, samples ``N`` of them (uniformly, seeded,
@@ -20,6 +21,13 @@ for integers, c -> 1.5 c for floats), unary minus removed.
 Equivalent mutants (a change that cannot change behaviour) are not detected: survivors
 are listed with their line so that each can be judged by reading it. ``--keys FILE``
 re-runs exactly the mutants listed in a previous ``--out`` JSON (to score "after").
+
+Long runs: ``--out`` is rewritten after every mutant, and ``--resume`` skips the mutants
+already recorded in it (same module, line text and change), so a run can be stopped and
+continued, or split by ``--only``. ``--equivalent FILE`` (default
+``tools/mutation_equivalent.json``, a list of ``{"module", "code", "change", "reason"}``)
+names survivors judged equivalent by reading: they are printed with the reason and left
+out of the score, which is killed / (mutants - equivalent).
 """
 
 from __future__ import annotations
@@ -184,7 +192,17 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help="packages, comma-separated (default: all)")
     ap.add_argument("--keys", default=None, help="re-run the mutants of a previous --out")
     ap.add_argument("--out", default=None, help="write the outcome of every mutant (JSON)")
+    ap.add_argument("--resume", action="store_true",
+                    help="skip the mutants already recorded in --out and keep them")
+    ap.add_argument("--equivalent", default=str(ROOT / "tools" / "mutation_equivalent.json"),
+                    help="survivors judged equivalent, with the reason (JSON list)")
     a = ap.parse_args(argv)
+    if a.resume and not a.out:
+        ap.error("--resume needs --out FILE")
+    equivalent = {}
+    if a.equivalent and Path(a.equivalent).exists():
+        for e in json.loads(Path(a.equivalent).read_text()):
+            equivalent[(e["module"], e["code"], e["change"])] = e["reason"]
 
     work = Path(tempfile.mkdtemp(prefix="cranectl-mut-"))
     src_root = work / "src"
@@ -211,10 +229,32 @@ def main(argv=None) -> int:
             print(f"{pkg}: {len(allp)} mutation points, sampling {len(plan[pkg])}", flush=True)
 
     results = []
+    done = {}
+    if a.resume and Path(a.out).exists():
+        results = json.loads(Path(a.out).read_text())
+        done = {(m["module"], m["code"], m["change"], m["line"]): m for m in results}
+
+    def key_of(mod, index, kind):
+        tree = ast.parse((SRC / mod).read_text())
+        _, line, desc = mutate(tree, index, kind)
+        code = (SRC / mod).read_text().splitlines()[line - 1].strip() if line else ""
+        return (mod, code, desc, line)
+
     summary = {}
     try:
         for pkg, muts in plan.items():
             mods, tests = PACKAGES[pkg]
+            todo = [m for m in muts if key_of(*m) not in done]
+            old = [done[key_of(*m)] for m in muts if key_of(*m) in done]
+            for m in old:
+                print(f"  {pkg:10s} {'killed  ' if m['killed'] else 'SURVIVED'} {m['module']}:"
+                      f"{m['line']} {m['change']:22s} (recorded)  {m['code'][:70]}", flush=True)
+            killed = sum(m["killed"] for m in old)
+            n_eq = sum(1 for m in old if not m["killed"]
+                       and (m["module"], m["code"], m["change"]) in equivalent)
+            if not todo:
+                summary[pkg] = (killed, len(muts), n_eq)
+                continue
             for mod in mods:  # the sanity run: re-written, unchanged modules pass
                 (src_root / mod).write_text(ast.unparse(ast.parse((SRC / mod).read_text())))
             status, base = run_tests(src_root, tests, 1800)
@@ -222,8 +262,7 @@ def main(argv=None) -> int:
                 print(f"{pkg}: the unchanged modules do not pass ({status}); skipped")
                 continue
             timeout = max(60.0, 3 * base)
-            killed = 0
-            for mod, index, kind in muts:
+            for mod, index, kind in todo:
                 tree = ast.parse((SRC / mod).read_text())
                 mtree, line, desc = mutate(tree, index, kind)
                 orig = (src_root / mod).read_text()
@@ -238,16 +277,23 @@ def main(argv=None) -> int:
                 results.append({"package": pkg, "module": mod, "index": index, "kind": kind,
                                 "line": line, "change": desc, "status": status,
                                 "killed": dead, "code": src_line})
-                print(f"  {pkg:10s} {'killed  ' if dead else 'SURVIVED'} {mod}:{line} {desc:22s}"
+                reason = equivalent.get((mod, src_line, desc)) if not dead else None
+                n_eq += reason is not None
+                verdict = "killed  " if dead else ("equiv.  " if reason else "SURVIVED")
+                print(f"  {pkg:10s} {verdict} {mod}:{line} {desc:22s}"
                       f" ({status}, {dt:.0f} s)  {src_line[:70]}", flush=True)
-            summary[pkg] = (killed, len(muts))
+                if reason:
+                    print(f"             equivalent: {reason}", flush=True)
+                if a.out:
+                    Path(a.out).write_text(json.dumps(results, indent=1))
+            summary[pkg] = (killed, len(muts), n_eq)
     finally:
         shutil.rmtree(work, ignore_errors=True)
         if a.out:
             Path(a.out).write_text(json.dumps(results, indent=1))
-    print(f"\n{'package':12s} {'killed':>7s} {'mutants':>8s} {'score':>7s}")
-    for pkg, (k, n) in summary.items():
-        print(f"{pkg:12s} {k:7d} {n:8d} {100 * k / max(n, 1):6.0f}%")
+    print(f"\n{'package':12s} {'killed':>7s} {'mutants':>8s} {'equiv.':>7s} {'score':>7s}")
+    for pkg, (k, n, e) in summary.items():
+        print(f"{pkg:12s} {k:7d} {n:8d} {e:7d} {100 * k / max(n - e, 1):6.0f}%")
     return 0
 
 
