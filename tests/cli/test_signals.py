@@ -106,8 +106,18 @@ def _swallowing(fn):
     return wrapped, calls
 
 
+@pytest.fixture
+def ctrl_c_handled():
+    """Python's own Ctrl-C handler for the test, also when the test process was started
+    with SIGINT ignored (a background job of a shell), which cranectl respects."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
 @pytest.mark.parametrize("engine", ["compiled", "python"])
-def test_an_interrupt_a_library_swallows_still_stops_the_job(tmp_path, monkeypatch, engine):
+def test_an_interrupt_a_library_swallows_still_stops_the_job(tmp_path, monkeypatch, engine,
+                                                             ctrl_c_handled):
     """The interrupt is raised inside a call that catches it: the compiled loop's first
     chunk, or a plant step of the per-sample loop. The job stops at its next progress
     step, exit 130, and writes nothing."""

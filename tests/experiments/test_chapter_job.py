@@ -1,7 +1,6 @@
 """The main job, end to end in its quick form, and the honesty of its verdicts."""
 
 import json
-import math
 
 import pytest
 
@@ -49,42 +48,19 @@ def test_quick_run_writes_the_report(quick):
     assert stat.S_IMODE((quick / "crane_lambda.gif").stat().st_mode) == 0o666 & ~umask
 
 
-def _fin(x):
-    return x is not None and isinstance(x, (int, float)) and math.isfinite(x)
-
-
-def test_verdicts_follow_from_the_numbers(quick):
-    """Re-derive every verdict from the numbers in metrics.json by the stated rules."""
+def test_the_written_verdicts_are_the_judging_of_the_written_numbers(quick):
+    """metrics.json holds the numbers and the verdicts; judging those numbers again gives
+    those verdicts (the rules themselves are tested on constructed cases in
+    test_judging.py), and the report prints each verdict's evidence."""
     doc = json.loads((quick / "metrics.json").read_text())
+    setup = chapter.quick_setup()
+    report = (quick / "REPORT.md").read_text()
     for rd, claims in doc["claims"].items():
-        c1, c2, c3, c4 = claims
-        r = list(c1["values"].values())
-        ok = all(_fin(x) for x in r)
-        want = ("holds" if ok and max(r) <= 1 / 3 else
-                "partly" if ok and max(r) < 1 and min(r) <= 2 / 3 else "does not hold")
-        assert c1["verdict"] == want
-        r = [v for v in c2["values"].values() if _fin(v)]
-        want = ("holds" if len(r) == 3 and all(x <= 0.2 for x in r) else
-                "partly" if any(x < 1 for x in r) else "does not hold")
-        assert c2["verdict"] == want
-        # the claim-2 ratios are the ratios of the table's numbers
-        m = doc["metrics"]
-        if c2["window"] == "last lap":
-            for ax, v in c2["values"].items():
-                a = m[f"{rd}/fcmac42+as"][f"lap.rms_e_{ax}"]
-                b = m[f"{rd}/baseline.tracking"][f"lap.rms_e_{ax}"]
-                assert v == pytest.approx(a / b)
-        ra, rb = c3["values"]["reduction_alpha"], c3["values"]["reduction_beta"]
-        assert c3["verdict"] == ("holds" if _fin(ra) and _fin(rb) and ra < rb and rb > 0
-                                 else "does not hold")
-        v = c4["values"]
-        faster = _fin(v["first_lap_err_pid_small"]) and (
-            not _fin(v["first_lap_err_fcmac_small"])
-            or v["first_lap_err_pid_small"] < v["first_lap_err_fcmac_small"])
-        worse = _fin(v["lap_err_fcmac_large"]) and (not _fin(v["lap_err_pid_large"]) or
-                                                    v["lap_err_pid_large"] > v["lap_err_fcmac_large"])
-        assert c4["verdict"] == ("holds" if faster and worse else
-                                 "partly" if faster or worse else "does not hold")
+        again = json.loads(json.dumps(chapter.judge(doc["metrics"], rd, setup)))
+        assert [c["verdict"] for c in claims] == [c["verdict"] for c in again]
+        for c, d in zip(claims, again):
+            assert c["values"] == pytest.approx(d["values"], nan_ok=True)
+            assert c["evidence"] in report
 
 
 def test_judge_is_not_constant():

@@ -246,3 +246,16 @@ def test_manual_equations_oracle_is_sensitive():
     ours = _ours_in_manual_order(m_bad.derivative(0.0, x, u)[5:])
     ref = manual_accelerations(to_manual_state(x), [u[0], u[1], -u[2]], p)
     assert np.abs(ours - ref).max() > 1e-4
+
+
+def test_a_five_vector_of_forces_is_the_three_actuated_ones():
+    """[F_x, F_y, 0, 0, F_R] acts as [F_x, F_y, F_R]; a force on a swing angle is refused."""
+    m = CraneModel("chapter")
+    x = np.zeros(10)
+    x[4], x[2], x[8] = 0.7, 0.05, 0.1
+    u3 = np.array([3.0, -7.0, -11.0])
+    u5 = np.array([3.0, -7.0, 0.0, 0.0, -11.0])
+    np.testing.assert_array_equal(m.derivative(0.0, x, u5), m.derivative(0.0, x, u3))
+    np.testing.assert_array_equal(m.step(x, u5, 1e-3, 5), m.step(x, u3, 1e-3, 5))
+    with pytest.raises(ValueError, match=r"tau\[2:4\]"):
+        m.derivative(0.0, x, [1.0, 2.0, 0.5, 0.0, 3.0])
