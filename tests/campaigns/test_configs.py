@@ -103,9 +103,18 @@ def test_controllers_resolve_tuned_packaged_names_and_files(tmp_path):
 @pytest.mark.parametrize("text, match", [
     ("pd,magic", "unknown controller 'magic'"),
     ("nothere.toml", "cannot read config 'nothere.toml'"),
+    ("tuned", "preset 'inteco' has none"),
 ])
 def test_unresolvable_controllers_are_named(text, match):
+    """(On a preset without a tuned config; an unknown preset is named first.)"""
     from cranectl.cli import UserError
 
     with pytest.raises(UserError, match=match):
-        resolve_controllers(text, "chapter")
+        resolve_controllers(text, "inteco")
+
+
+def test_an_unknown_preset_is_named_before_the_controllers():
+    from cranectl.cli import UserError
+
+    with pytest.raises(UserError, match="--preset: unknown preset 'rig'"):
+        resolve_controllers("tuned", "rig")

@@ -48,6 +48,10 @@ def _config(entry: str, preset: str) -> tuple[str, str]:
         except ConfigError as e:
             from ..control import registry
 
+            if entry == "tuned":
+                raise UserError(f"--controllers: 'tuned' names the preset's tuned config, and "
+                                f"preset {preset!r} has none ({e}); tune one with cranectl "
+                                "tune and pass its FILE.toml") from None
             raise UserError(f"unknown controller {entry!r}: neither a registry name "
                             f"({', '.join(registry.names())}) nor a config ({e}) nor a "
                             "FILE.toml") from None
@@ -70,7 +74,12 @@ def resolve_controllers(text: str, preset: str):
     tuned config, if it has one."""
     from ..control import registry
     from ..control.config import CONFIG_DIR
+    from ..plant import preset as known_preset
 
+    try:
+        known_preset(preset)
+    except ValueError as e:
+        raise UserError(f"--preset: {e}") from None
     if text is None:  # the default: the preset's tuned config where it has one
         have = (CONFIG_DIR / f"{preset}-tuned.toml").exists()
         text = DEFAULT_CONTROLLERS if have else DEFAULT_CONTROLLERS.replace(",tuned", "")
