@@ -77,7 +77,7 @@ def test_the_compiled_loop_runs_what_it_should():
         assert compiled_engine_for(MODEL, _build(name)) is None, name
     with pytest.raises(ValueError, match="engine='compiled' cannot run controller 'pd\\+tiled'"):
         simulate(MODEL, _build("pd+tiled"), REF, 0.1, engine="compiled")
-    with pytest.raises(ValueError, match="with a sensor"):
+    with pytest.raises(ValueError, match="with this sensor"):
         simulate(MODEL, _build("pd"), REF, 0.1, engine="compiled", sensor=lambda x: x)
     res = simulate(MODEL, _build("pd+fcmac+antiswing"), REF, 0.2)
     assert res.ok and res.meta["engine"] == "compiled"
@@ -297,3 +297,74 @@ def test_record_on_a_configured_fcmac_and_learning_off():
     a, b, _, _ = _pair(make, 2.0)
     assert "ctrl.phi_x_19" in a.channels and "ctrl.W_R_0" in a.channels
     _same(a, b)
+
+
+# ---------------------------------------------------------------- sensors
+
+
+def _noise(n, seed=4, pos=3e-4, ang=1.5e-3):
+    rng = np.random.default_rng(seed)
+    out = rng.normal(0.0, 1.0, (n, 5))
+    out[:, [0, 1, 4]] *= pos
+    out[:, [2, 3]] *= ang
+    return out
+
+
+@pytest.mark.parametrize("name", ["pd+fcmac+antiswing", "pid+antiswing", "lqr+i",
+                                  "pd+fcmac+damper", "config"])
+@pytest.mark.parametrize("kind", ["quantizer", "noisy"])
+def test_a_run_through_a_sensor_is_the_same_compiled(name, kind):
+    """Encoder quantisation, with and without noise drawn beforehand: the compiled loop
+    measures what the per-sample loop measures, and the sensor has counted the same
+    calls (the table shorter than the run: its last row repeats)."""
+    from cranectl.control.config import build_controller
+    from cranectl.sim.sensors import NoisySensor, Quantizer
+
+    noise = _noise(700)
+
+    def sensor():
+        return Quantizer(1e-4, 3e-3) if kind == "quantizer" else NoisySensor(noise)
+
+    def make():
+        return build_controller(_cfg_base(), ts=0.01) if name == "config" else _build(name)
+
+    s1, s2 = sensor(), sensor()
+    a = simulate(MODEL, make(), REF, 8.0, engine="python", sensor=s1)
+    b = simulate(MODEL, make(), REF, 8.0, engine="compiled", sensor=s2)
+    assert a.ok, a.status
+    _same(a, b)
+    if kind == "noisy":
+        assert s1.k == s2.k == 800
+    exact = simulate(MODEL, make(), REF, 8.0, engine="compiled")
+    assert np.abs(exact["x_w"] - a["x_w"]).max() > 1e-7  # the sensor did change the run
+
+
+def test_a_sensor_and_a_diverging_run_count_the_same_calls():
+    from cranectl.sim.sensors import NoisySensor
+
+    def make():
+        return DampedComposite(PD(kd=(2000.0, 2000.0, 10.0), ts=0.01),
+                               SwingDamper(composition="force", ts=0.01))
+
+    s1, s2 = NoisySensor(_noise(3000)), NoisySensor(_noise(3000))
+    kw = dict(saturate=False, x0=[0.0, 0.5, 0.05, 0.0, 0.6, 0, 0, 0, 0, 0])
+    a = simulate(MODEL, make(), REF, 30.0, engine="python", sensor=s1, **kw)
+    b = simulate(MODEL, make(), REF, 30.0, engine="compiled", sensor=s2, **kw)
+    assert "diverged" in a.status and len(a) < 3000, a.status
+    _same(a, b)
+    assert s1.k == s2.k == len(a) - 1
+
+
+def test_rounding_of_the_sensor_kernel_is_numpys():
+    """Ties to even, signed zeros, huge values, NaN and inf: as numpy.round."""
+    from cranectl.sim._kernels import round_half_even
+
+    rng = np.random.default_rng(0)
+    v = np.concatenate([rng.normal(0, 10, 2000), np.arange(-6, 6.5, 0.5), [-0.4, -0.0, 0.0, 0.3,
+                        2.0 ** 53 + 2, -(2.0 ** 60), np.inf, -np.inf],
+                        rng.integers(-1000, 1000, 200) + 0.5])
+    got = np.array([round_half_even(float(a)) for a in v])
+    want = np.round(v)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
+    assert np.isnan(round_half_even(float("nan")))

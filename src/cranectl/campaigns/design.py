@@ -51,6 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..reference import Circle, PointToPoint, RefSample
+from ..sim.sensors import NoisySensor  # noqa: F401  (the campaigns' sensor, compiled too)
 
 MANOEUVRES = ("circle", "p2p-stop", "hoist")
 
@@ -184,24 +185,6 @@ class _Then:
 
     def __call__(self, t: float) -> RefSample:
         return self.first(t) if t < self.at else self.then(t - self.at)
-
-
-class NoisySensor:
-    """Encoder quantisation after Gaussian noise drawn beforehand, one row per sample:
-    ``noise`` (N, 5) [m, m, rad, rad, m] added to the measured coordinates at the k-th
-    call (k counts calls since construction; a run builds its own sensor)."""
-
-    def __init__(self, noise: np.ndarray, position: float = 1e-5, angle: float = 1.534e-3):
-        self.noise = np.asarray(noise, float)
-        self.step = np.array([position, position, angle, angle, position])
-        self.k = 0
-
-    def __call__(self, x):
-        y = x.copy()
-        n = self.noise[min(self.k, len(self.noise) - 1)]
-        self.k += 1
-        y[:5] = np.round((x[:5] + n) / self.step) * self.step
-        return y
 
 
 def disturbances(s: Sample, duration: float, ts: float) -> tuple[np.ndarray, np.ndarray]:

@@ -47,8 +47,8 @@ class CampaignConfig:
     durations (1 = as specified); ``gains`` is the reading of the chapter's position gains
     (:func:`cranectl.control.chapter_gains`) given to the registry's PD/PID-based
     controllers (the baselines have their own, stated in :mod:`.baselines`). ``sensor``
-    False drops the sensor factor (exact measurements): the compiled closed loop takes no
-    sensor, so only then can the runs it supports take it."""
+    False drops the sensor factor (exact measurements); either way a controller the
+    compiled closed loop supports takes it (the sensor is compiled too)."""
 
     controllers: tuple[str, ...]
     reference: str

@@ -35,6 +35,7 @@ import numpy as np
 from .._compile import njit
 from ..control import _kernels as K
 from ..plant._kernels import rk4_ws
+from ._kernels import sensor_law
 
 _jit = njit(cache=True)
 
@@ -101,8 +102,13 @@ def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, recor
 
 @_k
 def closed_loop(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, RQ, RQD, RQDD, FP,
-                plant_p, fr, u_max, saturate, h, n_sub, bounds, X, U, UC, LOG, phis, k0, k1):
+                plant_p, fr, u_max, saturate, h, n_sub, bounds, X, U, UC, LOG, phis, k0, k1,
+                sense, SN, sstep, s_noise):
     """Samples ``k0 .. k1 - 1`` of the closed loop from the state ``X[k0]``.
+
+    With ``sense`` the controller measures the sensor's reading of the state
+    (:func:`cranectl.sim._kernels.sensor_law`, steps ``sstep``, noise row ``SN[k]``
+    (the last row past the table) added when ``s_noise``).
 
     Writes ``X[k + 1]``, ``U[k]`` (applied), ``UC[k]`` (commanded) and ``LOG[k]`` (the
     controller's channels). Returns ``(k, status)``: ``(k1, OK)`` when every sample ran;
@@ -121,8 +127,14 @@ def closed_loop(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, R
     Kw = np.empty((7, 10))
     Mw = np.empty((5, 5))
     Jw = np.empty((3, 5))
+    y = np.empty(10)
     for k in range(k0, k1):
-        st = controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, x,
+        if sense:
+            sensor_law(sstep, SN[min(k, SN.shape[0] - 1)], s_noise, x, y)
+        else:
+            for i in range(10):
+                y[i] = x[i]
+        st = controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, y,
                              RQ[k], RQD[k], RQDD[k], q2, qd2, qdd2, up, f, uc, LOG[k], phis,
                              work)
         if st != 0:
@@ -310,9 +322,11 @@ def reference_table(reference, N: int, ts: float, check=None):
 
 
 def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, saturate: bool,
-        bounds: np.ndarray, progress=None, chunk: int = 2000):
-    """Run the compiled loop over N samples. Returns ``(X, U, UC, LOG, k_end, status,
-    phis)`` with the arrays of N + 1 rows (``phis``: the FCMACs' last firing strengths)."""
+        bounds: np.ndarray, progress=None, chunk: int = 2000, sensor=None):
+    """Run the compiled loop over N samples (the controller measuring through ``sensor``,
+    one of :data:`cranectl.sim.sensors.COMPILED_SENSORS`, when given; its call count is
+    the caller's to advance). Returns ``(X, U, UC, LOG, k_end, status, phis)`` with the
+    arrays of N + 1 rows (``phis``: the FCMACs' last firing strengths)."""
     X = np.empty((N + 1, 10))
     X[0] = x0
     U = np.zeros((N + 1, 3))
@@ -322,6 +336,11 @@ def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, sa
     pw = np.empty_like(pl.ps)
     phis = np.zeros(int(pl.L.sum()))
     u_max = np.asarray(model.params.limits.u_max, dtype=float)
+    if sensor is not None:
+        SN, s_noise = sensor.table(N)
+        sstep = sensor.step
+    else:
+        SN, s_noise, sstep = np.zeros((1, 5)), False, np.ones(5)
     k, status = 0, OK
     step = N if progress is None else max(1, chunk)
     while k < N:
@@ -329,7 +348,7 @@ def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, sa
         k, status = closed_loop(pl.kinds, pl.L, pl.sel, pl.pp, pl.ps, pw, pl.op, pl.os, pl.ap,
                                 pl.as_, pl.learning, pl.record, RQ, RQD, RQDD, FPa, model._p, model._fr, u_max,
                                 bool(saturate), float(h), int(n_sub), bounds, X, U, UC, LOG,
-                                phis, k, k1)
+                                phis, k, k1, sensor is not None, SN, sstep, bool(s_noise))
         if status != OK:
             break
         if progress is not None:

@@ -9,7 +9,6 @@ what and when; what was computed up to then is kept.
 
 from __future__ import annotations
 
-import math
 import time as _time
 
 import numpy as np
@@ -21,21 +20,7 @@ from ..reference import Reference
 from . import _fast
 from .checks import check_reference_sample, check_x0, classify_stop, out_of_range, plan_run
 from .result import SimResult, controller_units, default_units
-
-
-class Quantizer:
-    """Encoder quantisation of the measured coordinates (positions [m], angles [rad]).
-    Defaults: 1.534e-3 rad angle resolution (model.md, 4096 pulses/rev), 10 um positions."""
-
-    def __init__(self, position: float = 1e-5, angle: float = 1.534e-3):
-        if not (position > 0 and angle > 0 and math.isfinite(position) and math.isfinite(angle)):
-            raise ValueError(f"quantisation steps must be finite and > 0, got {position!r}, {angle!r}")
-        self.step = np.array([position, position, angle, angle, position])
-
-    def __call__(self, x):
-        y = x.copy()
-        y[:5] = np.round(x[:5] / self.step) * self.step
-        return y
+from .sensors import COMPILED_SENSORS, Quantizer  # noqa: F401  (Quantizer: cranectl.sim's)
 
 
 def hanging_state(q0=(0.0, 0.0, 0.0, 0.0, 0.8)) -> np.ndarray:
@@ -60,10 +45,13 @@ def _bounds(lim) -> np.ndarray:
 def compiled_engine_for(model: CraneModel, controller, sensor=None):
     """The compiled loop's plan for this run (:mod:`cranectl.sim._fast`), or None when
     the run needs the per-sample loop: a controller the compiled loop does not know, a
-    sensor, a plant with its own kernels, or Numba off."""
+    sensor other than those of :mod:`cranectl.sim.sensors`, a plant with its own
+    kernels, or Numba off."""
     from ..plant._kernels import COMPILED, KERNELS
 
-    if not COMPILED or sensor is not None or model._k is not KERNELS:
+    if not COMPILED or model._k is not KERNELS:
+        return None
+    if sensor is not None and type(sensor) not in COMPILED_SENSORS:
         return None
     return _fast.plan(controller)
 
@@ -142,12 +130,13 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     controller.reset()
     fast = None if engine == "python" else compiled_engine_for(model, controller, sensor)
     if engine == "compiled" and fast is None:
+        odd = sensor is not None and type(sensor) not in COMPILED_SENSORS
         raise ValueError(f"engine='compiled' cannot run controller "
                          f"{getattr(controller, 'name', type(controller).__name__)!r}"
-                         f"{' with a sensor' if sensor is not None else ''}; use engine='auto'")
+                         f"{' with this sensor' if odd else ''}; use engine='auto'")
     if fast is not None:
         return _simulate_compiled(fast, model, controller, reference, duration, ts, h, n_sub, N,
-                                  x, FP, saturate, progress, meta, on_error)
+                                  x, FP, saturate, progress, meta, on_error, sensor)
 
     T = np.empty(N + 1)
     X = np.empty((N + 1, NX))
@@ -218,7 +207,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
 
 
 def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub, N, x, FP,
-                       saturate, progress, meta, on_error):
+                       saturate, progress, meta, on_error, sensor=None):
     """:func:`simulate` on the compiled loop: the same stops, statuses and channels."""
     wall0 = _time.perf_counter()
     lim = model.params.limits
@@ -228,7 +217,7 @@ def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub,
     # a reference sample that is not finite stops the run at that sample
     N_run = N if bad_ref is None else n_ref
     X, U, UC, LOG, k, code, phis = _fast.run(pl, model, RQ, RQD, RQDD, x, N_run, n_sub, h, FP,
-                                             saturate, _bounds(lim), progress)
+                                             saturate, _bounds(lim), progress, sensor=sensor)
     T = np.arange(N + 1) * ts
     REF = np.concatenate([RQ, RQD], axis=1)
     status = "ok"
@@ -266,6 +255,8 @@ def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub,
             REF[k + 1, :5], REF[k + 1, 5:] = ref.q, ref.qd
         else:
             REF[k + 1] = np.nan
+    if sensor is not None:  # the per-sample loop reads the sensor once a controller sample
+        sensor.advance(k + 1 if code != _fast.OK else N_run)
     pl.write_back(pl.ps, pl.os, pl.as_, phis, LOG[n_rows - 1] if n_rows >= 1 else None)
     if progress is not None:
         progress(1.0)
