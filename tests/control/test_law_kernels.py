@@ -149,3 +149,74 @@ def test_actuation_feedforward_then_rate_then_force_limits():
         prev = c
         hits += lg
     assert hits[[0, 2, 3, 4, 5]].min() > 0 and hits[1] == 0  # every limit acted, but y's rate
+
+
+def test_smc_kernel_against_a_numpy_statement_of_the_law():
+    """Hierarchical SMC (Wang et al. 2004, as in control/smc.py) written with NumPy
+    arrays, against the kernel the controller runs, over random states."""
+    import math
+
+    from cranectl.control.smc import HierarchicalSMC
+
+    c = HierarchicalSMC(2.0, 1.2, 0.65, fv=(20.0, 15.0, 30.0), fc=(5.0, 3.0, 4.0))
+    G, m, M_c, fv, fc, g = c.gains, c.m, c.M_c, c.fv, c.fc, c.g
+    xs, refs = _sequence(11)
+    for x, ref in zip(xs, refs):
+        ref = RefSample(ref.q, ref.qd, np.random.default_rng(int(1e6 * x[0]) % 1000).normal(
+            0, 0.3, 5))
+        R = max(x[4], 0.05)
+        e1, e2 = x[[0, 1]] - ref.q[[0, 1]], x[[5, 6]] - ref.qd[[0, 1]]
+        th, thd = x[[2, 3]], x[[7, 8]]
+        s1, s2 = G["c1"] * e1 + e2, G["c2"] * th + thd
+        S = G["a"] * s1 + s2
+        drift = (-fv[:2] * x[[5, 6]] + M_c * g * th) / m
+        b1, b2 = 1.0 / m, -1.0 / (m * R)
+        u_eq1 = -(G["c1"] * e2 + drift - ref.qdd[[0, 1]]) / b1
+        u_eq2 = -(G["c2"] * thd - (drift + g * th) / R) / b2
+        den = G["a"] * b1 + b2
+        reach = G["kappa"] * S + (G["eta"] + 1.5 * np.abs(den) * fc[:2]) * np.tanh(S / G["phi"])
+        u_xy = (G["a"] * b1 * u_eq1 + b2 * u_eq2 - reach) / den
+        sR = G["c_R"] * (x[4] - ref.q[4]) + (x[9] - ref.qd[4])
+        etaR = G["eta_R"] + 1.5 * fc[2] / M_c
+        u_R = (M_c * (ref.qdd[4] - G["c_R"] * (x[9] - ref.qd[4]) - G["kappa_R"] * sR
+                      - etaR * math.tanh(sR / G["phi_R"])) - M_c * g + fv[2] * x[9])
+        u = c(0.0, x, ref)
+        np.testing.assert_allclose(u, [u_xy[0], u_xy[1], u_R], rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose([c.log[k] for k in ("S_x", "S_y", "s_R")], [*S, sR],
+                                   rtol=1e-12, atol=1e-15)
+
+
+def test_shaper_kernel_against_interpolated_impulse_sums():
+    """The shaped horizontal reference equals sum_i A_i q(t - t_i), q interpolated
+    linearly in the whole reference history (numpy.interp; before the start: the first
+    sample), with t_i from sqrt(g / R) at the line length given, R varying each sample;
+    the feedforward added by DriveFeedforward is m a + f_v v + f_c tanh(v / v_eps)."""
+    from cranectl.control.pid import PD
+    from cranectl.control.shaping import DriveFeedforward, InputShaper, shaper_impulses
+
+    rng = np.random.default_rng(3)
+    n, ts = 900, 0.01
+    T = np.arange(n) * ts
+    Q = np.cumsum(rng.normal(0, 0.01, (n, 5)), axis=0)
+    QD, QDD = rng.normal(0, 0.2, (n, 5)), rng.normal(0, 0.5, (n, 5))
+    Rs = 0.6 + 0.5 * np.sin(T / 3.0)
+    for kind in ("zv", "zvd", "ei"):
+        ff = DriveFeedforward(PD(kp=0.0, kd=0.0, ts=ts), mass=(2.0, 1.5, 1.0), fv=(3.0, 2.0, 1.0),
+                              fc=(1.0, 0.5, 0.2), v_eps=0.05, weight=6.0, ts=ts)
+        sh = InputShaper(ff, kind, ts=ts)
+        x = np.zeros(10)
+        for k in range(n):
+            x[4] = Rs[k]
+            x[9] = 0.0
+            u = sh(T[k], x, RefSample(Q[k], QD[k], QDD[k]))
+            A, tau = shaper_impulses(kind, np.sqrt(9.81 / Rs[k]), 0.05)
+            want = [sum(a * np.interp(T[k] - d, T[:k + 1], H[:k + 1, j]) for a, d in zip(A, tau))
+                    if k >= 1 else H[0, j] for H in (Q, QD) for j in (0, 1)]
+            got = [sh.log["x_shaped"], sh.log["y_shaped"]]
+            np.testing.assert_allclose(got, want[:2], rtol=1e-10, atol=1e-13)
+            v = np.array([want[2], want[3], QD[k, 4]])
+            np.testing.assert_allclose(u[:2], (np.array([2.0, 1.5]) * np.array(
+                [sum(a * np.interp(T[k] - d, T[:k + 1], QDD[:k + 1, j]) for a, d in zip(A, tau))
+                 if k >= 1 else QDD[0, j] for j in (0, 1)]) + np.array([3.0, 2.0]) * v[:2]
+                + np.array([1.0, 0.5]) * np.tanh(v[:2] / 0.05)), rtol=1e-9, atol=1e-10)
+        assert len(sh.state_dict()["shaper.t"]) < n  # what no delay reaches was forgotten

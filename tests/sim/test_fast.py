@@ -33,9 +33,11 @@ pytestmark = pytest.mark.skipif(not _kernels.COMPILED, reason="Numba not active"
 MODEL = CraneModel("chapter")
 REF = Circle(R_d=0.6)
 #: Registry entries the compiled loop must run (every composition of PD, PID, LQR + I,
-#: the fuzzy CMAC, the anti-swing PID and the swing damper).
+#: the fuzzy CMAC, the anti-swing PID and the swing damper; the campaign baselines but
+#: the MPC).
 MUST_COMPILE = ("pd", "pd+antiswing", "pid", "pid+antiswing", "pd+fcmac", "pd+fcmac+antiswing",
-                "pd+fcmac41+antiswing", "pd+damper", "pd+fcmac+damper", "lqr+i")
+                "pd+fcmac41+antiswing", "pd+damper", "pd+fcmac+damper", "lqr+i", "smc", "pid+ff",
+                "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff")
 #: Entries that take the per-sample loop (other compensator networks).
 PYTHON_ONLY = ("pd+albus+antiswing", "pd+tiled", "pd+tiled+antiswing", "pd+tiled+damper")
 
@@ -368,3 +370,25 @@ def test_rounding_of_the_sensor_kernel_is_numpys():
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
     assert np.isnan(round_half_even(float("nan")))
+
+
+@pytest.mark.parametrize("name", ["zvd+pid+ff", "ei+pid+ff", "smc"])
+def test_campaign_baselines_through_the_campaign_sensor_while_hoisting(name):
+    """The campaigns' hoisting transfer (the shaper's delays change with the line) with
+    their noisy sensor: compiled equals per-sample, the shaper's history included."""
+    from cranectl.campaigns.design import manoeuvre
+    from cranectl.sim.sensors import NoisySensor
+
+    ref, _, dur = manoeuvre("hoist", 0.7)
+    noise = _noise(int(dur / 0.01) + 1, seed=9)
+    c1, c2 = _build(name), _build(name)
+    a = simulate(MODEL, c1, ref, dur, engine="python", sensor=NoisySensor(noise))
+    b = simulate(MODEL, c2, ref, dur, engine="compiled", sensor=NoisySensor(noise))
+    assert a.ok, a.status
+    assert np.ptp(a["R"]) > 0.2  # the line did move
+    _same(a, b)
+    s1, s2 = c1.state_dict(), c2.state_dict()
+    assert list(s1) == list(s2)
+    for k in s1:
+        np.testing.assert_array_equal(s2[k], s1[k], err_msg=k)
+    assert c1.log == c2.log

@@ -375,3 +375,153 @@ def damper_force_law(p, x, rqdd, f, log):
     log[1] = f[1]
     log[2] = th[0]
     log[3] = th[1]
+
+
+# ------------------------------------------------------------------ campaign baselines
+
+
+#: Entries of :func:`smc_law`'s parameters: the gains of ``smc.SMC_GAINS`` in that order,
+#: then m_x, m_y, M_c, fv(3), fc(3), g, margin, R_min.
+SMC_PARAMS = ("c1", "c2", "a", "kappa", "eta", "phi", "c_R", "kappa_R", "eta_R", "phi_R")
+
+
+@_k
+def smc_law(p, x, rq, rqd, rqdd, u, log):
+    """Hierarchical sliding-mode control (see :mod:`cranectl.control.smc` for the law and
+    its source). ``p = [c1, c2, a, kappa, eta, phi, c_R, kappa_R, eta_R, phi_R, m_x, m_y,
+    M_c, fv(3), fc(3), g, margin, R_min]``; ``log = [s1_x, s1_y, s2_x, s2_y, S_x, S_y,
+    s_R]``."""
+    c1, c2, A, kappa, eta0, phi = p[0], p[1], p[2], p[3], p[4], p[5]
+    c_R, kappa_R, eta_R, phi_R = p[6], p[7], p[8], p[9]
+    M_c, g, margin = p[12], p[19], p[20]
+    R = max(x[4], p[21])
+    for a in range(2):
+        m = p[10 + a]
+        e1 = x[a] - rq[a]
+        e2 = x[5 + a] - rqd[a]
+        th = x[2 + a]
+        thd = x[7 + a]
+        v = x[5 + a]
+        s1 = c1 * e1 + e2
+        s2 = c2 * th + thd
+        S = A * s1 + s2
+        drift = (-p[13 + a] * v + M_c * g * th) / m  # x'' without u
+        f1 = drift - rqdd[a]
+        b1 = 1.0 / m
+        f2 = -(drift + g * th) / R
+        b2 = -1.0 / (m * R)
+        u_eq1 = -(c1 * e2 + f1) / b1
+        u_eq2 = -(c2 * thd + f2) / b2
+        den = A * b1 + b2
+        eta = eta0 + margin * abs(den) * p[16 + a]
+        reach = kappa * S + eta * math.tanh(S / phi)
+        u[a] = (A * b1 * u_eq1 + b2 * u_eq2 - reach) / den
+        log[a] = s1
+        log[2 + a] = s2
+        log[4 + a] = S
+    # the line: M_c R'' = F_R + M_c g - fv_R R'
+    eR = x[4] - rq[4]
+    eRd = x[9] - rqd[4]
+    sR = c_R * eR + eRd
+    etaR = eta_R + margin * p[18] / M_c
+    reachR = kappa_R * sR + etaR * math.tanh(sR / phi_R)
+    u[2] = M_c * (rqdd[4] - c_R * eRd - reachR) - M_c * g + p[15] * x[9]
+    log[6] = sR
+
+
+@_k
+def feedforward_law(p, rqd, rqdd, u, log):
+    """The drive's nominal feedforward added to ``u`` on (x_w, y_w, R): ``m a_d + f_v v_d
+    + f_c tanh(v_d / v_eps)``, less the payload's weight on the line. ``p = [mass(3),
+    fv(3), fc(3), v_eps, weight]``; ``log = [ff_x, ff_y, ff_R]``."""
+    for a in range(3):
+        i = 4 if a == 2 else a
+        v = rqd[i]
+        ff = p[a] * rqdd[i] + p[3 + a] * v + p[6 + a] * math.tanh(v / p[9])
+        if a == 2:
+            ff -= p[10]
+        u[a] = u[a] + ff
+        log[a] = ff
+
+
+@_k
+def _interp(H, k, w, j):
+    return (1 - w) * H[k, j] + w * H[k + 1, j]
+
+
+@_k
+def shaper_law(p, s, TH, QH, QDH, QDDH, n, t, R, rq, rqd, rqdd, q, qd, qdd, log):
+    """An input shaper on the horizontal reference, re-tuned to ``omega = sqrt(g / R)``
+    at the measured line length (see :mod:`cranectl.control.shaping`).
+
+    ``p = [kind (0 ZV, 1 ZVD, 2 EI), V, g, R_min, ts]``. The reference history is rows
+    ``j0 .. n - 1`` of ``TH`` (times) and ``QH``, ``QDH``, ``QDDH`` (positions, velocities,
+    accelerations, 5 each), the current sample ``(t, rq, rqd, rqdd)`` its last row;
+    ``s = [j0]``: rows before it are forgotten (advanced here: what no delay can reach
+    any more, keeping two of the longest delays and at least two rows). The shaped
+    sample goes to ``q``, ``qd``, ``qdd``; ``log = [omega, x_shaped, y_shaped]``. A
+    delayed sample is interpolated linearly between rows; before the first row it is
+    the first row."""
+    kind = int(p[0])
+    V = p[1]
+    ts = p[4]
+    w_ = math.sqrt(p[2] / max(R, p[3]))
+    half = math.pi / w_
+    if kind == 0:
+        nA = 2
+        A0, A1, A2 = 0.5, 0.5, 0.0
+        tau_last = half
+    else:
+        nA = 3
+        if kind == 1:
+            A0, A1, A2 = 0.25, 0.5, 0.25
+        else:
+            A0, A1, A2 = (1 + V) / 4, (1 - V) / 2, (1 + V) / 4
+        tau_last = 2 * half
+    horizon = 2.0 * tau_last + 2 * ts
+    j0 = int(s[0])
+    while j0 < n - 2 and TH[j0] < t - horizon:
+        j0 += 1
+    s[0] = j0
+    for j in range(5):
+        q[j] = rq[j]
+        qd[j] = rqd[j]
+        qdd[j] = rqdd[j]
+    if n - j0 >= 2:
+        acc = np.zeros(6)
+        for m in range(nA):
+            if m == 0:
+                a, d = A0, 0.0
+            elif m == 1:
+                a, d = A1, half
+            else:
+                a, d = A2, 2 * half
+            td = t - d
+            if td <= TH[j0]:
+                k, w = j0, 0.0
+                first = True
+            else:
+                first = False
+                k = j0 + min(int((td - TH[j0]) / ts), n - j0 - 2)
+                while k > j0 and TH[k] > td:
+                    k -= 1
+                while k < n - 2 and TH[k + 1] < td:
+                    k += 1
+                w = (td - TH[k]) / (TH[k + 1] - TH[k])
+            for j in range(2):
+                if first:
+                    vq, vqd, vqdd = QH[j0, j], QDH[j0, j], QDDH[j0, j]
+                else:
+                    vq = _interp(QH, k, w, j)
+                    vqd = _interp(QDH, k, w, j)
+                    vqdd = _interp(QDDH, k, w, j)
+                acc[j] += a * vq
+                acc[2 + j] += a * vqd
+                acc[4 + j] += a * vqdd
+        for j in range(2):
+            q[j] = acc[j]
+            qd[j] = acc[2 + j]
+            qdd[j] = acc[4 + j]
+    log[0] = w_
+    log[1] = q[0]
+    log[2] = q[1]

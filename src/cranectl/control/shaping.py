@@ -47,11 +47,14 @@ import math
 
 import numpy as np
 
-from .._layout import IR, IX, IY
+from .._layout import IR
 from ..reference import RefSample
+from . import _kernels as K
 from ._base import check_positive, prefixed, unprefixed
 
 SHAPERS = ("zv", "zvd", "ei")
+#: Rows of reference history an input shaper allocates at first (it grows as needed).
+_HISTORY = 512
 
 
 def _same_ts(owner, inner, ts):
@@ -104,65 +107,50 @@ class InputShaper:
         self.V = float(V)
         self.R_min = check_positive("InputShaper", "R_min", R_min)
         self.name = f"{kind}+{getattr(inner, 'name', type(inner).__name__)}"
+        #: the law's parameters as its kernel takes them (:func:`_kernels.shaper_law`)
+        self.kernel_params = np.array([float(SHAPERS.index(kind)), self.V, self.g, self.R_min,
+                                       self.ts])
         self.reset()
+
+    LOG = ("shaper_omega", "x_shaped", "y_shaped")
 
     def reset(self) -> None:
         self.inner.reset()
-        self._t: list[float] = []
-        self._q: list[np.ndarray] = []
-        self._qd: list[np.ndarray] = []
-        self._qdd: list[np.ndarray] = []
+        self._set_history(np.zeros(0), np.zeros((0, 5)), np.zeros((0, 5)), np.zeros((0, 5)))
         self.log: dict[str, float] = {}
+
+    def _set_history(self, t, q, qd, qdd) -> None:
+        """The reference history the shaper holds (rows of times and q, qd, qdd)."""
+        n = len(t)
+        cap = max(_HISTORY, 2 * n)
+        self._T = np.empty(cap)
+        self._Q, self._QD, self._QDD = (np.empty((cap, 5)) for _ in range(3))
+        self._T[:n], self._Q[:n], self._QD[:n], self._QDD[:n] = t, q, qd, qdd
+        self._n = n
+        self._s = np.zeros(1)  # the first row still held
+
+    def _history(self):
+        j0 = int(self._s[0])
+        sl = slice(j0, self._n)
+        return self._T[sl], self._Q[sl], self._QD[sl], self._QDD[sl]
 
     def omega(self, R: float) -> float:
         """Pendulum frequency [rad/s] at line length R [m] (R clamped below at R_min)."""
         return math.sqrt(self.g / max(float(R), self.R_min))
 
-    def _delayed(self, t: float):
-        """The stored reference at time t (linear interpolation; before the first
-        sample, the first sample)."""
-        ts = self._t
-        if t <= ts[0]:
-            return self._q[0], self._qd[0], self._qdd[0]
-        k = min(int((t - ts[0]) / self.ts), len(ts) - 2)
-        while k > 0 and ts[k] > t:
-            k -= 1
-        while k < len(ts) - 2 and ts[k + 1] < t:
-            k += 1
-        w = (t - ts[k]) / (ts[k + 1] - ts[k])
-        return ((1 - w) * self._q[k] + w * self._q[k + 1],
-                (1 - w) * self._qd[k] + w * self._qd[k + 1],
-                (1 - w) * self._qdd[k] + w * self._qdd[k + 1])
-
     def shape(self, t: float, R: float, ref: RefSample) -> RefSample:
         """Record ``ref`` at time ``t`` and return the shaped reference."""
-        self._t.append(float(t))
-        self._q.append(np.asarray(ref.q, float))
-        self._qd.append(np.asarray(ref.qd, float))
-        self._qdd.append(np.asarray(ref.qdd, float))
-        w = self.omega(R)
-        A, tau = shaper_impulses(self.kind, w, self.V)
-        # forget what no delay can reach any more (the longest delay is at R_max; keep
-        # two of the current longest delays and never fewer than two samples)
-        horizon = 2.0 * tau[-1] + 2 * self.ts
-        drop = 0
-        while drop < len(self._t) - 2 and self._t[drop] < t - horizon:
-            drop += 1
-        if drop:
-            del self._t[:drop], self._q[:drop], self._qd[:drop], self._qdd[:drop]
-        q = np.array(ref.q, float)
-        qd = np.array(ref.qd, float)
-        qdd = np.array(ref.qdd, float)
-        axes = [IX, IY]
-        if len(self._t) >= 2:
-            sq, sqd, sqdd = np.zeros(2), np.zeros(2), np.zeros(2)
-            for a, d in zip(A, tau):
-                dq, dqd, dqdd = self._delayed(t - d)
-                sq += a * dq[axes]
-                sqd += a * dqd[axes]
-                sqdd += a * dqdd[axes]
-            q[axes], qd[axes], qdd[axes] = sq, sqd, sqdd
-        self.log = {"shaper_omega": w, "x_shaped": float(q[IX]), "y_shaped": float(q[IY])}
+        if self._n == len(self._T):  # full: keep what is still held, with room to grow
+            self._set_history(*(a.copy() for a in self._history()))
+        n = self._n
+        self._T[n] = float(t)
+        self._Q[n], self._QD[n], self._QDD[n] = ref.q, ref.qd, ref.qdd
+        self._n = n + 1
+        q, qd, qdd, lg = np.empty(5), np.empty(5), np.empty(5), np.empty(3)
+        K.shaper_law(self.kernel_params, self._s, self._T, self._Q, self._QD, self._QDD,
+                     self._n, float(t), float(R), self._Q[n], self._QD[n], self._QDD[n], q, qd,
+                     qdd, lg)
+        self.log = dict(zip(self.LOG, lg.tolist()))
         return RefSample(q, qd, qdd)
 
     def __call__(self, t, x, ref):
@@ -196,10 +184,8 @@ class InputShaper:
     def state_dict(self) -> dict[str, np.ndarray]:
         """The reference history (its length varies with the line length: the longest
         delay sets how much is kept) and the inner loop's state under ``inner.``."""
-        d = {"shaper.t": np.array(self._t, float),
-             "shaper.q": np.array(self._q, float).reshape(-1, 5),
-             "shaper.qd": np.array(self._qd, float).reshape(-1, 5),
-             "shaper.qdd": np.array(self._qdd, float).reshape(-1, 5)}
+        t, q, qd, qdd = (a.copy() for a in self._history())
+        d = {"shaper.t": t, "shaper.q": q, "shaper.qd": qd, "shaper.qdd": qdd}
         d.update(prefixed("inner", self.inner.state_dict()))
         return d
 
@@ -224,10 +210,7 @@ class InputShaper:
                 raise ValueError(f"{self.name}: state key {k!r} must be finite of shape "
                                  f"({n}, 5), got {a.shape}")
         self.inner.load_state_dict(unprefixed("inner", d))
-        self._t = [float(v) for v in t]
-        self._q = [np.array(r, float) for r in d["shaper.q"]]
-        self._qd = [np.array(r, float) for r in d["shaper.qd"]]
-        self._qdd = [np.array(r, float) for r in d["shaper.qdd"]]
+        self._set_history(t, *(np.asarray(d[k], float) for k in self._KEYS[1:]))
 
 
 class DriveFeedforward:
@@ -252,20 +235,27 @@ class DriveFeedforward:
         self.ts = check_positive("DriveFeedforward", "ts", ts)
         _same_ts("DriveFeedforward", inner, self.ts)
         self.name = getattr(inner, "name", type(inner).__name__) + "+ff"
+        #: the law's parameters as its kernel takes them (:func:`_kernels.feedforward_law`)
+        self.kernel_params = np.concatenate([self.mass, self.fv, self.fc,
+                                             [self.v_eps, self.weight]])
         self.log: dict[str, float] = {}
+
+    LOG = ("ff_x", "ff_y", "ff_R")
 
     def reset(self) -> None:
         self.inner.reset()
         self.log = {}
 
     def __call__(self, t, x, ref):
-        axes = [IX, IY, IR]
-        v, a = np.asarray(ref.qd)[axes], np.asarray(ref.qdd)[axes]
-        ff = self.mass * a + self.fv * v + self.fc * np.tanh(v / self.v_eps)
-        ff[2] -= self.weight
-        u = np.asarray(self.inner(t, x, ref), float) + ff
+        u = np.array(self.inner(t, x, ref), dtype=float)
+        if u.shape != (3,):
+            raise ValueError(f"DriveFeedforward: the inner loop returned forces of shape "
+                             f"{u.shape}, not (3,)")
+        lg = np.empty(3)
+        K.feedforward_law(self.kernel_params, np.asarray(ref.qd, float),
+                          np.asarray(ref.qdd, float), u, lg)
         self.log = dict(getattr(self.inner, "log", {}))
-        self.log.update(ff_x=float(ff[0]), ff_y=float(ff[1]), ff_R=float(ff[2]))
+        self.log.update(zip(self.LOG, lg.tolist()))
         return u
 
     @property

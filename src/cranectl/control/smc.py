@@ -46,7 +46,7 @@ import math
 
 import numpy as np
 
-from .._layout import IA, IB, IR, IX, IY
+from . import _kernels as K
 from ._base import check_positive, check_state_dict
 
 #: Gains: c1 [1/s], c2 [1/s], a [rad/m: S = a s1 + s2 is in rad/s], kappa [1/s],
@@ -101,53 +101,32 @@ class HierarchicalSMC:
         self.ts = check_positive("HierarchicalSMC", "ts", ts)
         self.R_min = check_positive("HierarchicalSMC", "R_min", R_min)
         self.learning = False  # a fixed design
+        G = self.gains
+        #: the law's parameters as its kernel takes them (:func:`_kernels.smc_law`)
+        self.kernel_params = np.concatenate([[G[k] for k in K.SMC_PARAMS], self.m, [self.M_c],
+                                             self.fv, self.fc, [self.g, self.margin, self.R_min]])
         self.reset()
+
+    LOG = ("s1_x", "s1_y", "s2_x", "s2_y", "S_x", "S_y", "s_R")
 
     def reset(self) -> None:
         self.log: dict[str, float] = {}
 
+    def _law(self, x, ref):
+        u, lg = np.empty(3), np.empty(len(self.LOG))
+        K.smc_law(self.kernel_params, np.asarray(x, dtype=float), np.asarray(ref.q, float),
+                  np.asarray(ref.qd, float), np.asarray(ref.qdd, float), u, lg)
+        return u, lg
+
     def surfaces(self, x, ref) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s1, s2, S) of the two horizontal axes at state x."""
-        G = self.gains
-        e1 = x[[IX, IY]] - ref.q[[IX, IY]]
-        e2 = x[[5 + IX, 5 + IY]] - ref.qd[[IX, IY]]
-        th = x[[IA, IB]]
-        thd = x[[5 + IA, 5 + IB]]
-        s1 = G["c1"] * e1 + e2
-        s2 = G["c2"] * th + thd
-        return s1, s2, G["a"] * s1 + s2
+        lg = self._law(x, ref)[1]
+        return lg[0:2], lg[2:4], lg[4:6]
 
     def __call__(self, t, x, ref):
-        G = self.gains
-        R = max(float(x[IR]), self.R_min)
-        e2 = x[[5 + IX, 5 + IY]] - ref.qd[[IX, IY]]
-        th = x[[IA, IB]]
-        thd = x[[5 + IA, 5 + IB]]
-        v = x[[5 + IX, 5 + IY]]
-        s1, s2, S = self.surfaces(x, ref)
-        drift = (-self.fv[:2] * v + self.M_c * self.g * th) / self.m  # x'' without u
-        f1 = drift - ref.qdd[[IX, IY]]
-        b1 = 1.0 / self.m
-        f2 = -(drift + self.g * th) / R
-        b2 = -1.0 / (self.m * R)
-        u_eq1 = -(G["c1"] * e2 + f1) / b1
-        u_eq2 = -(G["c2"] * thd + f2) / b2
-        den = G["a"] * b1 + b2
-        eta = G["eta"] + self.margin * np.abs(den) * self.fc[:2]
-        reach = G["kappa"] * S + eta * np.tanh(S / G["phi"])
-        u_xy = (G["a"] * b1 * u_eq1 + b2 * u_eq2 - reach) / den
-        # the line: M_c R'' = F_R + M_c g - fv_R R'
-        eR = x[IR] - ref.q[IR]
-        eRd = x[5 + IR] - ref.qd[IR]
-        sR = G["c_R"] * eR + eRd
-        etaR = G["eta_R"] + self.margin * self.fc[2] / self.M_c
-        reachR = G["kappa_R"] * sR + etaR * math.tanh(sR / G["phi_R"])
-        u_R = (self.M_c * (ref.qdd[IR] - G["c_R"] * eRd - reachR) - self.M_c * self.g
-               + self.fv[2] * x[5 + IR])
-        self.log = {"s1_x": float(s1[0]), "s1_y": float(s1[1]), "s2_x": float(s2[0]),
-                    "s2_y": float(s2[1]), "S_x": float(S[0]), "S_y": float(S[1]),
-                    "s_R": float(sR)}
-        return np.array([u_xy[0], u_xy[1], u_R])
+        u, lg = self._law(x, ref)
+        self.log = dict(zip(self.LOG, lg.tolist()))
+        return u
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {}  # memoryless

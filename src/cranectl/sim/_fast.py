@@ -39,7 +39,7 @@ from ._kernels import sensor_law
 
 _jit = njit(cache=True)
 
-POS_PD, POS_PID, POS_LQI, POS_FCMAC = 0, 1, 2, 3
+POS_PD, POS_PID, POS_LQI, POS_FCMAC, POS_SMC = 0, 1, 2, 3, 4
 OUT_NONE, OUT_ANTISWING, OUT_DAMPER_REF, OUT_DAMPER_FORCE, OUT_BARE = 0, 1, 2, 3, 4
 
 #: Status codes of :func:`closed_loop`.
@@ -53,46 +53,62 @@ def _k(f):
 
 
 @_k
-def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, x, rq, rqd,
-                    rqdd, q2, qd2, qdd2, up, f, u, log, phis, work):
-    """One sample of a composed controller: the position law ``kinds[0]`` (parameters
-    ``pp``, state ``ps``, work ``pw``) and the outer law ``kinds[1]`` (``op``, ``os_``);
-    then, when ``kinds[3]`` is set, the actuation stage (feed-forward, rate and force
-    limits; ``ap``, ``as_``) whose channels start at ``kinds[4]``; forces to ``u``,
-    channels to ``log`` (``kinds[2]`` of them from the position law first). Returns 0,
-    or the position law's error code."""
+def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, record, x, TT, RQ,
+                    RQD, RQDD, k, q2, qd2, qdd2, up, f, u, log, phis, work):
+    """Sample ``k`` of a composed controller (the reference tables ``RQ``, ``RQD``,
+    ``RQDD`` and the sample times ``TT``, rows 0..k so far): the position law
+    ``kinds[0]`` (parameters ``pp``, state ``ps``, work ``pw``) and the outer law
+    ``kinds[1]`` (``op``, ``os_``); or, with ``kinds[7]``, an input shaper (``op``,
+    ``os_``) in front of the position law; with ``kinds[5]`` the drive feedforward
+    (``wp``) added to the position law's force; then, when ``kinds[3]`` is set, the
+    actuation stage (feed-forward, rate and force limits; ``ap``, ``as_``). Forces to
+    ``u``; channels to ``log``: the shaper's first, the position law's ``kinds[2]`` from
+    ``kinds[8]``, the outer law's after them, the feedforward's from ``kinds[6]``, the
+    actuation stage's from ``kinds[4]``. Returns 0, or the position law's error code."""
     pos = kinds[0]
     outer = kinds[1]
     npos = kinds[2]
-    lq, lqd = rq, rqd  # the position law's reference (the laws take no acceleration)
+    p0 = kinds[8]
+    po = p0 + npos
+    rq, rqd, rqdd = RQ[k], RQD[k], RQDD[k]
+    lq, lqd, lqdd = rq, rqd, rqdd  # the position law's reference
     if outer == OUT_DAMPER_REF:
-        K.damper_shift_law(op, os_, x, rq, rqd, rqdd, q2, qd2, qdd2, log[npos:])
+        K.damper_shift_law(op, os_, x, rq, rqd, rqdd, q2, qd2, qdd2, log[po:])
         lq, lqd = q2, qd2
+    if kinds[7] != 0:
+        K.shaper_law(op, os_, TT, RQ, RQD, RQDD, k + 1, TT[k], x[4], rq, rqd, rqdd, q2, qd2,
+                     qdd2, log[0:3])
+        lq, lqd, lqdd = q2, qd2, qdd2
+    plog = log[p0:po]
     st = 0
     if pos == POS_PD:
         K.pd_law(pp, x, lq, lqd, up)
     elif pos == POS_PID:
-        K.pid_law(pp, ps, x, lq, lqd, up, log[:npos])
+        K.pid_law(pp, ps, x, lq, lqd, up, plog)
     elif pos == POS_LQI:
-        K.lqi_law(pp, ps, x, lq, lqd, up, log[:npos])
+        K.lqi_law(pp, ps, x, lq, lqd, up, plog)
+    elif pos == POS_SMC:
+        K.smc_law(pp, x, lq, lqd, lqdd, up, plog)
     else:
-        st = K.pdfcmac_law(L, sel, pp, ps, pw, x, lq, lqd, learning, record, up, log[:npos],
+        st = K.pdfcmac_law(L, sel, pp, ps, pw, x, lq, lqd, learning, record, up, plog,
                            phis, work)
         for i in range(ps.size):
             ps[i] = pw[i]
+    if kinds[5] != 0:
+        K.feedforward_law(wp, lqd, lqdd, up, log[kinds[6]:])
     if outer == OUT_ANTISWING or outer == OUT_DAMPER_FORCE:
-        log[npos] = up[0]
-        log[npos + 1] = up[1]
+        log[po] = up[0]
+        log[po + 1] = up[1]
         if outer == OUT_ANTISWING:
-            K.antiswing_law(op, os_, x, f, log[npos + 2:])
+            K.antiswing_law(op, os_, x, f, log[po + 2:])
         else:
-            K.damper_force_law(op, x, rqdd, f, log[npos + 2:])
+            K.damper_force_law(op, x, rqdd, f, log[po + 2:])
         for a in range(3):
             u[a] = up[a] + f[a]
     else:
         if outer == OUT_BARE:
-            log[npos] = up[0]
-            log[npos + 1] = up[1]
+            log[po] = up[0]
+            log[po + 1] = up[1]
         for a in range(3):
             u[a] = up[a]
     if kinds[3] != 0:
@@ -101,9 +117,9 @@ def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, recor
 
 
 @_k
-def closed_loop(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, RQ, RQD, RQDD, FP,
-                plant_p, fr, u_max, saturate, h, n_sub, bounds, X, U, UC, LOG, phis, k0, k1,
-                sense, SN, sstep, s_noise):
+def closed_loop(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, record, TT, RQ, RQD,
+                RQDD, FP, plant_p, fr, u_max, saturate, h, n_sub, bounds, X, U, UC, LOG, phis, k0,
+                k1, sense, SN, sstep, s_noise):
     """Samples ``k0 .. k1 - 1`` of the closed loop from the state ``X[k0]``.
 
     With ``sense`` the controller measures the sensor's reading of the state
@@ -134,9 +150,8 @@ def closed_loop(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, R
         else:
             for i in range(10):
                 y[i] = x[i]
-        st = controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, learning, record, y,
-                             RQ[k], RQD[k], RQDD[k], q2, qd2, qdd2, up, f, uc, LOG[k], phis,
-                             work)
+        st = controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, record, y,
+                             TT, RQ, RQD, RQDD, k, q2, qd2, qdd2, up, f, uc, LOG[k], phis, work)
         if st != 0:
             return k, -st
         for a in range(3):
@@ -173,7 +188,9 @@ CHECKED_IDX = np.array([i for i, _ in CHECKED], dtype=np.int64)
 class Plan:
     """A controller as the compiled loop takes it."""
 
-    kinds: np.ndarray  # [position law, outer law, position log size, actuation, its log start]
+    #: [position law, outer law, position log size, actuation, its log start, feedforward,
+    #: its log start, shaper, position log start] (see :func:`controller_step`)
+    kinds: np.ndarray
     L: np.ndarray  # rules per FCMAC subsystem (int64, 3)
     sel: np.ndarray  # the FCMAC subsystems' inputs (_kernels.selection_array)
     pp: np.ndarray
@@ -182,10 +199,13 @@ class Plan:
     os: np.ndarray
     ap: np.ndarray  # actuation parameters (_kernels.actuation_law), empty without
     as_: np.ndarray  # actuation state
+    wp: np.ndarray  # drive feedforward parameters, empty without
     learning: bool
     record: bool
     names: tuple[str, ...]
-    write_back: Callable  # (ps, os, as_, phis, last log row) -> None: the state after the run
+    #: (ps, os, as_, phis, last log row, controller calls, (TT, RQ, RQD, RQDD)) -> None:
+    #: the controller's state after the run
+    write_back: Callable
 
 
 def _position(c):
@@ -194,6 +214,7 @@ def _position(c):
     from ..control.lqr import LQI
     from ..control.pd_fcmac import PDFCMAC
     from ..control.pid import PD, PID
+    from ..control.smc import HierarchicalSMC
 
     none = np.zeros(3, dtype=np.int64)
     nosel = np.zeros(3, dtype=np.int64)
@@ -209,6 +230,8 @@ def _position(c):
 
         return (POS_PID if t is PID else POS_LQI), none, nosel, c.kernel_params, \
             c.integral.copy(), c.LOG, put
+    if t is HierarchicalSMC:
+        return POS_SMC, none, nosel, c.kernel_params, np.zeros(0), c.LOG, lambda s, phis: None
     if t is PDFCMAC and c.fused:
 
         def put(s, phis, c=c):
@@ -231,15 +254,17 @@ def plan(ctrl) -> Plan | None:
     """The compiled loop's form of ``ctrl``, or None when it has none."""
     from ..control.antiswing import AntiSwingPID, Composite, DampedComposite
     from ..control.config import Actuation
+    from ..control.shaping import DriveFeedforward, InputShaper
 
-    act = None
+    act = shaper = ff = None
     if type(ctrl) is Actuation:  # feed-forward and limits around a composition
         act, ctrl = ctrl, ctrl.inner
     t = type(ctrl)
+    op, os_, onames, outer_obj, outer = np.zeros(0), np.zeros(0), (), None, OUT_NONE
     if t is Composite:
         pos, outer_obj = ctrl.position, ctrl.antiswing
         if outer_obj is None:
-            outer, op, os_, onames = OUT_BARE, np.zeros(0), np.zeros(0), ("A1", "B1")
+            outer, onames = OUT_BARE, ("A1", "B1")
         elif type(outer_obj) is AntiSwingPID:
             outer, op, os_ = OUT_ANTISWING, outer_obj.kernel_params, outer_obj.integral.copy()
             onames = ("A1", "B1") + AntiSwingPID.LOG
@@ -253,13 +278,21 @@ def plan(ctrl) -> Plan | None:
         else:
             outer, onames = OUT_DAMPER_FORCE, ("A1", "B1") + outer_obj.FORCE_LOG
     else:
-        pos, outer_obj, outer = ctrl, None, OUT_NONE
-        op, os_, onames = np.zeros(0), np.zeros(0), ()
+        pos = ctrl
+        if t is InputShaper:  # a shaper in front of a position law (with feedforward)
+            shaper, pos = ctrl, ctrl.inner
+            if shaper._n != 0:  # the compiled loop starts from an empty history
+                return None
+            op, os_ = shaper.kernel_params, np.zeros(1)
+        if type(pos) is DriveFeedforward:
+            ff, pos = pos, pos.inner
     p = _position(pos)
     if p is None:
         return None
     kind, L, sel, pp, ps, pnames, put = p
-    inner_names = tuple(pnames) + tuple(onames)
+    snames = InputShaper.LOG if shaper is not None else ()
+    fnames = DriveFeedforward.LOG if ff is not None else ()
+    inner_names = snames + tuple(pnames) + tuple(onames) + fnames
     names = inner_names + (act.LOG if act is not None else ())
     if len(set(names)) != len(names):  # a composite's log would merge channels
         return None
@@ -267,26 +300,36 @@ def plan(ctrl) -> Plan | None:
         ap, as_ = act.kernel_params, np.concatenate([act._u_prev, act._started])
     else:
         ap, as_ = np.zeros(0), np.zeros(0)
+    wp = ff.kernel_params if ff is not None else np.zeros(0)
+    p0 = len(snames)
 
-    def write_back(ps_end, os_end, as_end, phis, row):
+    def write_back(ps_end, os_end, as_end, phis, row, n_calls, tables):
         put(ps_end, phis)
         if outer == OUT_ANTISWING:
             outer_obj.integral = os_end.copy()
         elif outer in (OUT_DAMPER_REF, OUT_DAMPER_FORCE):
             outer_obj.shift = os_end.copy()
+        if shaper is not None:  # the history the per-sample shaper would hold
+            j0 = int(os_end[0]) if n_calls else 0
+            shaper._set_history(*(a[j0:n_calls].copy() for a in tables))
         if act is not None:
             act._u_prev, act._started = as_end[:3].copy(), as_end[3:].copy()
         if row is not None:
             if act is not None:
                 act.log = dict(zip(names, row.tolist()))
+            if ff is not None:
+                ff.log = dict(zip(pnames + fnames, np.concatenate(
+                    [row[p0:p0 + len(pnames)], row[len(inner_names) - 3:len(inner_names)]])
+                    .tolist()))
             if pos is not ctrl:
-                _set_log(pos, dict(zip(pnames, row[:len(pnames)].tolist())))
+                _set_log(pos, dict(zip(pnames, row[p0:p0 + len(pnames)].tolist())))
             _set_log(ctrl, dict(zip(inner_names, row[:len(inner_names)].tolist())))
 
     record = bool(getattr(pos, "record", False))
-    kinds = np.array([kind, outer, len(pnames), int(act is not None), len(inner_names)],
-                     dtype=np.int64)
-    return Plan(kinds, L, sel, pp, ps.copy(), op, os_.copy(), ap, as_.copy(),
+    kinds = np.array([kind, outer, len(pnames), int(act is not None), len(inner_names),
+                      int(ff is not None), len(inner_names) - len(fnames), int(shaper is not None),
+                      p0], dtype=np.int64)
+    return Plan(kinds, L, sel, pp, ps.copy(), op, os_.copy(), ap, as_.copy(), wp,
                 bool(getattr(pos, "learning", False)), record, names, write_back)
 
 
@@ -322,11 +365,12 @@ def reference_table(reference, N: int, ts: float, check=None):
 
 
 def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, saturate: bool,
-        bounds: np.ndarray, progress=None, chunk: int = 2000, sensor=None):
+        bounds: np.ndarray, progress=None, chunk: int = 2000, sensor=None, ts: float = 0.01):
     """Run the compiled loop over N samples (the controller measuring through ``sensor``,
     one of :data:`cranectl.sim.sensors.COMPILED_SENSORS`, when given; its call count is
     the caller's to advance). Returns ``(X, U, UC, LOG, k_end, status, phis)`` with the
-    arrays of N + 1 rows (``phis``: the FCMACs' last firing strengths)."""
+    arrays of N + 1 rows (``phis``: the FCMACs' last firing strengths). ``ts``: the
+    sample time (the shaper's history times are ``k ts``, as the per-sample loop's)."""
     X = np.empty((N + 1, 10))
     X[0] = x0
     U = np.zeros((N + 1, 3))
@@ -341,16 +385,18 @@ def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, sa
         sstep = sensor.step
     else:
         SN, s_noise, sstep = np.zeros((1, 5)), False, np.ones(5)
+    TT = np.arange(RQ.shape[0]) * ts
     k, status = 0, OK
     step = N if progress is None else max(1, chunk)
     while k < N:
         k1 = min(N, k + step)
         k, status = closed_loop(pl.kinds, pl.L, pl.sel, pl.pp, pl.ps, pw, pl.op, pl.os, pl.ap,
-                                pl.as_, pl.learning, pl.record, RQ, RQD, RQDD, FPa, model._p, model._fr, u_max,
-                                bool(saturate), float(h), int(n_sub), bounds, X, U, UC, LOG,
-                                phis, k, k1, sensor is not None, SN, sstep, bool(s_noise))
+                                pl.as_, pl.wp, pl.learning, pl.record, TT, RQ, RQD, RQDD, FPa,
+                                model._p, model._fr, u_max, bool(saturate), float(h),
+                                int(n_sub), bounds, X, U, UC, LOG, phis, k, k1,
+                                sensor is not None, SN, sstep, bool(s_noise))
         if status != OK:
             break
         if progress is not None:
             progress(k / N)
-    return X, U, UC, LOG, k, status, phis
+    return X, U, UC, LOG, k, status, phis, TT

@@ -216,8 +216,9 @@ def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub,
                                                           check_reference_sample)
     # a reference sample that is not finite stops the run at that sample
     N_run = N if bad_ref is None else n_ref
-    X, U, UC, LOG, k, code, phis = _fast.run(pl, model, RQ, RQD, RQDD, x, N_run, n_sub, h, FP,
-                                             saturate, _bounds(lim), progress, sensor=sensor)
+    X, U, UC, LOG, k, code, phis, TT = _fast.run(pl, model, RQ, RQD, RQDD, x, N_run, n_sub, h,
+                                                 FP, saturate, _bounds(lim), progress,
+                                                 sensor=sensor, ts=ts)
     T = np.arange(N + 1) * ts
     REF = np.concatenate([RQ, RQD], axis=1)
     status = "ok"
@@ -255,9 +256,11 @@ def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub,
             REF[k + 1, :5], REF[k + 1, 5:] = ref.q, ref.qd
         else:
             REF[k + 1] = np.nan
+    n_calls = k + 1 if code != _fast.OK else N_run  # samples the controller was called at
     if sensor is not None:  # the per-sample loop reads the sensor once a controller sample
-        sensor.advance(k + 1 if code != _fast.OK else N_run)
-    pl.write_back(pl.ps, pl.os, pl.as_, phis, LOG[n_rows - 1] if n_rows >= 1 else None)
+        sensor.advance(n_calls)
+    pl.write_back(pl.ps, pl.os, pl.as_, phis, LOG[n_rows - 1] if n_rows >= 1 else None,
+                  n_calls, (TT, RQ, RQD, RQDD))
     if progress is not None:
         progress(1.0)
     names = pl.names if n_rows else ()  # channels exist once the controller has run
