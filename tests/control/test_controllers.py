@@ -67,7 +67,42 @@ def test_fcmac_compensation_enters_with_minus_sign_and_learning_sign():
         c(0.0, x, ref(0.0))
     u1 = c(0.0, x, ref(0.0))
     assert c.log["f_hat_R"] > 0 and u1[2] < u0[2]
-    assert u1[2] == pytest.approx(-KD[2] * c.log["r_R"] - c.log["f_hat_R"])
+
+
+def test_fcmac_output_is_the_pd_law_minus_the_networks_output_computed_apart():
+    """u = -K_d r - f_hat with r = e_dot + K_d^-1 K_p e from the state and reference, and
+    f_hat the networks' output at the (4.12) inputs before this sample's learning step,
+    evaluated by the NumPy forward pass (not the compiled law that produced u); the log
+    holds the same r and f_hat."""
+    from cranectl.fcmac import FCMACParams
+    from cranectl.fcmac._fcmac import forward, scale
+
+    rng = np.random.default_rng(7)
+    ref = Circle(R_d=0.6)
+    c = PDFCMAC(LAMBDA_KP, KD, networks=make_networks(law="full", k_w=50.0))
+    assert c.fused
+    for k in range(40):
+        x, t = _rand_state(rng), 0.01 * k
+        c(t, x, ref(t))  # learning moves the weights away from zero
+    kp, kd = np.array(LAMBDA_KP), np.array(KD)
+    for _ in range(5):
+        x, t = _rand_state(rng), rng.uniform(0, 30)
+        rs = ref(t)
+        before = {k: v.copy() for k, v in c.state_dict().items()}
+        u = c(t, x, rs)
+        e = x[[0, 1, 4]] - rs.q[[0, 1, 4]]
+        ed = x[[5, 6, 9]] - rs.qd[[0, 1, 4]]
+        r = ed + kp / kd * e
+        f_hat = np.empty(3)
+        for a, (net, s) in enumerate(zip(c.nets, subsystem_inputs(x, e))):
+            ax = "xyR"[a]
+            params = FCMACParams(before[f"W_{ax}"], before[f"c_{ax}"], before[f"sigma_{ax}"])
+            f_hat[a] = forward(params, scale(net.config, s))[0][0]
+        assert np.abs(f_hat).min() > 1e-4  # the compensation is really there
+        np.testing.assert_allclose(u, -kd * r - f_hat, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose([c.log[f"r_{ax}"] for ax in "xyR"], r, rtol=1e-12)
+        np.testing.assert_allclose([c.log[f"f_hat_{ax}"] for ax in "xyR"], f_hat, rtol=1e-9,
+                                   atol=1e-12)
 
 
 def test_subsystem_inputs_follow_4_12():

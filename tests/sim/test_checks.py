@@ -222,3 +222,110 @@ def test_payload_force_callable_is_checked_at_each_sample(force, ok):
     else:
         with pytest.raises(ValueError, match="payload_force"):
             run()
+
+
+def _fine_run(model, x0, u, ts, n_sub, n, kick_at=None, kick=0.0):
+    """States of ``n`` samples integrated with the 16 times finer steps that
+    classify_stop compares with (so every sample's error is 0), except sample
+    ``kick_at``, whose end state is moved by ``kick`` times its change of state."""
+    h = ts / n_sub
+    X = np.empty((n + 1, 10))
+    X[0] = x0
+    for j in range(n):
+        X[j + 1] = model.step(X[j], u, h / 16, 16 * n_sub)
+        if j == kick_at:
+            change = np.max(np.abs(X[j + 1] - X[j]))
+            X[j + 1, 7] += kick * change  # one component: the max-norm error is |kick| change
+    return X, np.tile(u, (n + 1, 1))
+
+
+@pytest.mark.parametrize("kick, says", [
+    (0.3, "at worst 30 % of it"),  # beyond the 5 % limit, below the change itself
+    (0.06, "at worst 6 % of it"),
+    (250.0, "at worst more than 100 times it"),
+])
+def test_classify_stop_reports_the_first_unstable_sample_and_the_worst_error(kick, says):
+    from cranectl.sim.checks import classify_stop
+
+    m = CraneModel("chapter")
+    x0 = np.zeros(10)
+    x0[4], x0[2] = 0.7, 0.2  # swinging: every sample changes the state
+    u = m.hanging_force()
+    ts, n_sub = 0.01, 10
+    X, U = _fine_run(m, x0, u, ts, n_sub, 30, kick_at=25, kick=kick)
+    st = classify_stop(m, X, U, 30, ts, n_sub, "diverged: alpha=2 outside [-1.2, 1.2]")
+    assert st.startswith("integrator unstable: the RK4 step h=0.001 s"), st
+    assert "from t=0.250 s on" in st and says in st, st
+    assert st.endswith("; diverged: alpha=2 outside [-1.2, 1.2]")
+
+
+def test_classify_stop_leaves_a_physical_divergence_and_other_stops_alone():
+    from cranectl.sim.checks import classify_stop
+
+    m = CraneModel("chapter")
+    x0 = np.zeros(10)
+    x0[4], x0[2] = 0.7, 0.2
+    u = m.hanging_force()
+    X, U = _fine_run(m, x0, u, 0.01, 10, 30, kick_at=25, kick=0.04)  # below the 5 % limit
+    st = "diverged: alpha=2 outside [-1.2, 1.2]"
+    assert classify_stop(m, X, U, 30, 0.01, 10, st) == st
+    X, U = _fine_run(m, x0, u, 0.01, 10, 30, kick_at=5, kick=0.3)  # before the window
+    assert classify_stop(m, X, U, 30, 0.01, 10, st) == st
+    X, U = _fine_run(m, x0, u, 0.01, 10, 30, kick_at=25, kick=0.3)
+    assert classify_stop(m, X, U, 30, 0.01, 10, "controller raised") == "controller raised"
+
+
+@pytest.mark.parametrize("n, text", [
+    (999, "999 B"), (1000, "1.0 kB"), (999_900, "999.9 kB"), (1e6, "1.0 MB"),
+    (2.5e9, "2.5 GB"), (1e18, "1.0 EB"), (3e21, "3000.0 EB"),
+])
+def test_byte_counts_are_printed_with_the_unit_that_keeps_them_below_1000(n, text):
+    from cranectl.sim.checks import _si_bytes
+
+    assert _si_bytes(n) == text
+
+
+def _limits():
+    from cranectl.plant import Limits
+
+    return Limits(x=(-0.5, 0.7), y=(-0.4, 0.6), R=(1.0, 1.5), angle_max=0.9, margin=0.25)
+
+
+@pytest.mark.parametrize("i, name, lo, hi", [
+    (0, "x_w", -0.75, 0.95), (1, "y_w", -0.65, 0.85), (4, "R", 0.75, 1.75),
+    (2, "alpha", -0.9, 0.9), (3, "beta", -0.9, 0.9),
+])
+def test_out_of_range_bounds_are_the_travel_with_its_margin(i, name, lo, hi):
+    from cranectl.sim.checks import out_of_range
+
+    lim = _limits()
+    x = np.zeros(10)
+    x[4] = 1.2
+    for v in (lo, hi, lo + 1e-9, hi - 1e-9):  # on the bound is inside
+        x[i] = v
+        assert out_of_range(x, lim) is None, (name, v)
+    for v in (lo - 1e-6, hi + 1e-6):
+        x[i] = v
+        msg = out_of_range(x, lim)
+        assert msg is not None and msg.startswith(f"{name}=") and f"[{lo:.4g}, {hi:.4g}]" in msg
+
+
+def test_out_of_range_line_never_below_a_millimetre():
+    from cranectl.plant import Limits
+    from cranectl.sim.checks import out_of_range
+
+    lim = Limits(R=(0.05, 1.5), margin=0.5)  # R_lo - margin is negative: 1 mm is the floor
+    x = np.zeros(10)
+    x[4] = 0.0011
+    assert out_of_range(x, lim) is None
+    x[4] = 0.0009
+    assert out_of_range(x, lim).startswith("R=")
+
+
+def test_progress_goes_from_0_to_1_in_order():
+    got = []
+    r = simulate(CraneModel("chapter"), _pid(), Circle(R_d=0.6), 10.0, engine="python",
+                 progress=got.append)
+    assert r.ok and got[-1] == 1.0
+    assert all(0.0 <= g <= 1.0 for g in got) and got == sorted(got)
+    assert len(got) >= 5 and 0.15 < got[1] < 0.25  # every 200 samples of 1000
