@@ -201,3 +201,16 @@ def test_gain_validation_names_the_value():
 def test_gain_of_the_wrong_length_is_named(build, word):
     with pytest.raises(ValueError, match=rf"gain {word} must be"):
         build()
+
+
+@pytest.mark.parametrize("learn", [True, False])
+def test_fcmac_refuses_a_state_it_cannot_evaluate(learn):
+    """A NaN in a network's inputs is refused, learning or not (never a NaN force)."""
+    c = PDFCMAC(LAMBDA_KP, KD, networks=make_networks(), learn=learn)
+    x = np.zeros(10)
+    x[4] = 0.6
+    x[2] = np.nan  # alpha: an input of the X subsystem
+    with pytest.raises(ValueError, match="finite state"):
+        c(0.0, x, Circle(R_d=0.6)(0.0))
+    x[2] = 0.0
+    assert np.all(np.isfinite(c(0.0, x, Circle(R_d=0.6)(0.0))))

@@ -60,3 +60,12 @@ def test_residual_swing_is_the_largest_angle_after_a_time():
     assert residual_swing(r, 5.0) == pytest.approx(math.degrees(0.001))
     assert residual_swing(r, 0.0) == pytest.approx(math.degrees(0.02))
     assert math.isnan(residual_swing(r, 1e3))
+
+
+def test_residual_swing_of_a_window_of_one_sample_is_that_sample():
+    r = _run()
+    r.channels["alpha"][-1] = -0.03  # the last sample only
+    last = float(r.time[-1])
+    assert residual_swing(r, last) == pytest.approx(math.degrees(0.03))
+    assert residual_swing(r, last - 0.005) == pytest.approx(math.degrees(0.03))  # still one
+    assert math.isnan(residual_swing(r, last + 0.005))  # none
