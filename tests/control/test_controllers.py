@@ -114,12 +114,34 @@ def test_subsystem_inputs_follow_4_12():
     np.testing.assert_array_equal(R, [x[4], x[9], 0.3])
 
 
-def test_antiswing_sign_and_composition():
+def test_antiswing_is_the_pid_of_4_9_on_each_angle():
+    """F_x = s (kp_a alpha + kd_a alpha_dot + ki_a ts sum of the earlier alphas), F_y the
+    same on beta, F_R = 0: forward (positive) when the payload is ahead and swinging
+    further, with its gains (not the chapter's defaults) and scale."""
+    kp, kd, ki, sc, ts = np.array([3.0, 5.0]), np.array([7.0, 11.0]), np.array([2.0, 13.0]), 0.5, 0.02
+    a = AntiSwingPID(kp=kp, kd=kd, ki=ki, ts=ts, scale=sc)
+    rng = np.random.default_rng(3)
+    total = np.zeros(2)
+    for _ in range(6):
+        x = np.zeros(10)
+        x[4] = 0.6
+        x[[2, 3, 7, 8]] = rng.normal(0, 0.05, 4)
+        u = a(0.0, x, Circle()(0.0))
+        ang, rate = x[[2, 3]], x[[7, 8]]
+        np.testing.assert_allclose(u[:2], sc * (kp * ang + kd * rate + ki * ts * total),
+                                   rtol=1e-12, atol=1e-15)
+        assert u[2] == 0.0
+        total += ang
+    x = np.zeros(10)
+    x[2], x[7] = 0.01, 0.02  # payload ahead in +X and swinging further: push forward
+    assert AntiSwingPID()(0.0, x, Circle()(0.0))[0] > 0
+
+
+def test_antiswing_composition():
     a = AntiSwingPID()
     x = np.zeros(10)
-    x[2], x[7] = 0.01, 0.02  # payload ahead in +X and swinging further
+    x[2], x[7] = 0.01, 0.02
     u = a(0.0, x, Circle()(0.0))
-    assert u[0] == pytest.approx(2.5 * 0.01 + 18 * 0.02) and u[1] == 0 and u[2] == 0
     comp = Composite(PD(), AntiSwingPID())
     ref = Circle()(0.0)
     uc = comp(0.0, x, ref)
