@@ -169,3 +169,34 @@ def test_a_run_starts_from_a_reset_controller():
     b = simulate(CraneModel("chapter"), ctrl, Circle(R_d=0.8), 3.0)
     np.testing.assert_array_equal(a.states, b.states)
     assert b["ctrl.norm_W_x"][0] < learned
+
+
+def test_hanging_state_is_at_rest_with_the_payload_straight_down():
+    from cranectl.sim import hanging_state
+
+    m = CraneModel("chapter")
+    for x in (hanging_state(), hanging_state((0.2, -0.1, 0.0, 0.0, 0.5))):
+        assert x.shape == (10,) and np.all(x[2:4] == 0) and np.all(x[5:] == 0)
+        np.testing.assert_allclose(m.derivative(0.0, x, m.hanging_force()), 0.0, atol=1e-12)
+    np.testing.assert_array_equal(hanging_state((0.2, -0.1, 0.0, 0.0, 0.5))[:5],
+                                  [0.2, -0.1, 0.0, 0.0, 0.5])
+
+
+def test_after_a_compiled_run_the_controller_holds_what_the_per_sample_loop_leaves():
+    """The compiled loop writes the controller's state and last log back: the controller
+    afterwards is the one the per-sample loop leaves (same learned state, same log)."""
+    from cranectl.control.pd_fcmac import PDFCMAC, make_networks
+
+    def build():
+        return Composite(PDFCMAC(networks=make_networks()), AntiSwingPID())
+
+    m, ref = CraneModel("chapter"), Circle(R_d=0.6, ramp_in=2.0)
+    a, b = build(), build()
+    ra = simulate(m, a, ref, 3.0, engine="compiled")
+    rb = simulate(m, b, ref, 3.0, engine="python")
+    assert ra.ok and rb.ok
+    assert a.log.keys() == b.log.keys() and len(a.log) > 5
+    for k in a.log:
+        assert a.log[k] == pytest.approx(b.log[k], rel=1e-9, abs=1e-12), k
+    for k, v in a.state_dict().items():
+        np.testing.assert_allclose(v, b.state_dict()[k], rtol=1e-9, atol=1e-12)
