@@ -236,3 +236,19 @@ def test_fcmac_refuses_a_state_it_cannot_evaluate(learn):
         c(0.0, x, Circle(R_d=0.6)(0.0))
     x[2] = 0.0
     assert np.all(np.isfinite(c(0.0, x, Circle(R_d=0.6)(0.0))))
+
+
+def test_fcmac_logs_the_norms_of_the_parameters_it_holds_after_the_step():
+    """norm_W/c/sigma_<axis> are the Frobenius norms of that network's parameters after
+    the sample's learning step, computed here from state_dict."""
+    rng = np.random.default_rng(5)
+    ref = Circle(R_d=0.6)
+    c = PDFCMAC(LAMBDA_KP, KD, networks=make_networks(law="full", k_w=50.0))
+    for k in range(30):
+        c(0.01 * k, _rand_state(rng), ref(0.01 * k))
+        sd = c.state_dict()
+        for ax in "xyR":
+            for name, key in (("W", "W"), ("c", "c"), ("sigma", "sigma")):
+                want = np.linalg.norm(sd[f"{key}_{ax}"])
+                assert c.log[f"norm_{name}_{ax}"] == pytest.approx(want, rel=1e-12), (name, ax)
+    assert c.log["norm_W_R"] > 0
