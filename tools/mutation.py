@@ -25,9 +25,17 @@ re-runs exactly the mutants listed in a previous ``--out`` JSON (to score "after
 Long runs: ``--out`` is rewritten after every mutant, and ``--resume`` skips the mutants
 already recorded in it (same module, line text and change), so a run can be stopped and
 continued, or split by ``--only``. ``--equivalent FILE`` (default
-``tools/mutation_equivalent.json``, a list of ``{"module", "code", "change", "reason"}``)
-names survivors judged equivalent by reading: they are printed with the reason and left
-out of the score, which is killed / (mutants - equivalent).
+``tools/mutation_equivalent.json``, a list of ``{"module", "code", "change", "class",
+"reason"}``) names survivors judged by reading, each printed with its reason:
+
+- ``equivalent``: the change cannot change what the code does (or only below any
+  tolerance the code states);
+- ``data``: a number that is a crane's parameter or a stated default (a preset's
+  friction, a travel limit), not logic: any valid value is another crane, and only a
+  snapshot of the number could notice the change.
+
+The score leaves both out: killed / (mutants - equivalent - data); ``raw`` counts the
+data mutants as survivors: killed / (mutants - equivalent).
 """
 
 from __future__ import annotations
@@ -203,7 +211,8 @@ def main(argv=None) -> int:
     equivalent = {}
     if a.equivalent and Path(a.equivalent).exists():
         for e in json.loads(Path(a.equivalent).read_text()):
-            equivalent[(e["module"], e["code"], e["change"])] = e["reason"]
+            equivalent[(e["module"], e["code"], e["change"])] = (e.get("class", "equivalent"),
+                                                                e["reason"])
 
     work = Path(tempfile.mkdtemp(prefix="cranectl-mut-"))
     src_root = work / "src"
@@ -248,13 +257,12 @@ def main(argv=None) -> int:
             todo = [m for m in muts if key_of(*m) not in done]
             old = [done[key_of(*m)] for m in muts if key_of(*m) in done]
             for m in old:
-                print(f"  {pkg:10s} {'killed  ' if m['killed'] else 'SURVIVED'} {m['module']}:"
-                      f"{m['line']} {m['change']:22s} (recorded)  {m['code'][:70]}", flush=True)
-            killed = sum(m["killed"] for m in old)
-            n_eq = sum(1 for m in old if not m["killed"]
-                       and (m["module"], m["code"], m["change"]) in equivalent)
+                judged = equivalent.get((m["module"], m["code"], m["change"]))
+                verdict = "killed  " if m["killed"] else (f"{judged[0]:8s}" if judged else "SURVIVED")
+                print(f"  {pkg:10s} {verdict} {m['module']}:{m['line']} {m['change']:22s} "
+                      f"(recorded)  {m['code'][:70]}", flush=True)
             if not todo:
-                summary[pkg] = (killed, len(muts), n_eq)
+                summary[pkg] = old
                 continue
             for mod in mods:  # the sanity run: re-written, unchanged modules pass
                 (src_root / mod).write_text(ast.unparse(ast.parse((SRC / mod).read_text())))
@@ -273,28 +281,38 @@ def main(argv=None) -> int:
                 finally:
                     (src_root / mod).write_text(orig)
                 dead = status != "passed"
-                killed += dead
                 src_line = (SRC / mod).read_text().splitlines()[line - 1].strip() if line else ""
                 results.append({"package": pkg, "module": mod, "index": index, "kind": kind,
                                 "line": line, "change": desc, "status": status,
                                 "killed": dead, "code": src_line})
-                reason = equivalent.get((mod, src_line, desc)) if not dead else None
-                n_eq += reason is not None
-                verdict = "killed  " if dead else ("equiv.  " if reason else "SURVIVED")
+                judged = equivalent.get((mod, src_line, desc)) if not dead else None
+                verdict = "killed  " if dead else (f"{judged[0]:8s}" if judged else "SURVIVED")
                 print(f"  {pkg:10s} {verdict} {mod}:{line} {desc:22s}"
                       f" ({status}, {dt:.0f} s)  {src_line[:70]}", flush=True)
-                if reason:
-                    print(f"             equivalent: {reason}", flush=True)
+                if judged:
+                    print(f"             {judged[0]}: {judged[1]}", flush=True)
                 if a.out:
                     Path(a.out).write_text(json.dumps(results, indent=1))
-            summary[pkg] = (killed, len(muts), n_eq)
+            summary[pkg] = old + results[len(results) - len(todo):]
     finally:
         shutil.rmtree(work, ignore_errors=True)
         if a.out:
             Path(a.out).write_text(json.dumps(results, indent=1))
-    print(f"\n{'package':12s} {'killed':>7s} {'mutants':>8s} {'equiv.':>7s} {'score':>7s}")
-    for pkg, (k, n, e) in summary.items():
-        print(f"{pkg:12s} {k:7d} {n:8d} {e:7d} {100 * k / max(n - e, 1):6.0f}%")
+    print(f"\n{'package':12s} {'killed':>7s} {'mutants':>8s} {'equiv.':>7s} {'data':>5s} "
+          f"{'score':>7s} {'raw':>6s}")
+    for pkg, rows in summary.items():
+        k = sum(m["killed"] for m in rows)
+        cls = [equivalent.get((m["module"], m["code"], m["change"]), ("",))[0]
+               for m in rows if not m["killed"]]
+        e, d = cls.count("equivalent"), cls.count("data")
+        n = len(rows)
+        print(f"{pkg:12s} {k:7d} {n:8d} {e:7d} {d:5d} {100 * k / max(n - e - d, 1):6.0f}% "
+              f"{100 * k / max(n - e, 1):5.0f}%")
+    for pkg, rows in summary.items():
+        for m in rows:
+            if not m["killed"] and (m["module"], m["code"], m["change"]) not in equivalent:
+                print(f"  survivor {pkg:10s} {m['module']}:{m['line']} {m['change']}  "
+                      f"{m['code'][:70]}")
     return 0
 
 

@@ -97,7 +97,10 @@ def test_fcmac_output_is_the_pd_law_minus_the_networks_output_computed_apart():
         for a, (net, s) in enumerate(zip(c.nets, subsystem_inputs(x, e))):
             ax = "xyR"[a]
             params = FCMACParams(before[f"W_{ax}"], before[f"c_{ax}"], before[f"sigma_{ax}"])
-            f_hat[a] = forward(params, scale(net.config, s))[0][0]
+            y, phi = forward(params, scale(net.config, s))
+            f_hat[a] = y[0]
+            # and each network remembers the firing strengths this output came from
+            np.testing.assert_allclose(net.last_phi, phi, rtol=1e-9, atol=1e-15)
         assert np.abs(f_hat).min() > 1e-4  # the compensation is really there
         np.testing.assert_allclose(u, -kd * r - f_hat, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose([c.log[f"r_{ax}"] for ax in "xyR"], r, rtol=1e-12)
