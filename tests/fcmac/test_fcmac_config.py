@@ -130,3 +130,19 @@ def test_runtime_arguments_are_checked():
         AlbusCMAC(cfg)
     with pytest.raises(ValueError, match="dt must be"):
         AlbusCMAC(AlbusConfig(3)).learn([0, 0, 0], [1.0], -1.0)
+
+
+@pytest.mark.parametrize("field", ["n_inputs", "n_outputs", "n_rules"])
+def test_counts_must_be_at_least_one(field):
+    kw = {"n_inputs": 3, field: 0}
+    with pytest.raises(ValueError, match=rf"{field} must be an integer >= 1, got 0"):
+        FCMACConfig(**kw)
+    FCMACConfig(**{"n_inputs": 3, field: 1})
+
+
+def test_a_nan_input_is_refused_naming_the_input():
+    from cranectl.fcmac import FCMAC
+
+    net = FCMAC(FCMACConfig(3, lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0)))
+    with pytest.raises(ValueError, match=r"got s=.*nan"):
+        net([0.5, float("nan"), 0.25])
