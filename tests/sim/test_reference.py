@@ -70,7 +70,7 @@ def test_the_table_is_the_samples(name):
     N = int(((ref.t_stop or 20.0) + 3.0) / ts)
     Q, QD, QDD = ref.table(N, ts)
     assert Q.shape == QD.shape == QDD.shape == (N + 1, 5)
-    for k in range(0, N + 1, 7):
+    for k in [*range(0, N + 1, 7), N]:  # the last row too
         s = ref(k * ts)
         np.testing.assert_array_equal(Q[k], s.q)
         np.testing.assert_array_equal(QD[k], s.qd)
@@ -160,3 +160,26 @@ def test_zero_radius_and_zero_ramps_are_allowed():
     assert np.all(c(3.0).q[:2] == 0) and c.t_stop == pytest.approx(c.period)
     Circle(ramp_out=0.0)
     PointToPoint(t0=0.0)
+
+
+@pytest.mark.parametrize("T_in, T_end, T_out", [(4.0, 30.0, 6.0), (0.0, 20.0, 5.0),
+                                                 (3.0, None, 2.0), (2.0, 10.0, 0.0)])
+def test_speed_profile_rises_holds_falls_and_its_integral_and_derivative_agree(T_in, T_end, T_out):
+    from cranectl.reference import _smooth_speed
+
+    ts = np.linspace(0.01, (T_end or 40.0) + 2.0, 997)
+    dt = 1e-6
+    for t in ts:
+        s, S, ds = _smooth_speed(t, T_in, T_end, T_out)
+        assert -1e-12 <= s <= 1 + 1e-12
+        if T_in <= t <= (T_end - T_out if T_end is not None else np.inf):
+            assert s == pytest.approx(1.0)
+        lo, hi = _smooth_speed(t - dt, T_in, T_end, T_out), _smooth_speed(t + dt, T_in, T_end, T_out)
+        if abs(hi[0] - lo[0]) < 1e-3:  # not at a step of the speed
+            assert (hi[1] - lo[1]) / (2 * dt) == pytest.approx(s, abs=1e-6)
+            assert (hi[0] - lo[0]) / (2 * dt) == pytest.approx(ds, abs=1e-4)
+    if T_end is not None:
+        assert _smooth_speed(T_end + 1e-9, T_in, T_end, T_out)[0] == pytest.approx(0.0, abs=1e-12)
+        # each ramp loses half its duration of travel against full speed
+        S_end = _smooth_speed(T_end, T_in, T_end, T_out)[1]
+        assert S_end == pytest.approx(T_end - 0.5 * (T_in + T_out), abs=1e-9)
