@@ -61,6 +61,8 @@ def test_toml_round_trip_keeps_every_value(tmp_path):
     ("[compensator.x]\ninputs = [\"x_w\", \"speed\"]\nlo=[0,0]\nhi=[1,1]", "speed"),
     ("[antiswing]\nzeta = [0.7, -1]", "zeta"),
     ("[antiswing]\ncolour = 1", "colour"),
+    ("[antiswing]\nentry_time = -2", "entry_time"),
+    ("[antiswing]\nentry_time = 5\ncomposition = \"force\"", "entry_time=5.0 needs"),
     ("name = ", "TOML"),
 ])
 def test_bad_config_errors_name_the_value(text, word):

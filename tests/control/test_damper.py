@@ -98,8 +98,82 @@ def test_state_dict_round_trip_and_bad_key():
     c2 = DampedComposite(PD(KP, KD), SwingDamper())
     c2.load_state_dict(sd)
     np.testing.assert_array_equal(c2.damper.shift, sd["damper.shift"])
+    np.testing.assert_array_equal(c2.damper.kernel_state, c.damper.kernel_state)
     with pytest.raises(ValueError, match="shift"):
-        c2.load_state_dict({"damper.shift": np.zeros(3)})
+        c2.load_state_dict({"damper.shift": np.zeros(3), "damper.entry": sd["damper.entry"]})
+    with pytest.raises(ValueError, match="entry"):
+        c2.load_state_dict({"damper.shift": sd["damper.shift"]})
+
+
+# ---- the entry: a smooth start onto a reference that does not start where the crane is
+
+
+def test_entry_profile_meets_its_end_conditions_and_its_derivatives():
+    from cranectl.control._kernels import entry_profile
+
+    S, S1, S2, Q, Q1, Q2 = entry_profile(0.0)
+    assert (S, S1, S2, Q, Q1, Q2) == (0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    end = entry_profile(1.0 - 1e-12)
+    np.testing.assert_allclose(end, (1, 0, 0, 0, 0, 0), atol=1e-9)
+    assert entry_profile(1.5) == (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    h = 1e-5
+    for tau in np.linspace(0.05, 0.95, 19):  # derivatives against central differences
+        lo, mid, hi = (np.array(entry_profile(t)) for t in (tau - h, tau, tau + h))
+        for f, d in ((0, 1), (1, 2), (3, 4), (4, 5)):
+            assert mid[d] == pytest.approx((hi[f] - lo[f]) / (2 * h), rel=1e-6, abs=1e-8)
+    taus = np.linspace(0, 1, 2001)
+    assert max(abs(entry_profile(t)[5]) for t in taus) == pytest.approx(3.94, abs=0.01)
+    assert max(abs(entry_profile(t)[2]) for t in taus) == pytest.approx(5.77, abs=0.01)
+
+
+def test_entry_starts_at_the_crane_and_joins_the_reference_after_entry_time():
+    T, ts = 2.0, 0.01
+    d = SwingDamper(zeta=0.5, entry_time=T, ts=ts, lean=False)
+    ref = RefSample(np.array([0.2, 0.5, 0, 0, 0.6]), np.array([0.1, -0.05, 0, 0, 0.02]),
+                    np.zeros(5))
+    x = _state(R=0.55)
+    x[0], x[1] = 0.25, 0.5  # 5 cm off on x_w, 5 cm short on R, at rest
+    r0 = d.shift_reference(x, ref)
+    np.testing.assert_allclose(r0.q[[0, 1, 4]], x[[0, 1, 4]], atol=1e-15)
+    np.testing.assert_allclose(r0.qd[[0, 1, 4]], [0.0, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(r0.qdd, 0.0, atol=1e-15)
+    assert d.log["entry_x"] == pytest.approx(0.05) and d.log["entry_R"] == pytest.approx(-0.05)
+    mid = None
+    for k in range(1, int(round(T / ts)) + 2):  # the crane moves: e0 and v0 stay as taken
+        x2 = _state(R=0.7)
+        r = d.shift_reference(x2, ref)
+        if k == 100:
+            mid = r
+    assert mid is not None and abs(mid.q[0] - ref.q[0]) > 1e-3
+    np.testing.assert_allclose(r.q, ref.q, atol=1e-15)  # past T: the reference itself
+    np.testing.assert_allclose(r.qd, ref.qd, atol=1e-15)
+    with pytest.raises(ValueError, match="entry_time"):
+        SwingDamper(entry_time=-1.0)
+    with pytest.raises(ValueError, match="reference"):
+        SwingDamper(entry_time=1.0, composition="force")
+
+
+def test_entry_takes_the_start_swing_out_and_leaves_the_tracking_after_it():
+    """The chapter's circle starts with a step in reference velocity: behind a stiff loop
+    that kicks up the run's largest swing. An entry over 8 s keeps the start within the
+    lean bound of its derivation (3.94 |v0| / (g T)) and, once over, tracks the same."""
+    p = preset("chapter")
+    ref = Circle(radius=0.5, omega=0.2, R_d=0.3, laps=1.0, ramp_out=5.0)
+    out = {}
+    for T in (0.0, 8.0):
+        c = DampedComposite(PD((3000.0, 3000.0, 2000.0), (300.0, 300.0, 200.0)),
+                            SwingDamper(zeta=(0.5, 0.5), kp=(3000.0, 3000.0),
+                                        kd=(300.0, 300.0), entry_time=T, t_return=5.0))
+        out[T] = simulate(CraneModel(p), c, ref, 40.0, ts=0.01, h=2e-3)
+    first = out[0.0].time < 8.0
+    peak = {T: np.degrees(np.abs(r["alpha"][first]).max()) for T, r in out.items()}
+    bound = np.degrees(3.94 * 0.1 / (9.81 * 8.0))
+    assert peak[8.0] < 0.5 * peak[0.0], peak
+    assert peak[8.0] < 1.3 * bound + np.degrees(0.02 / 9.81), (peak, bound)
+    late = out[0.0].time > 25.0
+    for a in ("x_w", "y_w"):
+        e = {T: r[a][late] - r[f"{a}_ref"][late] for T, r in out.items()}
+        assert np.sqrt(np.mean((e[8.0] - e[0.0]) ** 2)) < 0.05 * np.sqrt(np.mean(e[0.0] ** 2))
 
 
 # ---- closed loop: the damping the derivation predicts -----------------------------------

@@ -225,6 +225,7 @@ def _variants():
         "pid + damper, limits": dict(position=replace(pos, kind="pid", ki=(5.0, 5.0, 5.0)),
                                      limits=tight),
         "pd, none": dict(position=replace(pos, kind="pd"), antiswing=replace(aws, kind="none")),
+        "damper with an entry": dict(antiswing=replace(aws, entry_time=4.0)),
     }
 
 

@@ -318,21 +318,73 @@ def damper_gain(zeta, R, R_dot, r_min, c):
         c[a] = max(2.0 * zeta[a] * math.sqrt(G0 * R) - 2.0 * R_dot, 0.0)
 
 
+#: The coordinates the damper's entry acts on (x_w, y_w, R).
+ENTRY_AXES = (0, 1, 4)
+#: Length of the swing damper's kernel state: the shift delta (2), then the entry's
+#: sample count, started flag, initial mismatch e0 (3) and its rate v0 (3).
+DAMPER_STATE = 10
+
+
+@_k
+def entry_profile(tau):
+    """The entry's two shape functions at ``tau`` = t / T in [0, 1] and their first and
+    second derivatives in tau: ``S = 10 tau^3 - 15 tau^4 + 6 tau^5`` (0 -> 1, first and
+    second derivatives 0 at both ends) and ``Q = tau (1 - tau)^3 (1 + 3 tau)`` (0 at both
+    ends, ``Q'(0) = 1``, ``Q''(0) = 0``, ``Q'(1) = Q''(1) = 0``). Returns ``(S, S', S'',
+    Q, Q', Q'')``; past ``tau = 1`` it returns ``(1, 0, 0, 0, 0, 0)``."""
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    t2 = tau * tau
+    S = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
+    S1 = 30.0 * t2 * (1.0 - tau) * (1.0 - tau)
+    S2 = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    m = 1.0 - tau
+    Q = tau * m * m * m * (1.0 + 3.0 * tau)
+    # expanded: Q = tau - 6 tau^3 + 8 tau^4 - 3 tau^5
+    Q1 = 1.0 - 18.0 * t2 + 32.0 * t2 * tau - 15.0 * t2 * t2
+    Q2 = -36.0 * tau + 96.0 * t2 - 60.0 * t2 * tau
+    return S, S1, S2, Q, Q1, Q2
+
+
 @_k
 def damper_shift_law(p, s, x, rq, rqd, rqdd, q, qd, qdd, log):
     """The swing damper's reference shift: the shifted reference sample goes to ``q``,
-    ``qd``, ``qdd`` and the shift ``s = delta(2)`` advances one sample. ``p = [zeta(2),
-    kp(2), kd(2), lean, t_return, max_shift, ts, fixed, p_gain(2), d_gain(2)]``;
-    ``log = [shift_x, shift_y, theta_a, theta_b, c_a, c_b]``."""
-    th = np.empty(2)
-    thd = np.empty(2)
-    c = np.empty(2)
-    damper_swing(p, x, rqdd, th, thd)
-    damper_gain(p, x[4], x[9], R_MIN, c)
+    ``qd``, ``qdd`` and the state ``s`` (:data:`DAMPER_STATE` floats: the shift
+    ``delta(2)``, then the entry's state) advances one sample. ``p = [zeta(2), kp(2),
+    kd(2), lean, t_return, max_shift, ts, fixed, p_gain(2), d_gain(2), entry_time]``
+    (``entry_time`` 0: no entry); ``log = [shift_x, shift_y, theta_a, theta_b, c_a, c_b,
+    entry_x, entry_y, entry_R]``. The entry (see :class:`~cranectl.control.SwingDamper`)
+    is added to the reference first, so the lean is that of the reference the loop
+    tracks."""
     for j in range(5):
         q[j] = rq[j]
         qd[j] = rqd[j]
         qdd[j] = rqdd[j]
+    T = p[15]
+    for k in range(3):
+        log[6 + k] = 0.0
+    if T > 0.0:
+        if s[3] == 0.0:  # the first sample: the crane's mismatch with the reference
+            for k in range(3):
+                i = ENTRY_AXES[k]
+                s[4 + k] = x[i] - rq[i]
+                s[7 + k] = x[5 + i] - rqd[i]
+            s[3] = 1.0
+        S, S1, S2, Q, Q1, Q2 = entry_profile(s[2] * p[9] / T)
+        for k in range(3):
+            i = ENTRY_AXES[k]
+            e0 = s[4 + k]
+            v0 = s[7 + k]
+            q[i] += e0 * (1.0 - S) + v0 * T * Q
+            qd[i] += -e0 * S1 / T + v0 * Q1
+            qdd[i] += -e0 * S2 / (T * T) + v0 * Q2 / T
+            log[6 + k] = q[i] - rq[i]
+        s[2] += 1.0
+    th = np.empty(2)
+    thd = np.empty(2)
+    c = np.empty(2)
+    damper_swing(p, x, qdd, th, thd)
+    damper_gain(p, x[4], x[9], R_MIN, c)
     rate = np.empty(2)
     for a in range(2):
         rate[a] = c[a] * th[a] - s[a] / p[7]

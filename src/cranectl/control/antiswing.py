@@ -211,6 +211,28 @@ class SwingDamper:
     (controller parameters, not plant parameters). Fixed signed gains ``p_gain``,
     ``d_gain`` [N/rad, N s/rad] may be given instead of the rule.
 
+    *Entry* (``entry_time`` T > 0, reference composition only). A reference that does
+    not start where the crane is (the chapter's circle starts with a step of 0.1 m/s in
+    reference velocity, the crane at rest) asks a stiff loop for an impulse of
+    acceleration, and the swing it kicks up is the largest of the run. With an entry, the
+    loop tracks ``x_d + epsilon`` with the mismatch at the first sample, ``e0 = x - x_d``
+    and ``v0 = x_dot - x_d_dot`` (measured, on x_w, y_w, R), taken up and returned by
+
+        epsilon(t) = e0 (1 - S(t/T)) + v0 T Q(t/T)   for t < T,   0 after,
+        S(s) = 10 s^3 - 15 s^4 + 6 s^5,   Q(s) = s (1 - s)^3 (1 + 3 s).
+
+    ``S`` goes from 0 to 1 with zero first and second derivatives at both ends; ``Q`` is
+    0 at both ends with ``Q'(0) = 1`` and ``Q''(0) = Q'(1) = Q''(1) = 0``. So the loop's
+    reference starts exactly at the crane's measured position and velocity, adds no
+    acceleration at the start, and joins the given reference with continuous position,
+    velocity and acceleration at ``t = T``; after ``T`` the loop tracks the given
+    reference itself. The acceleration it adds is at most
+    ``|v0| max|Q''| / T + |e0| max|S''| / T^2`` with ``max|Q''| = 3.94`` and
+    ``max|S''| = 5.77``, so the lean it causes, ``a / g``, stays below ``theta`` for
+    ``T >= 3.94 |v0| / (g theta)`` when ``e0 = 0`` (0.1 m/s and 0.25 deg: 9.2 s). Like
+    the lean term, this uses the reference and the measured state only. The entry's
+    shift is logged as ``entry_x``, ``entry_y``, ``entry_R``.
+
     Limits of the rule: the position loop is not infinitely stiff (its own bandwidth and
     the friction it has not compensated lag the shift), so the damping achieved differs
     from ``zeta``; the tests measure by how much. ``theta_dot`` is taken as
@@ -221,7 +243,8 @@ class SwingDamper:
 
     def __init__(self, zeta=(0.7, 0.7), composition: str = "reference", lean: bool = True,
                  t_return: float = 10.0, kp=(400.0, 400.0), kd=(80.0, 80.0), p_gain=None,
-                 d_gain=None, max_shift: float = math.inf, ts: float = 0.01):
+                 d_gain=None, max_shift: float = math.inf, ts: float = 0.01,
+                 entry_time: float = 0.0):
         z = np.broadcast_to(np.asarray(zeta, dtype=float), 2).copy()
         if not np.all(np.isfinite(z)) or np.any(z < 0):
             raise ValueError(f"SwingDamper: zeta must be two finite numbers >= 0, got {zeta!r}")
@@ -233,12 +256,20 @@ class SwingDamper:
                              f"got {t_return!r}")
         if not (isinstance(max_shift, (int, float)) and max_shift > 0 and not math.isnan(max_shift)):
             raise ValueError(f"SwingDamper: max_shift must be > 0 m (inf: none), got {max_shift!r}")
+        if not (isinstance(entry_time, (int, float)) and math.isfinite(entry_time)
+                and entry_time >= 0):
+            raise ValueError(f"SwingDamper: entry_time must be >= 0 seconds (0: no entry), "
+                             f"got {entry_time!r}")
+        if entry_time > 0 and composition != "reference":
+            raise ValueError("SwingDamper: an entry (entry_time > 0) needs "
+                             "composition='reference'")
         g = check_gains("SwingDamper", axes=2, kp=kp, kd=kd)
         self.zeta = z
         self.composition = composition
         self.lean = bool(lean)
         self.t_return = float(t_return)
         self.max_shift = float(max_shift)
+        self.entry_time = float(entry_time)
         self.kp = np.broadcast_to(g["kp"], 2).copy()
         self.kd = np.broadcast_to(g["kd"], 2).copy()
         if (p_gain is None) != (d_gain is None):
@@ -260,21 +291,29 @@ class SwingDamper:
         self.kernel_params = np.concatenate([
             self.zeta, self.kp, self.kd,
             [float(self.lean), self.t_return, self.max_shift, self.ts,
-             float(self.fixed is not None)], pg, dg])
+             float(self.fixed is not None)], pg, dg, [self.entry_time]])
         self.reset()
 
     def reset(self) -> None:
-        self.shift = np.zeros(2)  # delta on (x_w, y_w) [m]
+        #: the kernel's state (:data:`_kernels.DAMPER_STATE`): the shift delta on (x_w,
+        #: y_w) [m], then the entry's sample count, started flag, e0 (3) [m], v0 (3) [m/s]
+        self.kernel_state = np.zeros(K.DAMPER_STATE)
         self.log = {}
 
+    @property
+    def shift(self) -> np.ndarray:
+        """The reference shift delta on (x_w, y_w) [m] (a copy)."""
+        return self.kernel_state[:2].copy()
+
     def state_dict(self) -> dict[str, np.ndarray]:
-        return {"shift": self.shift.copy()}
+        return {"shift": self.kernel_state[:2].copy(), "entry": self.kernel_state[2:].copy()}
 
     learned_keys: tuple[str, ...] = ()
 
     def load_state_dict(self, d) -> None:
         check_state_dict("SwingDamper", self.state_dict(), d)
-        self.shift = np.array(d["shift"], dtype=float)
+        self.kernel_state = np.concatenate([np.asarray(d["shift"], dtype=float),
+                                            np.asarray(d["entry"], dtype=float)])
 
     def swing(self, x, ref) -> tuple[np.ndarray, np.ndarray]:
         """``theta`` (angle less the lean the reference acceleration explains) and its rate."""
@@ -286,7 +325,8 @@ class SwingDamper:
         return damper_rate_gain(self.zeta, x[IR], x[5 + IR])
 
     FORCE_LOG = ("A2", "B2", "theta_a", "theta_b")
-    SHIFT_LOG = ("shift_x", "shift_y", "theta_a", "theta_b", "c_a", "c_b")
+    SHIFT_LOG = ("shift_x", "shift_y", "theta_a", "theta_b", "c_a", "c_b", "entry_x",
+                 "entry_y", "entry_R")
 
     def __call__(self, t, x, ref):
         """Force mode: ``[A_2, B_2, 0]`` (:func:`_kernels.damper_force_law`). Reference
@@ -301,11 +341,12 @@ class SwingDamper:
     def shift_reference(self, x, ref):
         """The shifted reference sample (reference mode) and advance ``delta`` by one sample
         (:func:`_kernels.damper_shift_law`)."""
-        q, qd, qdd, lg = np.empty(5), np.empty(5), np.empty(5), np.empty(6)
-        shift = self.shift.copy()
-        K.damper_shift_law(self.kernel_params, shift, np.asarray(x, dtype=float), ref.q, ref.qd,
+        q, qd, qdd = np.empty(5), np.empty(5), np.empty(5)
+        lg = np.empty(len(self.SHIFT_LOG))
+        st = self.kernel_state.copy()
+        K.damper_shift_law(self.kernel_params, st, np.asarray(x, dtype=float), ref.q, ref.qd,
                            ref.qdd, q, qd, qdd, lg)
-        self.shift = shift
+        self.kernel_state = st
         self.log = dict(zip(self.SHIFT_LOG, lg.tolist()))
         return type(ref)(q, qd, qdd)
 

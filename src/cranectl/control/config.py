@@ -221,7 +221,8 @@ class CompensatorConfig:
 @dataclass(frozen=True)
 class AntiSwingConfig:
     """The anti-swing law: ``none``, ``chapter`` (4.9, gains kp, kd, ki on alpha, beta) or
-    ``damper`` (:class:`SwingDamper`: zeta, composition, lean, t_return, max_shift)."""
+    ``damper`` (:class:`SwingDamper`: zeta, composition, lean, t_return, max_shift,
+    entry_time)."""
 
     kind: str = "damper"  # none | chapter | damper
     kp: tuple[float, float] = (2.5, 15.0)  # N/rad, chapter law
@@ -232,6 +233,7 @@ class AntiSwingConfig:
     lean: bool = True  # subtract the lean the reference acceleration explains
     t_return: float = 10.0  # s, return time of the reference shift (inf: none)
     max_shift: float = math.inf  # m, bound on the reference shift
+    entry_time: float = 0.0  # s, damper's smooth entry onto the reference (0: none)
 
     def __post_init__(self):
         o = "antiswing"
@@ -242,7 +244,11 @@ class AntiSwingConfig:
         _set(self, kp=_vec(o, "kp", self.kp, 2, nonneg=True), kd=_vec(o, "kd", self.kd, 2, nonneg=True),
              ki=_vec(o, "ki", self.ki, 2, nonneg=True), zeta=_vec(o, "zeta", self.zeta, 2, nonneg=True),
              t_return=_num(o, "t_return", self.t_return, positive=True, allow_inf=True),
-             max_shift=_num(o, "max_shift", self.max_shift, positive=True, allow_inf=True))
+             max_shift=_num(o, "max_shift", self.max_shift, positive=True, allow_inf=True),
+             entry_time=_num(o, "entry_time", self.entry_time, nonneg=True))
+        if self.kind == "damper" and self.entry_time > 0 and self.composition != "reference":
+            raise ConfigError(f"antiswing.entry_time={self.entry_time!r} needs composition = "
+                              f"\"reference\" (the entry shifts the reference)")
 
 
 @dataclass(frozen=True)
@@ -603,7 +609,8 @@ def build_controller(cfg: ControllerConfig, ts: float = 0.01, warn: bool = True,
         ctrl = DampedComposite(pos, SwingDamper(zeta=a.zeta, composition=a.composition,
                                                 lean=a.lean, t_return=a.t_return,
                                                 kp=p.kp[:2], kd=p.kd[:2],
-                                                max_shift=a.max_shift, ts=ts))
+                                                max_shift=a.max_shift, ts=ts,
+                                                entry_time=a.entry_time))
     else:
         ctrl = pos
     out = Actuation(ctrl, cfg.limits, p.feedforward, ts=ts)

@@ -272,7 +272,7 @@ def plan(ctrl) -> Plan | None:
             return None
     elif t is DampedComposite:
         pos, outer_obj = ctrl.position, ctrl.damper
-        op, os_ = outer_obj.kernel_params, outer_obj.shift.copy()
+        op, os_ = outer_obj.kernel_params, outer_obj.kernel_state.copy()
         if outer_obj.composition == "reference":
             outer, onames = OUT_DAMPER_REF, outer_obj.SHIFT_LOG
         else:
@@ -308,7 +308,7 @@ def plan(ctrl) -> Plan | None:
         if outer == OUT_ANTISWING:
             outer_obj.integral = os_end.copy()
         elif outer in (OUT_DAMPER_REF, OUT_DAMPER_FORCE):
-            outer_obj.shift = os_end.copy()
+            outer_obj.kernel_state = os_end.copy()
         if shaper is not None:  # the history the per-sample shaper would hold
             j0 = int(os_end[0]) if n_calls else 0
             shaper._set_history(*(a[j0:n_calls].copy() for a in tables))
