@@ -219,7 +219,8 @@ def _variants():
         "chapter antiswing, projection": dict(
             antiswing=replace(aws, kind="chapter"),
             compensator=replace(comp, x=replace(comp.x, robust="projection"))),
-        "force damper, no lean": dict(antiswing=replace(aws, composition="force", lean=False)),
+        "force damper, no lean": dict(antiswing=replace(aws, composition="force", lean=False,
+                                                       entry_time=0.0)),
         "no antiswing, rate limit": dict(antiswing=replace(aws, kind="none"),
                                          limits=replace(lim, rate_max=(500.0, 500.0, 500.0))),
         "pid + damper, limits": dict(position=replace(pos, kind="pid", ki=(5.0, 5.0, 5.0)),

@@ -3,6 +3,7 @@ gives exactly the result of an uninterrupted one."""
 
 import math
 
+import numpy as np
 import pytest
 
 from cranectl.control.config import AntiSwingConfig, ControllerConfig, LimitsConfig, PositionConfig
@@ -60,10 +61,17 @@ def test_cli_bad_values_are_one_line_errors(tmp_path, capsys):
 
     for argv, word in ((["--generations", "0"], "--generations"),
                        (["--preset", "moon"], "moon"),
-                       (["--sigma0", "2"], "--sigma0")):
+                       (["--sigma0", "2"], "--sigma0"),
+                       (["--miss-weight", "-1"], "--miss-weight")):
         assert main(["tune", "--out", str(tmp_path / "t"), "--quiet", *argv]) == 2
         err = capsys.readouterr().err
         assert word in err and "Traceback" not in err and err.count("\n") == 1
+    for bad in ("1,2", "5,nan,1", "mm"):  # refused while the command line is parsed
+        with pytest.raises(SystemExit) as e:
+            main(["tune", "--out", str(tmp_path / "t"), "--quiet", "--e-ref", bad])
+        assert e.value.code == 2
+        err = capsys.readouterr().err
+        assert "--e-ref" in err and bad in err and err.count("\n") == 1
 
 
 def test_tuner_workers_die_with_the_parent(tmp_path):
@@ -120,3 +128,37 @@ def _alive(pid):
             return fh.read().split()[2] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_cost_weighs_a_missed_target_as_judged():
+    """Within every reference the cost is the plain sum of the ratios; a ratio over 1
+    adds miss_weight times its squared excess, so a miss costs more than the same margin
+    elsewhere earns; nothing finished costs as much as a divergence."""
+    from cranectl.tune.tuner import DIVERGED, run_cost
+
+    inside = [0.2, 0.9, 1.0, 0.5, 0.0]
+    assert run_cost(inside, 10.0) == pytest.approx(sum(inside)) == run_cost(inside, 0.0)
+    balanced, lopsided = [0.8, 0.8, 0, 0, 0], [0.1, 1.5, 0, 0, 0]  # same plain sum
+    assert run_cost(balanced, 0.0) == pytest.approx(run_cost(lopsided, 0.0))
+    assert run_cost(lopsided, 10.0) == pytest.approx(1.6 + 10 * 0.25)
+    assert run_cost(lopsided, 10.0) > run_cost(balanced, 10.0)
+    assert run_cost([1e6, 0, 0, 0, 0], 10.0) == DIVERGED
+
+
+def test_training_through_encoders_quantises_what_the_controller_measures():
+    from cranectl.sim.batch import run_spec as run_one
+    from cranectl.tune.tuner import run_spec
+
+    ideal, enc = _spec(), _spec(sensor="encoders")
+    r_i = run_one(run_spec(ideal.base, ideal.train[0], ideal))
+    r_e = run_one(run_spec(enc.base, enc.train[0], enc))
+    assert r_i.ok and r_e.ok
+    # the damper's swing signal is the measured angle (plus the reference's lean): on
+    # the encoder grid of 1.534 mrad once the lean is gone (the hold), not before
+    hold = r_e.time > 4.5
+    steps = r_e["ctrl.theta_a"][hold] / 1.534e-3
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+    steps_i = r_i["ctrl.theta_a"][hold] / 1.534e-3
+    assert np.abs(steps_i - np.round(steps_i)).max() > 1e-3
+    with pytest.raises(ValueError, match="sensor"):
+        _spec(sensor="camera")

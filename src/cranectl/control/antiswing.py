@@ -229,7 +229,9 @@ class SwingDamper:
     reference itself. The acceleration it adds is at most
     ``|v0| max|Q''| / T + |e0| max|S''| / T^2`` with ``max|Q''| = 3.94`` and
     ``max|S''| = 5.77``, so the lean it causes, ``a / g``, stays below ``theta`` for
-    ``T >= 3.94 |v0| / (g theta)`` when ``e0 = 0`` (0.1 m/s and 0.25 deg: 9.2 s). Like
+    ``T >= 3.94 |v0| / (g theta)`` when ``e0 = 0`` (0.1 m/s and 0.25 deg: 9.2 s). The
+    price is distance: during the entry the loop's reference trails the given one by up
+    to ``max|Q| |v0| T = 0.198 |v0| T`` (0.16 m for 0.1 m/s over 8 s). Like
     the lean term, this uses the reference and the measured state only. The entry's
     shift is logged as ``entry_x``, ``entry_y``, ``entry_R``.
 

@@ -268,6 +268,7 @@ LOG_UNITS: tuple[tuple[str, str], ...] = (
     (r"phi_[xyR]_\d+", "1"),
     (r"theta_[ab]", "rad"),
     (r"shift_[xy]", "m"),
+    (r"entry_[xyR]", "m"),  # the swing damper's entry: its shift of the reference
     (r"c_[ab]", "m/(rad s)"),  # the swing damper's rate gain: reference speed per rad
     (r"fhat_\w+_[xyR]", "N"),  # a switching candidate's estimate of f(s)
     (r"J_\w+", "N^2"),  # its index alpha e^2 + beta int e^2 (alpha [1], beta [1/s])

@@ -34,14 +34,42 @@ def add_parser(sub, presets) -> None:
                    help="peak swing [deg] that costs as much as --e-ref of tracking error")
     t.add_argument("--residual-ref", type=float, default=0.5,
                    help="residual swing [deg] that costs as much as --e-ref of tracking error")
-    t.add_argument("--e-ref", type=float, default=5.0,
-                   help="tracking RMS error [mm] per axis that costs one unit")
+    t.add_argument("--e-ref", type=_e_ref, default=(5.0, 5.0, 5.0), metavar="MM[,MM,MM]",
+                   help="tracking RMS error [mm] that costs one unit: one value for every "
+                        "axis, or x_w,y_w,R")
+    t.add_argument("--miss-weight", type=float, default=0.0,
+                   help="weight of a missed reference: each metric over its reference "
+                        "(--e-ref, --peak-ref, --residual-ref) above 1 adds this times its "
+                        "squared excess (0: the plain sum)")
+    t.add_argument("--sensor", default="ideal", choices=("ideal", "encoders"),
+                   help="what the controller measures in the training runs: the state, or "
+                        "the rig's encoder quantisation (10 um, 1.5 mrad; slower: these runs "
+                        "take the per-sample loop)")
     t.add_argument("--h", type=float, default=2e-3, help="integration step [s]")
     t.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     t.add_argument("--out", default="cranectl-out/tune", help="output folder")
     t.add_argument("--fresh", action="store_true", help="ignore a checkpoint in --out")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=run)
+
+
+def _e_ref(text: str) -> tuple[float, float, float]:
+    """``--e-ref``: one value [mm] for the three axes, or three (x_w, y_w, R) separated by
+    commas; each finite and > 0."""
+    import argparse
+
+    try:
+        v = [float(p) for p in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be one or three numbers [mm], got {text!r}") \
+            from None
+    if len(v) not in (1, 3) or not all(math.isfinite(e) and e > 0 for e in v):
+        raise argparse.ArgumentTypeError(f"must be one or three numbers > 0 [mm], got {text!r}")
+    return tuple(v * 3) if len(v) == 1 else tuple(v)
+
+
+def _e_ref_text(e) -> str:
+    return f"{e[0]:g}" if len(set(e)) == 1 else ",".join(f"{v:g}" for v in e)
 
 
 def _command(a) -> str:
@@ -55,8 +83,12 @@ def _command(a) -> str:
         parts += ["--move-time", f"{a.move_time:g}"]
     parts += ["--hold", f"{a.hold:g}", "--generations", str(a.generations), "--popsize",
               str(a.popsize), "--seeds", str(a.seeds), "--sigma0", f"{a.sigma0:g}", "--seed",
-              str(a.seed), "--e-ref", f"{a.e_ref:g}", "--peak-ref", f"{a.peak_ref:g}",
+              str(a.seed), "--e-ref", _e_ref_text(a.e_ref), "--peak-ref", f"{a.peak_ref:g}",
               "--residual-ref", f"{a.residual_ref:g}", "--h", f"{a.h:g}"]
+    if a.miss_weight:
+        parts += ["--miss-weight", f"{a.miss_weight:g}"]
+    if a.sensor != "ideal":
+        parts += ["--sensor", a.sensor]
     if a.full:
         parts.append("--full")
     if a.gravity_prior:
@@ -86,7 +118,9 @@ def run(a) -> int:
             raise UserError(f"--{n} must be >= 1, got {getattr(a, n)!r}")
     if not (math.isfinite(a.sigma0) and 0 < a.sigma0 <= 1):
         raise UserError(f"--sigma0 must be in (0, 1], got {a.sigma0!r}")
-    for n in ("peak_ref", "residual_ref", "e_ref"):
+    if not (math.isfinite(a.miss_weight) and a.miss_weight >= 0):
+        raise UserError(f"--miss-weight must be >= 0, got {a.miss_weight!r}")
+    for n in ("peak_ref", "residual_ref"):
         v = getattr(a, n)
         if not (math.isfinite(v) and v > 0):
             raise UserError(f"--{n.replace('_', '-')} must be > 0, got {v!r}")
@@ -99,9 +133,10 @@ def run(a) -> int:
     spec = TuneSpec(params=params, base=base, space=default_space(base), train=tuple(train),
                     held_out=tuple(held), manoeuvre=man, generations=a.generations,
                     popsize=a.popsize, sigma0=a.sigma0, seed=a.seed, h=a.h,
-                    gravity_prior=a.gravity_prior,
-                    weights=CostWeights(e_ref=(1e-3 * a.e_ref,) * 3, peak_ref=a.peak_ref,
-                                        residual_ref=a.residual_ref))
+                    gravity_prior=a.gravity_prior, sensor=a.sensor,
+                    weights=CostWeights(e_ref=tuple(1e-3 * e for e in a.e_ref), peak_ref=a.peak_ref,
+                                        residual_ref=a.residual_ref,
+                                        miss_weight=a.miss_weight))
     out = prepare_out_dir(Path(a.out))
     if a.fresh and (out / "checkpoint.pkl").exists():
         (out / "checkpoint.pkl").unlink()

@@ -81,7 +81,10 @@ class Space:
 def default_space(base, factor: float = 10.0, tune_zeta: bool = True) -> Space:
     """Position gains kp, kd and the networks' k_w on each axis, log-uniform over
     ``base / factor`` to ``base * factor`` (so the base config sets the crane's scale),
-    and the damper's target damping ratios in [0.2, 4] and return time in [2, 60] s (a
+    and the damper's target damping ratios in [0.2, 4], return time in [2, 60] s and, when
+    the base has one, its entry time in [2, 10] s (a longer entry leaves the crane further
+    behind the manoeuvre than a start onto it should: about 0.2 |v0| T, 0.2 m for the
+    chapter's 0.1 m/s step at 10 s; see :class:`~cranectl.control.antiswing.SwingDamper`) (a
     ratio above 1 asks the reference shift for more than critical damping: the loop's own
     lag makes the damping achieved lower than the rule's, see
     :class:`~cranectl.control.antiswing.SwingDamper`)."""
@@ -99,4 +102,6 @@ def default_space(base, factor: float = 10.0, tune_zeta: bool = True) -> Space:
         ps += [Param("antiswing.zeta.0", 0.2, 4.0, log=False),
                Param("antiswing.zeta.1", 0.2, 4.0, log=False),
                Param("antiswing.t_return", 2.0, 60.0)]
+        if base.antiswing.entry_time > 0:  # a base with an entry: its time is tuned too
+            ps.append(Param("antiswing.entry_time", 2.0, 10.0))
     return Space(tuple(ps))

@@ -3,11 +3,19 @@ held-out evaluation and the report.
 
 Cost of one run (dimensionless, lower is better)::
 
-    J = sum_axes rms_e_axis / e_ref  +  peak_swing / peak_ref  +  residual / residual_ref
+    J = sum_k rho_k  +  miss_weight * sum_k max(0, rho_k - 1)^2,
+
+    rho = (rms_e_x_w / e_ref, rms_e_y_w / e_ref, rms_e_R / e_ref,
+           peak_swing / peak_ref, residual / residual_ref),
 
 with the tracking RMS over the manoeuvre's scoring window (:class:`Manoeuvre`), the
 peak swing max(|alpha|, |beta|) over the whole run [deg] and the residual swing from
-``residual_after`` s after the reference stops [deg]. A run that diverges costs
+``residual_after`` s after the reference stops [deg]. Each ``rho_k`` is a metric over the
+value it is judged against: when the references are set to the targets' thresholds, a
+run meets target k exactly when ``rho_k <= 1``. The first sum rewards margin on every
+target; the second (``miss_weight`` > 0) weighs a missed target as it is judged, far more
+than the same amount of margin elsewhere is worth, so the optimiser cannot buy one
+axis's millimetres with another axis's miss. ``miss_weight = 0`` is the plain sum. A run that diverges costs
 ``1000 (2 - t_end / T)``: worse than any finished run, and less the later it failed.
 The robust cost of a candidate over the training scenarios is
 ``mean(J) + worst_weight * max(J)``: the mean keeps the typical case good, the worst
@@ -29,6 +37,8 @@ from .scenarios import Manoeuvre, Scenario
 from .space import Space
 
 DIVERGED = 1000.0
+#: What a training run's controller may measure (:attr:`TuneSpec.sensor`).
+SENSORS = ("ideal", "encoders")
 
 
 @dataclass(frozen=True)
@@ -37,6 +47,7 @@ class CostWeights:
     peak_ref: float = 1.0  # deg
     residual_ref: float = 0.5  # deg
     worst_weight: float = 0.5  # weight of the worst scenario in the robust cost
+    miss_weight: float = 0.0  # weight of the squared excess over each reference (see above)
 
 
 @dataclass(frozen=True)
@@ -57,6 +68,9 @@ class TuneSpec:
     ts: float = 0.01  # s
     h: float = 2e-3  # s, integration step
     gravity_prior: bool = False  # start the R network's weights at M_c g of the scenario's nominal
+    #: what the controller measures in training: "ideal" (the state) or "encoders" (the
+    #: rig's encoder quantisation, :class:`cranectl.sim.loop.Quantizer`: 10 um, 1.5 mrad)
+    sensor: str = "ideal"
 
     def __post_init__(self):
         if len(self.space) == 0:
@@ -67,6 +81,9 @@ class TuneSpec:
             v = getattr(self, n)
             if not (isinstance(v, int) and v >= 1):
                 raise ValueError(f"TuneSpec.{n} must be an integer >= 1, got {v!r}")
+        if self.sensor not in SENSORS:
+            raise ValueError(f"TuneSpec.sensor must be one of {', '.join(SENSORS)}, got "
+                             f"{self.sensor!r}")
         if self.popsize < 2:
             raise ValueError(f"TuneSpec.popsize must be >= 2 for CMA-ES, got {self.popsize!r}")
 
@@ -107,9 +124,15 @@ def run_spec(cfg, sc: Scenario, spec: TuneSpec):
     w = spec.weights
     meta = {"scenario": sc.key, "payload": sc.payload, "R_d": sc.R_d, "fcmac_seed": sc.seed,
             "t0": t0, "t1": t1, "t_residual": ref.t_stop + m.residual_after, "T": T,
-            "e_ref": list(w.e_ref), "peak_ref": w.peak_ref, "residual_ref": w.residual_ref}
+            "e_ref": list(w.e_ref), "peak_ref": w.peak_ref, "residual_ref": w.residual_ref,
+            "miss_weight": w.miss_weight}
+    sensor = None
+    if spec.sensor == "encoders":
+        from ..sim.loop import Quantizer
+
+        sensor = Quantizer()
     return RunSpec(controller=_Quiet(cfg), params=params, reference=ref, R_d=sc.R_d,
-                   duration=T, ts=spec.ts, h=spec.h, seed=sc.seed, meta=meta)
+                   duration=T, ts=spec.ts, h=spec.h, seed=sc.seed, meta=meta, sensor=sensor)
 
 
 class _Quiet:
@@ -125,6 +148,15 @@ class _Quiet:
         return build_controller(self.cfg, ts=ts, warn=False)
 
 
+def run_cost(rho, miss_weight: float = 0.0) -> float:
+    """``J`` of a finished run from its metrics over their references ``rho`` (see the
+    module docstring), capped at :data:`DIVERGED`: a finished run never costs more than
+    one that diverged."""
+    rho = [float(r) for r in rho]
+    j = sum(rho) + miss_weight * sum(max(0.0, r - 1.0) ** 2 for r in rho)
+    return min(j, DIVERGED)
+
+
 def score(res) -> dict:
     """One row of metrics and the cost of a finished run (see the module docstring)."""
     from ..metrics import residual_swing, summary
@@ -138,10 +170,9 @@ def score(res) -> dict:
         row.update({f"rms_e_{a}": s[f"rms_e_{a}"] for a in ("x_w", "y_w", "R")})
         row["peak_swing_deg"] = max(whole["peak_alpha_deg"], whole["peak_beta_deg"])
         row["residual_deg"] = residual_swing(res, mt["t_residual"])
-        row["cost"] = float(sum(row[f"rms_e_{a}"] / e
-                                for a, e in zip(("x_w", "y_w", "R"), mt["e_ref"]))
-                            + row["peak_swing_deg"] / mt["peak_ref"]
-                            + row["residual_deg"] / mt["residual_ref"])
+        rho = [row[f"rms_e_{a}"] / e for a, e in zip(("x_w", "y_w", "R"), mt["e_ref"])]
+        rho += [row["peak_swing_deg"] / mt["peak_ref"], row["residual_deg"] / mt["residual_ref"]]
+        row["cost"] = run_cost(rho, mt.get("miss_weight", 0.0))
     else:
         for k in ("rms_e_x_w", "rms_e_y_w", "rms_e_R", "peak_swing_deg", "residual_deg"):
             row[k] = float("nan")
@@ -298,7 +329,9 @@ def write_report(spec: TuneSpec, result: dict, out: Path, workers: int = 1,
     buf.write(f"# Tuning report: {spec.params.name}\n\n")
     buf.write(f"CMA-ES, {len(hist)} generations x {spec.popsize} candidates x "
               f"{len(spec.train)} training scenarios; robust cost mean + "
-              f"{spec.weights.worst_weight:g} x worst. Base cost {result['base_cost']:.3f}, "
+              f"{spec.weights.worst_weight:g} x worst; the controller measures "
+              f"{'the state' if spec.sensor == 'ideal' else 'through encoder quantisation'} "
+              f"in every run. Base cost {result['base_cost']:.3f}, "
               f"tuned {result['best_cost']:.3f}.\n\n")
     buf.write("Tuned parameters:\n\n| parameter | value |\n|---|---|\n")
     for k, v in spec.space.values(result["best_u"]).items():
