@@ -311,6 +311,33 @@ def industrial_table(rows):
     return per, table
 
 
+def lean_floor_deg(payload: float, R_d: float) -> float:
+    """The largest lean the transfer's own acceleration asks of the payload,
+    ``max_t atan(|a_ref(t)| / g)`` over x_w and y_w [deg]: a controller that tracks the
+    reference accelerates the payload with it, so its peak swing is at least about this."""
+    from cranectl.plant import preset
+
+    p = preset("industrial").replace(M_c=payload)
+    ref = industrial_manoeuvre().reference(p, R_d)
+    t = np.arange(0.0, ref.t_stop + 1.0, 0.01)
+    a = max(float(np.max(np.abs(ref(tt).qdd[:2]))) for tt in t)
+    return math.degrees(math.atan(a / p.g))
+
+
+def lean_note(rows) -> str:
+    """What the peak-swing target asks against the lean floor of the transfer."""
+    pd = [r for r in rows if r["ctrl"] == "pd" and r["status"] == "ok"]
+    if not pd:
+        return ""
+    ratios = [lean_floor_deg(r["payload"], r["R_d"]) / r["peak_deg"] for r in pd]
+    floor = lean_floor_deg(pd[0]["payload"], pd[0]["R_d"])
+    return (f"\nLean floor: the transfer's largest reference acceleration leans the payload by "
+            f"{floor:.3f} deg (max |a_ref| / g), which is {min(ratios):.2f} to {max(ratios):.2f} "
+            f"of PD's peak swing: a controller that tracks the transfer cannot bring its peak "
+            f"below the floor, so 'peak <= 1/2 of PD's' asks for less than the physics allows "
+            f"wherever that ratio exceeds 0.5.")
+
+
 def print_industrial(table, base, n, wall):
     print(f"\n## Industrial preset, point-to-point transfer ({n} scenarios, {wall:.0f} s)\n")
     print("| target | threshold | median | worst | scenarios meeting it | met |")
@@ -367,6 +394,7 @@ def main(argv=None) -> int:
         per, table = industrial_table(rows)
         print_industrial(table, baselines_table(rows, ("tuned", "pd", "pd-base")), len(per),
                          wall)
+        print(lean_note(rows))
     else:
         per, table = chapter_table(rows)
         print_chapter(table, baselines_table(rows), len(per), wall, baseline_note(per))

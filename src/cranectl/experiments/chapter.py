@@ -110,6 +110,8 @@ def tuned_info(setup: ChapterSetup) -> dict:
             "changes": list(TUNED_CHANGES),
             "k_w": [getattr(cfg.compensator, a).k_w for a in ("x", "y", "R")],
             "zeta": list(cfg.antiswing.zeta), "t_return": cfg.antiswing.t_return,
+            "entry_time": cfg.antiswing.entry_time,
+            "laws": {a: getattr(cfg.compensator, a).law for a in ("x", "y", "R")},
             "inputs": {a: list(getattr(cfg.compensator, a).inputs) for a in ("x", "y", "R")},
             "w_init_R": cfg.compensator.R.w_init}
 

@@ -66,11 +66,28 @@ TUNED_CHANGES = (
      "that, at the learning gain needed for mm tracking, pumps the swing."),
     ("Input ranges from the crane's travel, line range and speeds, not the lab constants, "
      "and a learning gain K_w per axis."),
+    ("Learning law: the weights law of Theorem 4.1 on every network, not (4.32). Why: with "
+     "the centres and widths learning too, at the learning gains mm tracking needs, the "
+     "swing burst mid-run (to 0.76 deg on the 0.3 m line, measured), and the weights alone "
+     "learn the friction the rail and the cart meet on the circle."),
+    ("Entry: the swing damper starts the position loop's reference at the crane's measured "
+     "position and velocity and joins the chapter's circle smoothly over entry_time s "
+     "(quintic shapes, `SwingDamper`; the tuner chose the time). Why: the printed start is "
+     "a step of 0.1 m/s in reference velocity, and behind a stiff loop the swing it kicks "
+     "up was the run's largest (0.52 to 0.73 deg). The price: during the entry the crane "
+     "trails the circle, by up to 0.2 |v0| T (0.19 m over the tuned 9.7 s). The circle "
+     "tracked after the entry, the "
+     "last lap the tracking is scored on, the whole-run peak and the residual window are "
+     "the chapter's, unchanged; the baselines take the printed step start."),
     ("Prior knowledge: the line network's weights start at the nominal payload's weight "
      "M_c g (the printed networks start at zero and the line sags until they learn it)."),
-    ("Gains: K_p, K_d, K_w per axis, the damping targets and the shift's return time found "
-     "by `cranectl tune` (CMA-ES) over payloads +-50 %, several line lengths and FCMAC "
-     "seeds, not the chapter's K_p1, K_d1."),
+    ("Gains: K_p, K_d, K_w per axis, the damping targets, the shift's return time and the "
+     "entry time found by `cranectl tune` (CMA-ES) over payloads +-50 %, several line "
+     "lengths and FCMAC seeds, not the chapter's K_p1, K_d1, with every training run "
+     "measuring through the rig's encoder quantisation (10 um, 1.5 mrad). Why: tuned on "
+     "the exact state the gains went to the top of their range (K_p 32-37 kN/m) and, "
+     "behind real encoders, y_w's error grew from 0.4 to 7 mm with 0.9 N of force chatter "
+     "per sample (measured on the nominal circle)."),
 )
 
 

@@ -460,13 +460,20 @@ def _vec(v):
     return "(" + ", ".join(f"{x:g}" for x in v) + ")"
 
 
+_LAW_NAMES = {"weights": "weights (Thm 4.1)", "full": "weights, centres, widths (Thm 4.2)"}
+
+
 def _tuned_text(t) -> list[str]:
     """The tuned reading's preamble: what changed from the chapter and why, the config."""
     lines = ["The redesigned controller, not a reading of the chapter's numbers: PD + FCMAC + "
              f"swing damper from the committed config `{t['name']}` (damper zeta "
              f"{_vec(t['zeta'])} on (alpha, beta), shift return time {t['t_return']:.3g} s, "
-             f"K_w {_vec([round(k, 3) for k in t['k_w']])} on (x_w, y_w, R), line-network "
-             f"weights starting at {t['w_init_R']:.3g} N). Regenerate it with:", "",
+             + (f"entry over {t['entry_time']:.3g} s, " if t.get("entry_time", 0) > 0
+                else "no entry (the printed step start), ")
+             + f"K_w {_vec([round(k, 3) for k in t['k_w']])} on (x_w, y_w, R), learning law "
+             + ", ".join(f"{a}: {_LAW_NAMES.get(v, v)}" for a, v in t.get("laws", {}).items())
+             + f"; line-network weights starting at {t['w_init_R']:.3g} N). Regenerate it with:",
+             "",
              f"    {t['command']}", "", "What was changed from the chapter, and why:", ""]
     lines += [f"- {c}" for c in t["changes"]]
     lines += ["", "Network inputs: " + "; ".join(f"{a}: {', '.join(v)}"
