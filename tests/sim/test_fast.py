@@ -215,7 +215,8 @@ def _variants():
         "chapter-tuned": {},
         "inputs+robust+rate+asym+ff": dict(
             compensator=replace(comp, x=wide, y=yr, R=Rr), limits=tight,
-            position=replace(pos, feedforward=(0.5, -0.3, -2.0))),
+            position=replace(pos, feedforward=(0.5, -0.3, -2.0)),
+            antiswing=replace(aws, entry_time=0.0)),  # the step start, so the limits act
         "chapter antiswing, projection": dict(
             antiswing=replace(aws, kind="chapter"),
             compensator=replace(comp, x=replace(comp.x, robust="projection"))),
@@ -224,7 +225,7 @@ def _variants():
         "no antiswing, rate limit": dict(antiswing=replace(aws, kind="none"),
                                          limits=replace(lim, rate_max=(500.0, 500.0, 500.0))),
         "pid + damper, limits": dict(position=replace(pos, kind="pid", ki=(5.0, 5.0, 5.0)),
-                                     limits=tight),
+                                     limits=tight, antiswing=replace(aws, entry_time=0.0)),
         "pd, none": dict(position=replace(pos, kind="pd"), antiswing=replace(aws, kind="none")),
         "damper with an entry": dict(antiswing=replace(aws, entry_time=4.0)),
     }
