@@ -84,6 +84,10 @@ def tuned_specs(setup: ChapterSetup) -> list[RunSpec]:
                 config=c(compensator=w41), record=True),
         RunSpec("pid+as", "PID + swing damper (tuned gains)", "config", config=c(position=pid)),
     ]
+    if any(getattr(comp, a).law != "full" for a in ("x", "y", "R")):  # the law it left
+        w42 = replace(comp, **{a: replace(getattr(comp, a), law="full") for a in ("x", "y", "R")})
+        base.append(RunSpec("fcmac42law+as", "tuned config, Thm 4.2 law (centres, widths learn)",
+                            "config", config=c(compensator=w42)))
     for s in setup.antiswing_scales:
         if s == 1.0:
             continue
