@@ -68,9 +68,9 @@ TUNED_CHANGES = (
      "and a learning gain K_w per axis."),
     ("Learning law: the weights law of Theorem 4.1 on every network, not (4.32). Why: with "
      "the centres and widths learning too, at the learning gains mm tracking needs, the "
-     "swing burst mid-run (to 0.76 deg on the 0.3 m line at the tuning's starting gains, "
-     "measured), and the weights alone learn the friction the rail and the cart meet on "
-     "the circle. At the tuned gains (4.32) tracks y_w better (0.10 mm median over the 90 "
+     "swing burst mid-run on the 0.3 m line at the tuning's starting gains (to 0.76 deg "
+     "at zeta_alpha 0.21, 1.04 deg at 0.3; 0.26-0.27 deg with the weights law, measured), "
+     "and the weights alone learn the friction the rail and the cart meet on the circle. At the tuned gains (4.32) tracks y_w better (0.10 mm median over the 90 "
      "held-out scenarios, against 0.60 mm) with a worse worst peak swing (0.42 deg against "
      "0.24 deg); the run 'Thm 4.2 law' below is that variant."),
     ("Entry: the swing damper starts the position loop's reference at the crane's measured "
