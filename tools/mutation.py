@@ -155,23 +155,34 @@ def mutate(tree, index: int, kind: str):
 def _relocate(m: dict) -> int:
     """The index of a recorded mutant in the module as it is now (the code may have
     moved since): the point of the same kind and change on a line with the same text."""
+    import difflib
+
     src = (SRC / m["module"]).read_text()
     tree = ast.parse(src)
     lines = src.splitlines()
+    same, near = [], []
     for i, kind in points(tree):
         if kind != m["kind"]:
             continue
         _, line, desc = mutate(tree, i, kind)
-        if desc == m["change"] and line and lines[line - 1].strip() == m["code"]:
-            if i == m["index"]:
-                return i
-            best = i
-            break
-    else:
-        print(f"  {m['package']:10s} GONE     {m['module']}:{m['line']} {m['change']} (that code "
-              f"has changed since)", flush=True)
-        return -1
-    return best
+        if desc != m["change"] or not line:
+            continue
+        text = lines[line - 1].strip()
+        if text == m["code"]:
+            same.append(i)
+        else:  # the line was edited since: the same change on the most similar line
+            near.append((difflib.SequenceMatcher(None, text, m["code"]).ratio(), i, text))
+    if same:
+        return m["index"] if m["index"] in same else same[0]
+    if near and max(near)[0] >= 0.8:
+        r, i, text = max(near)
+        print(f"  {m['package']:10s} MOVED    {m['module']}:{m['line']} {m['change']}: that line "
+              f"was edited since; taking the same change on '{text[:60]}' ({r:.0%} alike)",
+              flush=True)
+        return i
+    print(f"  {m['package']:10s} GONE     {m['module']}:{m['line']} {m['change']} (that code "
+          f"has changed since)", flush=True)
+    return -1
 
 
 def run_tests(src_root: Path, tests: list[str], timeout: float) -> tuple[str, float]:
