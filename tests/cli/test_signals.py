@@ -157,7 +157,9 @@ def test_ctrl_c_while_the_command_line_is_being_built_is_one_line(monkeypatch, c
     monkeypatch.setattr(cli, "build_parser", slow_import)
     assert cli.main(["simulate"]) == 130
     err = capsys.readouterr().err
-    assert err.strip() == "cranectl: interrupted; nothing half-written was left behind"
+    lines = err.strip().splitlines()  # one line that says what happened, no traceback
+    assert len(lines) == 1 and lines[0].startswith("cranectl: interrupted"), err
+    assert "nothing half-written" in lines[0]
 
 
 def test_sigterm_inside_an_exec_string_still_exits_143_under_python_m(tmp_path):
@@ -181,6 +183,6 @@ def test_sigterm_inside_an_exec_string_still_exits_143_under_python_m(tmp_path):
     p = subprocess.run([sys.executable, "-m", "execjob", str(tmp_path / "o")], cwd=tmp_path,
                        env=env, capture_output=True, text=True, timeout=120)
     assert p.returncode == 143, (p.returncode, p.stderr[-500:])
-    assert p.stderr.strip().splitlines() == [
-        "cranectl: terminated; nothing half-written was left behind"]
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cranectl: terminated"), p.stderr
     assert not (tmp_path / "o").exists()

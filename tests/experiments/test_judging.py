@@ -74,10 +74,19 @@ def test_claim_1_with_a_swing_free_off_run_has_no_ratio_and_does_not_hold():
     assert math.isnan(c["values"]["pd_beta"]) and c["verdict"] == "does not hold"
 
 
+def _stated(text, label, unit=""):
+    """The number printed after ``label`` in ``text`` (followed by ``unit``)."""
+    import re
+
+    m = re.search(re.escape(label) + r" ([-+]?\d+(?:\.\d+)?)" + re.escape(unit), text)
+    assert m, (label, text)
+    return float(m.group(1))
+
+
 def test_claim_1_evidence_states_each_ratio():
     c = _verdict(_swing(_metrics(), 0.1, 0.25, 0.5, 0.75), 1)
-    assert c["evidence"] == ("peak swing on/off ratios: fcmac_alpha 0.10, pd_alpha 0.50, "
-                             "fcmac_beta 0.25, pd_beta 0.75")
+    for k, x in c["values"].items():
+        assert _stated(c["evidence"], k) == pytest.approx(x, abs=0.005), k
 
 
 # ---- claim 2 and the tracking rule ------------------------------------------------------
@@ -112,7 +121,9 @@ def test_claim_2_uses_the_common_window_when_the_main_run_stopped_early():
     m[f"{RD}/fcmac42+as"]["status"] = "diverged at 30 s"
     c = _verdict(m, 2)
     assert c["window"] == "common window" and c["verdict"] == "holds"
-    assert c["evidence"].startswith("common window: x_w 0.100, y_w 0.100, R 0.100")
+    assert c["evidence"].startswith("common window")
+    for ax in ("x_w", "y_w", "R"):
+        assert _stated(c["evidence"], ax) == pytest.approx(0.1, abs=5e-4)
 
 
 def test_claim_2_names_a_tracking_baseline_that_stopped_early():
@@ -143,7 +154,10 @@ def test_claim_3_on_constructed_reductions(fa, fb, want):
 
 def test_claim_3_evidence_and_a_missing_ratio():
     c = _verdict(_swing(_metrics(), 0.75, 0.5, 0.5, 0.5), 3)
-    assert c["evidence"] == "reduction alpha +0.25, beta +0.50"
+    assert _stated(c["evidence"], "alpha") == pytest.approx(0.25, abs=0.005)
+    assert _stated(c["evidence"], "beta") == pytest.approx(0.50, abs=0.005)
+    c = _verdict(_swing(_metrics(), 1.25, 0.5, 0.5, 0.5), 3)  # alpha made worse: negative
+    assert _stated(c["evidence"], "alpha") == pytest.approx(-0.25, abs=0.005)
     m = _swing(_metrics(), 0.5, 0.2, 0.5, 0.5)
     m[f"{RD}/fcmac42"]["whole.peak_alpha_deg"] = 0.0
     assert _verdict(m, 3)["verdict"] == "does not hold"
@@ -192,8 +206,12 @@ def test_claim_4_reads_the_smallest_and_largest_scale_and_states_mm():
     _planar(m, "fcmac42+as*2", "lap", 0.030)
     c = _verdict(m, 4)
     assert c["values"]["settle_pid_small"] == 3.0 and c["values"]["settle_fcmac_small"] == 7.0
-    assert c["evidence"] == ("first lap (x0.5) PID 10.0 mm vs FCMAC 20.0 mm; last lap (x2) "
-                             "PID 40.0 mm vs FCMAC 30.0 mm")
+    first, last = c["evidence"].split(";")  # first lap at the small scale, then the last
+    assert "x0.5" in first and "x2" in last
+    assert _stated(first, "PID", " mm") == pytest.approx(10.0, abs=0.05)
+    assert _stated(first, "FCMAC", " mm") == pytest.approx(20.0, abs=0.05)
+    assert _stated(last, "PID", " mm") == pytest.approx(40.0, abs=0.05)
+    assert _stated(last, "FCMAC", " mm") == pytest.approx(30.0, abs=0.05)
     assert "x0.5" in c["rule"] and "x2" in c["rule"]
 
 

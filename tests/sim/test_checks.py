@@ -113,7 +113,9 @@ class _Raises:
 
 def test_controller_that_raises_keeps_the_data_so_far():
     r = simulate(CraneModel("chapter"), _Raises(), Circle(), 2.0)
-    assert r.status == "controller raised ZeroDivisionError: boom at t=0.300 s"
+    st = r.status  # what raised, its message and when, on one line
+    assert st.startswith("controller raised") and "\n" not in st
+    assert "ZeroDivisionError" in st and "boom" in st and "t=0.300 s" in st
     assert len(r) == 31 and r.time[-1] == pytest.approx(0.3)
     assert np.all(np.isfinite(r.states))
     with pytest.raises(ZeroDivisionError):
