@@ -217,11 +217,14 @@ def test_claim_4_reads_the_smallest_and_largest_scale_and_states_mm():
 
 # ---- targets ---------------------------------------------------------------------------
 
+E = 2.0 ** -8  # m, the main run's error: binary-exact, so that the thresholds are met exactly
+
+
 def _targets_case():
-    m = {f"{RD}/fcmac42+as": _row(e=0.004, peak=0.3),
-         baseline_key(RD, "tracking"): _row(e=0.02, peak=7.0),
+    m = {f"{RD}/fcmac42+as": _row(e=E, peak=0.3),
+         baseline_key(RD, "tracking"): _row(e=5 * E, peak=7.0),  # ratio exactly 1/5
          baseline_key(RD, "swing"): _row(e=0.01, peak=0.9),
-         baseline_key(RD, "model"): _row(e=0.002, peak=0.3)}
+         baseline_key(RD, "model"): _row(e=E / 2, peak=0.3)}  # exactly 2x the model's
     m[baseline_key(RD, "model")]["lap.rms_e_R"] = 0.0035  # R: 0.5 mm above the model's
     m[baseline_key(RD, "model")]["common.rms_e_R"] = 0.0035
     return m
@@ -236,15 +239,19 @@ def test_targets_at_their_thresholds_are_met_and_past_them_are_not():
     # tracking: x_w at exactly 1/5 of the tracking baseline and 2x the model baseline
     assert _met(m) == [True] * 6
     main, model = m[f"{RD}/fcmac42+as"], m[baseline_key(RD, "model")]
-    main["lap.rms_e_x_w"] = 0.0041  # past 2x the model baseline
+    assert tracking_ratios(m, RD)[0]["x_w"] == 0.2
+    main["lap.rms_e_x_w"] = E * (1 + 1e-9)  # past 2x the model baseline (and past 1/5)
     assert _met(m)[0] is False
-    main["lap.rms_e_x_w"] = 0.004
+    model["lap.rms_e_x_w"] = E  # within 2x the model's, still past 1/5 of the tracking one
+    assert _met(m)[0] is False
+    model["lap.rms_e_x_w"] = E / 2
+    main["lap.rms_e_x_w"] = E
     # R: within 1 mm of the model baseline, at exactly 1 mm
     main["lap.rms_e_R"], model["lap.rms_e_R"] = 1e-3, 0.0
     assert _met(m)[2] is True
     main["lap.rms_e_R"] = 1.01e-3
     assert _met(m)[2] is False
-    main["lap.rms_e_R"] = 0.004
+    main["lap.rms_e_R"] = E
     model["lap.rms_e_R"] = 0.0035
     # peak swing: exactly 1/3 of the swing baseline and equal to the model's is met
     main["whole.peak_alpha_deg"] = main["whole.peak_beta_deg"] = 0.3
@@ -275,7 +282,7 @@ def test_targets_of_a_run_that_stopped_early_use_the_common_window():
     t = targets(m, RD)
     assert "over the common window" in t[0]["target"]
     assert [x["met"] for x in t] == [True, True, True, True, True, False]
-    assert t[0]["values"]["main_mm"] == pytest.approx(4.0)
+    assert t[0]["values"]["main_mm"] == pytest.approx(1e3 * E)
     assert t[0]["values"]["ratio_to_tracking_baseline"] == pytest.approx(0.2)
     assert t[-1]["values"] == {"t_end": 100.0}
 
@@ -334,6 +341,11 @@ def test_run_metrics_windows_residual_swing_and_a_diverged_run():
     assert math.isnan(d["lap.rms_e_x_w"]) and math.isnan(d["residual_swing_deg"])
     assert d["settle_time_s"] == math.inf and "t_common" not in d
     assert math.isfinite(d["whole.rms_e_x_w"])
+    # diverged exactly at the end of the last lap [t0, t1): its lap is complete
+    tt = np.append(np.arange(0.0, t1, 0.1), t1)
+    d = run_metrics(SimResult(tt, {k: v[:len(tt)] for k, v in _result(T).channels.items()}
+                              | {"x_w": np.full(len(tt), 0.002)}, {}, {}, "diverged at t1"), s)
+    assert d["lap.rms_e_x_w"] == pytest.approx(0.002)
     # diverged after the last lap: its lap numbers stand
     d = run_metrics(_result(t1 + 0.5, status="diverged at 7 s", e_x=lambda t: 0.002 + 0 * t), s)
     assert d["lap.rms_e_x_w"] == pytest.approx(0.002) and math.isnan(d["residual_swing_deg"])
