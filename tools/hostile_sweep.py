@@ -165,6 +165,34 @@ for v, needle in [("M_c=-1", "-1"), ("M_c=nan", "nan"), ("M_c", "M_c"), ("=1", "
                   ("M_c=", "M_c")]:
     CASES.append(Case("cli params", f"--param {v}", refused([*SIM, "--param", v], needle)))
 
+# the other commands: each refused before it starts (tune and campaign need their extras)
+for argv, needle in [
+    (["campaign", "--samples", "0"], "0"), (["campaign", "--samples", "-1"], "-1"),
+    (["campaign", "--samples", "abc"], "--samples"), (["campaign", "--seed", "-1"], "--seed"),
+    (["campaign", "--controllers", "nosuch"], "nosuch"), (["campaign", "--controllers", ","], "','"),
+    (["campaign", "--reference", "nosuch"], "nosuch"), (["campaign", "--time-scale", "nan"], "nan"),
+    (["campaign", "--time-scale", "0"], "0"), (["campaign", "--ts", "0"], "0"),
+    (["campaign", "--ts", "nan"], "nan"), (["campaign", "--manoeuvres", "zigzag"], "zigzag"),
+    (["campaign", "--limit", "foo"], "foo"), (["campaign", "--limit", "pid+antiswing=abc"], "abc"),
+    (["campaign", "--format", "xls"], "xls"), (["campaign", "--preset", "moon"], "moon"),
+    (["campaign", "--workers", "0"], "--workers"), (["campaign", "--gains", "foo"], "foo"),
+    (["campaign", "--controllers", "missing.toml"], "missing.toml"),
+    (["tune", "--generations", "0"], "--generations"), (["tune", "--popsize", "1"], "popsize"),
+    (["tune", "--seeds", "0"], "--seeds"), (["tune", "--laps", "nan"], "nan"),
+    (["tune", "--sigma0", "-1"], "-1"), (["tune", "--h", "0"], "--h"),
+    (["tune", "--h", "1e-12"], "1e-12"), (["tune", "--h", "0.003"], "0.003"),
+    (["tune", "--base", "missing.toml"], "missing.toml"), (["tune", "--preset", "moon"], "moon"),
+    (["tune", "--workers", "0"], "--workers"), (["tune", "--move-time", "-1"], "-1"),
+    (["tune", "--hold", "nan"], "nan"), (["tune", "--peak-ref", "0"], "--peak-ref"),
+    (["run", "--rig", "bogus", "--duration", "1"], "bogus"),
+    (["run", "--rig", "tcp://127.0.0.1:1", "--duration", "1"], "127.0.0.1:1"),
+    (["run", "--controller", "magic", "--duration", "1"], "magic"),
+    (["run", "--config", "missing.toml", "--duration", "1"], "missing.toml"),
+    (["run", "--duration", "nan"], "nan"),
+]:
+    CASES.append(Case("cli tune, campaign, run", " ".join(argv[:3]),
+                      refused([*argv, "--quiet", "--out", "o"], needle)))
+
 
 def _mkfile(name, text="mine"):
     def f(tmp):

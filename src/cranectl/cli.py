@@ -315,22 +315,28 @@ def cmd_run(a) -> int:
     if a.load_state:
         load_controller_state(ctrl, a.load_state)
     ref = TRAJECTORIES[a.trajectory](a.R_d)
+    if a.rig != "sim" and not a.rig.startswith(("tcp://", "modbus://")):
+        raise UserError(f"--rig must be sim or tcp://HOST:PORT, got {a.rig!r}")
+    made = not Path(a.out).exists()
     out = prepare_out_dir(Path(a.out))
     if a.rig == "sim":
         rig = Quantise(SimRig(params, ts=a.ts, x0=hanging_state(ref(0.0).q)))
-    elif a.rig.startswith(("tcp://", "modbus://")):
+    else:
         from .realtime.client import connect
 
         try:
-            rig = connect(a.rig, preset=params.name, ts=a.ts)
-        except RigMismatch as e:
-            raise UserError(f"refusing the rig: {e}") from None
-        except RigError as e:
-            raise UserError(str(e)) from None
-        except RuntimeError as e:  # pymodbus missing
-            raise UserError(str(e)) from None
-    else:
-        raise UserError(f"--rig must be sim or tcp://HOST:PORT, got {a.rig!r}")
+            try:
+                rig = connect(a.rig, preset=params.name, ts=a.ts)
+            except RigMismatch as e:
+                raise UserError(f"refusing the rig: {e}") from None
+            except RigError as e:
+                raise UserError(str(e)) from None
+            except RuntimeError as e:  # pymodbus missing
+                raise UserError(str(e)) from None
+        except UserError:
+            if made and not any(out.iterdir()):  # leave no empty folder behind
+                out.rmdir()
+            raise
     try:
         loop = RealTimeLoop(rig, ctrl, ref, a.ts, a.duration, params=params, out=out,
                             fifo=a.fifo, cpu=a.cpu, status=None if a.quiet else True,

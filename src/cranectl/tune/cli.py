@@ -124,6 +124,14 @@ def run(a) -> int:
         v = getattr(a, n)
         if not (math.isfinite(v) and v > 0):
             raise UserError(f"--{n.replace('_', '-')} must be > 0, got {v!r}")
+    if a.workers is not None and a.workers < 1:
+        raise UserError(f"--workers must be >= 1, got {a.workers!r}")
+    from ..sim.checks import check_steps
+
+    try:  # here, not in a worker process after the folder is made
+        check_steps(TuneSpec.ts, a.h)
+    except ValueError as e:
+        raise UserError(f"--h: {e}") from None
     if a.base:
         base = load_config(a.base) if a.base.endswith(".toml") else packaged_config(a.base)
     else:
