@@ -93,3 +93,71 @@ def _alive(pid):
             return fh.read().split()[2] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_the_progress_bar_moves_per_finished_run(monkeypatch):
+    """40 jobs on two workers: one update of 1 per run (not per chunk of runs)."""
+    import tqdm.auto
+
+    updates = []
+
+    class Bar:
+        def __init__(self, *a, **k):
+            pass
+
+        def update(self, n):
+            updates.append(n)
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(tqdm.auto, "tqdm", Bar)
+    jobs = [RunSpec("pd", duration=0.05) for _ in range(40)]
+    run_batch(jobs, workers=2, progress=True, metrics=final_x)
+    assert updates == [1] * 40
+
+
+def test_ctrl_c_during_submit_stops_the_batch_and_its_workers():
+    """SIGINT as the pool is being fed (400 tasks): the batch stops with
+    KeyboardInterrupt in well under the runs' time, and no worker outlives it."""
+    script = textwrap.dedent("""
+        import multiprocessing as mp, os, signal, threading, time
+        from cranectl.sim.batch import RunSpec, run_batch
+
+        def interrupt():
+            time.sleep(0.3)
+            print(" ".join(str(p.pid) for p in mp.active_children()), flush=True)
+            print("sent", time.time(), flush=True)
+            os.kill(os.getpid(), signal.SIGINT)
+
+        jobs = [RunSpec("lqr+i", duration=3000.0) for _ in range(400)]
+        import cranectl.sim.batch as b
+        submit = b.ProcessPoolExecutor.submit
+
+        def slow_submit(self, *a, **k):  # make the feeding take long enough to be hit
+            time.sleep(0.002)
+            return submit(self, *a, **k)
+
+        b.ProcessPoolExecutor.submit = slow_submit
+        threading.Thread(target=interrupt, daemon=True).start()
+        try:
+            run_batch(jobs, workers=2, progress=False)
+        except KeyboardInterrupt:
+            print("interrupted", time.time(), flush=True)
+    """)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env=env, timeout=120)
+    t_end = time.time()
+    lines = out.stdout.splitlines()
+    assert lines and lines[-1].startswith("interrupted"), out.stderr
+    sent, caught = float(lines[-2].split()[1]), float(lines[-1].split()[1])
+    # the runs take minutes: stopping within seconds means they were not waited for
+    assert caught - sent < 15 and t_end - caught < 15, (sent, caught, t_end)
+    pids = [int(p) for p in lines[0].split()]
+    deadline = time.time() + 10
+    alive = pids
+    while alive and time.time() < deadline:
+        time.sleep(0.2)
+        alive = [p for p in pids if _alive(p)]
+    assert not alive, f"workers {alive} outlived the batch"

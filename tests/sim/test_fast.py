@@ -395,3 +395,30 @@ def test_campaign_baselines_through_the_campaign_sensor_while_hoisting(name):
     for k in s1:
         np.testing.assert_array_equal(s2[k], s1[k], err_msg=k)
     assert c1.log == c2.log
+
+
+def test_cached_kernels_are_dropped_when_any_kernel_source_changes(tmp_path):
+    """Numba re-checks only a cached function's own file: a change in a file it calls
+    into must drop the cache too (else the compiled loop runs the old law)."""
+    from cranectl._compile import _purge_stale_cache
+
+    src = ("a.py", "sub/b.py")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "sub/b.py").write_text("y = 1\n")
+    cached = [tmp_path / "__pycache__/a.f-1.py311.nbi", tmp_path / "sub/__pycache__/b.g-2.nbc"]
+
+    def fill():
+        for f in cached:
+            f.parent.mkdir(exist_ok=True)
+            f.write_text("compiled")
+
+    fill()
+    assert _purge_stale_cache(tmp_path, src)  # no digest yet: dropped
+    assert not any(f.exists() for f in cached)
+    fill()
+    assert not _purge_stale_cache(tmp_path, src)  # nothing changed: kept
+    assert all(f.exists() for f in cached)
+    (tmp_path / "sub/b.py").write_text("y = 2\n")  # only the callee's file changes
+    assert _purge_stale_cache(tmp_path, src)
+    assert not any(f.exists() for f in cached)

@@ -170,8 +170,10 @@ def pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, learning, record, u, log, phis,
     a configured compensator sees others). ``p = [K(3), Lambda(3), ts]`` then per
     subsystem ``[k_w, k_c, k_b, sigma_min, full, robust, sigma_mod, deadzone, w_max,
     lo(n), inv(n)]`` (``inv = 1/(hi - lo)``). ``s`` holds per subsystem
-    ``W (1 x L), c (L x n), sigma (L x n)``; the learned parameters after the sample go to
-    ``s_new`` (a copy of ``s`` when ``learning`` is false). ``log = [f_hat(3), r(3),
+    ``W (1 x L), c (L x n), sigma (L x n), 1 / sigma (L x n)`` (the reciprocals carried
+    with the widths: the learning step reads them and writes those of the new widths,
+    so it divides once per width instead of twice, with the same numbers); the learned parameters after the sample go to ``s_new`` (a
+    copy of ``s`` when ``learning`` is false). ``log = [f_hat(3), r(3),
     |W|, |c|, |sigma| per subsystem, then with ``record`` per subsystem w_i, phi_i for
     each rule (the weights before the step)]``; ``phis`` (sum of ``L``) gets the
     subsystems' normalised firing strengths; ``w`` is scratch storage (at least
@@ -209,9 +211,11 @@ def pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, learning, record, u, log, phis,
         W = s[so:so + nl].reshape((1, nl))
         c = s[so + nl:so + nl + nl * n].reshape((nl, n))
         sg = s[so + nl + nl * n:so + nl + 2 * nl * n].reshape((nl, n))
+        iv = s[so + nl + 2 * nl * n:so + nl + 3 * nl * n].reshape((nl, n))
         Wn = s_new[so:so + nl].reshape((1, nl))
         cn = s_new[so + nl:so + nl + nl * n].reshape((nl, n))
         sgn_ = s_new[so + nl + nl * n:so + nl + 2 * nl * n].reshape((nl, n))
+        ivn = s_new[so + nl + 2 * nl * n:so + nl + 3 * nl * n].reshape((nl, n))
         phi = phis[lo_phi:lo_phi + nl]
         lo_phi += nl
         if learning:
@@ -236,17 +240,17 @@ def pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, learning, record, u, log, phis,
         robust = int(p[po + 5])
         inside = robust == 2 and math.sqrt(ra[0] * ra[0]) < p[po + 7]
         if learning and not inside:
-            update_kernel(W, c, sg, sc, ra, dt, y, phi, p[po], p[po + 1], p[po + 2], p[po + 3],
-                          p[po + 4] != 0.0, robust, p[po + 6], p[po + 7], p[po + 8], Wn, cn,
-                          sgn_)
+            update_kernel(W, c, sg, iv, sc, ra, dt, y, phi, p[po], p[po + 1], p[po + 2],
+                          p[po + 3], p[po + 4] != 0.0, robust, p[po + 6], p[po + 7], p[po + 8],
+                          Wn, cn, sgn_, ivn)
         else:
-            for k in range(so, so + nl + 2 * nl * n):
+            for k in range(so, so + nl + 3 * nl * n):
                 s_new[k] = s[k]
         log[6 + 3 * a] = _norm(s_new[so:so + nl])
         log[7 + 3 * a] = _norm(s_new[so + nl:so + nl + nl * n])
         log[8 + 3 * a] = _norm(s_new[so + nl + nl * n:so + nl + 2 * nl * n])
         po += FCMAC_CFG + 2 * n
-        so += nl + 2 * nl * n
+        so += nl + 3 * nl * n
     for a in range(3):
         u[a] = -p[a] * r[a] - fh[a]
         log[a] = fh[a]

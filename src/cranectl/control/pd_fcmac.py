@@ -171,9 +171,11 @@ class PDFCMAC:
         return tuple(names)
 
     def kernel_state(self) -> np.ndarray:
-        """The three fuzzy CMACs' parameters as one flat array: per subsystem W, c, sigma."""
+        """The three fuzzy CMACs' parameters as one flat array: per subsystem W, c, sigma
+        and the reciprocals 1 / sigma (which the law's kernel carries)."""
         return np.concatenate([a.ravel() for n in self.nets
-                               for a in (n.params.W, n.params.c, n.params.sigma)])
+                               for a in (n.params.W, n.params.c, n.params.sigma,
+                                         1.0 / n.params.sigma)])
 
     def set_kernel_state(self, s: np.ndarray, phis: np.ndarray | None = None) -> None:
         """Give the networks the parameters in ``s`` (the layout of :meth:`kernel_state`;
@@ -192,7 +194,7 @@ class PDFCMAC:
                 phi = phis[q:q + L]
                 phi.flags.writeable = False
                 net._last_phi = phi
-            o += L + 2 * L * n
+            o += L + 3 * L * n
             q += L
 
     def _call_fused(self, x, ref):

@@ -17,16 +17,13 @@ runs are not repeated (the LQR baseline does not depend on the reading).
 from __future__ import annotations
 
 import contextlib
-import os
-import signal
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any
 
 from ..control import registry
 from ..plant import CraneModel, preset
 from ..sim import simulate
-from ..sim.batch import _context, _worker_init
+from ..sim.batch import pool_map
 from .setup import TUNED, ChapterSetup, gains, tuned_config
 
 
@@ -163,31 +160,6 @@ def run_one(spec: RunSpec, setup: ChapterSetup):
     return spec, res
 
 
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-
-@contextlib.contextmanager
-def _signals_held():
-    """Hold Ctrl-C and SIGTERM back (delivered on leaving) while the process pool's own
-    locks are taken: an interrupt raised inside ``submit`` or ``shutdown`` would leave a
-    lock held and the pool's threads, and the exit, hanging."""
-    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
-def _init_worker(ppid: int) -> None:
-    # a worker forked while the signals were held inherits the mask: give them back
-    if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
-    _worker_init(ppid)
-
-
 def run_all(setup: ChapterSetup, progress=None) -> dict[str, tuple]:
     """Run every spec, in parallel worker processes when ``setup.workers > 1``. The
     workers die with this process (even on SIGKILL) and are killed at once when it is
@@ -196,24 +168,12 @@ def run_all(setup: ChapterSetup, progress=None) -> dict[str, tuple]:
     out = {}
     jobs = [(s, setup) for s in specs]
     if setup.workers > 1:
-        with _signals_held():
-            ex = ProcessPoolExecutor(max_workers=setup.workers, mp_context=_context(),
-                                     initializer=_init_worker, initargs=(os.getpid(),))
-            futs = [ex.submit(run_one, *j) for j in jobs]
-        try:
-            for i, f in enumerate(futs):
-                spec, res = f.result()
+        with contextlib.closing(pool_map(run_one, jobs, setup.workers)) as done:
+            for i, (_, (spec, res)) in enumerate(done):
                 out[spec.key] = (spec, res)
                 if progress:
                     progress((i + 1) / len(jobs))
-        except BaseException:
-            with _signals_held():
-                for proc in list((getattr(ex, "_processes", None) or {}).values()):
-                    proc.kill()
-                ex.shutdown(wait=False, cancel_futures=True)
-            raise
-        with _signals_held():
-            ex.shutdown()
+        out = {s.key: out[s.key] for s in specs}  # in the order of the specs
     else:
         for i, j in enumerate(jobs):
             spec, res = run_one(*j)

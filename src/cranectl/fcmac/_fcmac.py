@@ -568,9 +568,9 @@ class FCMAC:
         if cfg.robust == "deadzone" and math.sqrt(float(r @ r)) < cfg.deadzone:
             return phi
         W, c, sg = np.empty_like(p.W), np.empty_like(p.c), np.empty_like(p.sigma)
-        _KERNELS[1](p.W, p.c, p.sigma, s, r, float(dt), y, phi, cfg.k_w, cfg.k_c, cfg.k_b,
-                    cfg.sigma_min, cfg.law == "full", _ROBUST_CODES[cfg.robust], cfg.sigma_mod,
-                    cfg.deadzone, cfg.w_max, W, c, sg)
+        _KERNELS[1](p.W, p.c, p.sigma, 1.0 / p.sigma, s, r, float(dt), y, phi, cfg.k_w, cfg.k_c,
+                    cfg.k_b, cfg.sigma_min, cfg.law == "full", _ROBUST_CODES[cfg.robust],
+                    cfg.sigma_mod, cfg.deadzone, cfg.w_max, W, c, sg, np.empty_like(p.sigma))
         self._params = FCMACParams(W, c, sg)
         return phi
 

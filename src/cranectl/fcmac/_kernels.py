@@ -47,11 +47,14 @@ def _forward(W, c, sigma, s, y, phi):
     return True
 
 
-def _update(W, c, sigma, s, r, dt, y, phi, k_w, k_c, k_b, sigma_min, full, robust,
-            sigma_mod, deadzone, w_max, W_new, c_new, sigma_new):
-    """One explicit-Euler step of the learning law (sign +), from y, phi at (W, c, sigma).
-    The dead zone (robust code 2) is decided by the caller, which keeps the parameters
-    object itself when inside it."""
+def _update(W, c, sigma, inv, s, r, dt, y, phi, k_w, k_c, k_b, sigma_min, full, robust,
+            sigma_mod, deadzone, w_max, W_new, c_new, sigma_new, inv_new):
+    """One explicit-Euler step of the learning law (sign +), from y, phi at (W, c, sigma),
+    with ``inv = 1 / sigma`` computed beforehand (by the previous step, which writes
+    ``inv_new = 1 / sigma_new``: the same numbers as dividing now, one division per
+    width and step instead of two). The dead zone (robust
+    code 2) is decided by the caller, which keeps the parameters object itself when
+    inside it."""
     P, L = W.shape
     n = c.shape[1]
     for p in range(P):
@@ -67,15 +70,18 @@ def _update(W, c, sigma, s, r, dt, y, phi, k_w, k_c, k_b, sigma_min, full, robus
                 rg += r[p] * (W[p, i] - y[p])
             rg *= phi[i] * 2.0 * dt
             for j in range(n):
-                inv = 1.0 / sigma[i, j]
+                iv = inv[i, j]
                 u = s[j] - c[i, j]
-                t = u * inv * inv * rg
+                t = u * iv * iv * rg
                 c_new[i, j] = c[i, j] + k_c * t
-                sg = sigma[i, j] + k_b * t * u * inv
-                sigma_new[i, j] = sg if sg > sigma_min else sigma_min
+                sg = sigma[i, j] + k_b * t * u * iv
+                sg = sg if sg > sigma_min else sigma_min
+                sigma_new[i, j] = sg
+                inv_new[i, j] = 1.0 / sg
     else:
         c_new[:, :] = c
         sigma_new[:, :] = sigma
+        inv_new[:, :] = inv
     if robust == 3:
         nw = 0.0
         for p in range(P):

@@ -19,14 +19,14 @@ must whatever a spec holds (frozen dataclasses, module-level callables).
 
 from __future__ import annotations
 
-import math
+import contextlib
 import multiprocessing as mp
 import os
 import signal
 import sys
 import threading
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -134,9 +134,30 @@ def _watch_parent(ppid: int) -> None:
             os._exit(1)
 
 
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def signals_held():
+    """Hold Ctrl-C and SIGTERM back (delivered on leaving) while a process pool's own
+    locks are taken: an interrupt raised inside ``submit`` or ``shutdown`` would leave a
+    lock held and the pool's threads, and the exit, hanging."""
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _worker_init(ppid: int) -> None:
     """Make the worker die with the parent: PR_SET_PDEATHSIG on Linux, and a thread that
-    exits when the parent changes (everywhere)."""
+    exits when the parent changes (everywhere). A worker forked while the signals were
+    held (:func:`signals_held`) inherits the mask: it is given back first."""
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -157,11 +178,37 @@ def _context():
     return mp.get_context("fork" if "fork" in methods else methods[0])
 
 
+def pool_map(fn: Callable, jobs: Sequence[tuple], workers: int):
+    """Yield ``(i, fn(*jobs[i]))`` as each job finishes, run by ``workers`` processes that
+    die with this one (:func:`_worker_init`). The pool is made and fed with the stop
+    signals held, so an interrupt cannot land inside ``submit``; when the caller stops
+    (an exception, Ctrl-C, or closing the generator) the workers are killed at once,
+    not after the jobs they hold. Use it inside ``contextlib.closing``."""
+    ex = None
+    try:  # around the feeding too: a signal held back is raised as the mask is restored
+        with signals_held():
+            ex = ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
+                                     initializer=_worker_init, initargs=(os.getpid(),))
+            futs = {ex.submit(fn, *args): i for i, args in enumerate(jobs)}
+        for f in as_completed(futs):
+            yield futs[f], f.result()
+    except BaseException:
+        if ex is not None:
+            with signals_held():
+                for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                    proc.kill()
+                ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    with signals_held():
+        ex.shutdown()
+
+
 def run_batch(jobs: Sequence[RunSpec], *, workers: int | None = None, progress: bool = True,
               metrics: Callable[[SimResult], dict] | None = None) -> list:
     """Run every job; return, in job order, each job's :class:`SimResult` or, when
     ``metrics`` is given, ``metrics(result)``. A job that raises stops the batch with a
-    RuntimeError naming its index and the error."""
+    RuntimeError naming its index and the error. The progress bar moves as each run
+    finishes."""
     jobs = list(jobs)
     for i, j in enumerate(jobs):
         if not isinstance(j, RunSpec):
@@ -192,21 +239,12 @@ def run_batch(jobs: Sequence[RunSpec], *, workers: int | None = None, progress: 
             for i, spec in enumerate(jobs):
                 take(_run_chunk([(i, spec)], metrics))
             return results
-        per = max(1, min(16, math.ceil(n / (workers * 8))))
-        chunks = [list(enumerate(jobs))[a:a + per] for a in range(0, n, per)]
-        with ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
-                                 initializer=_worker_init, initargs=(os.getpid(),)) as ex:
-            futs = [ex.submit(_run_chunk, c, metrics) for c in chunks]
-            try:
-                pending = set(futs)
-                while pending:
-                    done, pending = wait(pending, return_when=FIRST_EXCEPTION)
-                    for f in done:
-                        take(f.result())
-            except BaseException:
-                for f in futs:
-                    f.cancel()
-                raise
+        # one run per task: the bar moves per finished run (a task's overhead, well under
+        # a millisecond, is small against a run)
+        tasks = [([(i, spec)], metrics) for i, spec in enumerate(jobs)]
+        with contextlib.closing(pool_map(_run_chunk, tasks, workers)) as done:
+            for _, out in done:
+                take(out)
         return results
     finally:
         bar.close()
