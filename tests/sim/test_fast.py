@@ -37,9 +37,9 @@ REF = Circle(R_d=0.6)
 #: the MPC).
 MUST_COMPILE = ("pd", "pd+antiswing", "pid", "pid+antiswing", "pd+fcmac", "pd+fcmac+antiswing",
                 "pd+fcmac41+antiswing", "pd+damper", "pd+fcmac+damper", "lqr+i", "smc", "pid+ff",
-                "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff")
+                "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff", "pd+albus+antiswing")
 #: Entries that take the per-sample loop (other compensator networks).
-PYTHON_ONLY = ("pd+albus+antiswing", "pd+tiled", "pd+tiled+antiswing", "pd+tiled+damper")
+PYTHON_ONLY = ("pd+tiled", "pd+tiled+antiswing", "pd+tiled+damper")
 
 
 def _build(name, **kw):

@@ -25,7 +25,8 @@ import math
 import numpy as np
 
 from .._compile import njit
-from ..fcmac._kernels import forward_kernel, update_kernel
+from ..fcmac._kernels import (albus_active, albus_forward, albus_learn, forward_kernel,
+                              update_kernel)
 
 _jit = njit(cache=True)
 COMPILED = _jit is not None
@@ -143,6 +144,8 @@ FCMAC_MAX_INPUTS = 13
 FCMAC_CFG = 9
 #: Scratch floats :func:`pdfcmac_law` needs.
 FCMAC_WORK = 11 + 2 * FCMAC_MAX_INPUTS
+#: Scratch floats :func:`pdalbus_law` needs before the largest tiling count.
+ALBUS_WORK = FCMAC_WORK
 
 
 def selection_array(selection) -> np.ndarray:
@@ -158,6 +161,36 @@ def _norm(a):
     for i in range(a.size):
         acc += a[i] * a[i]
     return math.sqrt(acc)
+
+
+@_k
+def _pd_errors(p, x, rq, rqd, e, r):
+    """Tracking errors ``e`` and filtered errors ``r = e_dot + Lambda e`` on (x_w, y_w,
+    R) of the PD + compensator laws (``p = [K(3), Lambda(3), ...]``)."""
+    for a in range(3):
+        i = 4 if a == 2 else a
+        e[a] = x[i] - rq[i]
+        r[a] = (x[5 + i] - rqd[i]) + p[3 + a] * e[a]
+
+
+@_k
+def _scaled_inputs(sel, qo, n, x, e, lo, inv, raw, sc):
+    """A subsystem's inputs gathered from ``[x, e]`` (positions ``sel[qo:qo + n]``) and
+    scaled, ``(raw - lo) * inv``."""
+    for j in range(n):
+        q = sel[qo + j]
+        raw[j] = x[q] if q < 10 else e[q - 10]
+    for j in range(n):
+        sc[j] = (raw[j] - lo[j]) * inv[j]
+
+
+@_k
+def _pd_output(p, r, fh, u, log):
+    """``u = -K r - f_hat`` (4.14), and the channels ``f_hat``, ``r``."""
+    for a in range(3):
+        u[a] = -p[a] * r[a] - fh[a]
+        log[a] = fh[a]
+        log[3 + a] = r[a]
 
 
 @_k
@@ -182,10 +215,7 @@ def pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, learning, record, u, log, phis,
     """
     r = w[0:3]
     e = w[3:6]
-    for a in range(3):
-        i = 4 if a == 2 else a
-        e[a] = x[i] - rq[i]
-        r[a] = (x[5 + i] - rqd[i]) + p[3 + a] * e[a]
+    _pd_errors(p, x, rq, rqd, e, r)
     dt = p[6]
     po = 7
     so = 0
@@ -198,16 +228,10 @@ def pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, learning, record, u, log, phis,
     for a in range(3):
         n = sel[a]
         nl = L[a]
-        raw = w[11:11 + n]
-        for j in range(n):
-            q = sel[qo + j]
-            raw[j] = x[q] if q < 10 else e[q - 10]
-        qo += n
-        lo = p[po + FCMAC_CFG:po + FCMAC_CFG + n]
-        inv = p[po + FCMAC_CFG + n:po + FCMAC_CFG + 2 * n]
         sc = w[11 + FCMAC_MAX_INPUTS:11 + FCMAC_MAX_INPUTS + n]
-        for j in range(n):
-            sc[j] = (raw[j] - lo[j]) * inv[j]
+        _scaled_inputs(sel, qo, n, x, e, p[po + FCMAC_CFG:po + FCMAC_CFG + n],
+                       p[po + FCMAC_CFG + n:po + FCMAC_CFG + 2 * n], w[11:11 + n], sc)
+        qo += n
         W = s[so:so + nl].reshape((1, nl))
         c = s[so + nl:so + nl + nl * n].reshape((nl, n))
         sg = s[so + nl + nl * n:so + nl + 2 * nl * n].reshape((nl, n))
@@ -251,10 +275,70 @@ def pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, learning, record, u, log, phis,
         log[8 + 3 * a] = _norm(s_new[so + nl + nl * n:so + nl + 2 * nl * n])
         po += FCMAC_CFG + 2 * n
         so += nl + 3 * nl * n
+    _pd_output(p, r, fh, u, log)
+    return 0
+
+
+@_k
+def pdalbus_law(L, sel, p, s, x, rq, rqd, learning, u, log, phis, w):
+    """PD with Albus CMAC compensation: (4.14) with the three subsystems' networks
+    Albus's crisp CMAC (:mod:`cranectl.fcmac._albus`), learning in place.
+
+    ``L``, ``sel`` as in :func:`pdfcmac_law`; ``p = [K(3), Lambda(3), ts]`` then per
+    subsystem ``[k_w, m, l, memory_size (0: none), n_weights, 0, 0, 0, 0, lo(n),
+    inv(n)]``; ``s`` holds the subsystems' weight tables one after the other (updated
+    in place when ``learning``); ``log = [f_hat(3), r(3), |W| per subsystem]``; ``phis``
+    gets the active cells' indices of each subsystem (``l`` each); ``w`` scratch
+    (:data:`ALBUS_WORK` + the largest ``l``). Returns 0, or 1 for a non-finite input."""
+    r = w[0:3]
+    e = w[3:6]
+    _pd_errors(p, x, rq, rqd, e, r)
+    dt = p[6]
+    po = 7
+    so = 0
+    qo = 3
+    lo_phi = 0
+    fh = w[6:9]
+    y = w[9:10]
+    ra = w[10:11]
+    idx = np.empty(0, dtype=np.int64)
+    for a in range(3):  # every input is checked before any network learns
+        n = sel[a]
+        sc = w[11 + FCMAC_MAX_INPUTS:11 + FCMAC_MAX_INPUTS + n]
+        _scaled_inputs(sel, qo, n, x, e, p[po + FCMAC_CFG:po + FCMAC_CFG + n],
+                       p[po + FCMAC_CFG + n:po + FCMAC_CFG + 2 * n], w[11:11 + n], sc)
+        for j in range(n):
+            if not math.isfinite(sc[j]):
+                return 1
+        qo += n
+        po += FCMAC_CFG + 2 * n
+    po = 7
+    qo = 3
     for a in range(3):
-        u[a] = -p[a] * r[a] - fh[a]
-        log[a] = fh[a]
-        log[3 + a] = r[a]
+        n = sel[a]
+        m, l, mem, nw = int(p[po + 1]), int(p[po + 2]), int(p[po + 3]), int(p[po + 4])
+        sc = w[11 + FCMAC_MAX_INPUTS:11 + FCMAC_MAX_INPUTS + n]
+        _scaled_inputs(sel, qo, n, x, e, p[po + FCMAC_CFG:po + FCMAC_CFG + n],
+                       p[po + FCMAC_CFG + n:po + FCMAC_CFG + 2 * n], w[11:11 + n], sc)
+        qo += n
+        if learning and not math.isfinite(r[a]):
+            return 1
+        if idx.size != l:
+            idx = np.empty(l, dtype=np.int64)
+        albus_active(sc, m, l, mem, idx)
+        W = s[so:so + nw].reshape((1, nw))
+        albus_forward(W, idx, w[ALBUS_WORK:ALBUS_WORK + l], y)
+        fh[a] = y[0]
+        for q in range(l):
+            phis[lo_phi + q] = idx[q]
+        lo_phi += l
+        if learning:
+            ra[0] = r[a]
+            albus_learn(W, idx, ra, dt, p[po])
+        log[6 + a] = _norm(s[so:so + nw])
+        po += FCMAC_CFG + 2 * n
+        so += nw
+    _pd_output(p, r, fh, u, log)
     return 0
 
 

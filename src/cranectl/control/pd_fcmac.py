@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._layout import IA, IB, IR, IX, IY
+from ..fcmac._kernels import ALBUS_MAX_TILINGS
 from ..fcmac._kernels import ROBUST_CODES as K_ROBUST
 from . import _kernels as K
 from ._base import check_gains, check_positive, check_state_dict, tracking_errors
@@ -131,20 +132,33 @@ class PDFCMAC:
         self.record = record
         self.name = name
         self.log: dict[str, float] = {}
+        self._albus = False
         self._fused = self._fused_plan()
 
     def _fused_plan(self):
         """``(L, sel, p)`` of :func:`_kernels.pdfcmac_law` when the three networks are
-        fuzzy CMACs (one output each, as many inputs as ``inputs`` gives them), else
-        None (the generic path)."""
-        from ..fcmac import FCMAC
+        fuzzy CMACs, or of :func:`_kernels.pdalbus_law` when they are Albus CMACs (and
+        ``record`` is off), one output each, as many inputs as ``inputs`` gives them;
+        else None (the generic path)."""
+        from ..fcmac import FCMAC, AlbusCMAC
 
-        if not all(type(n) is FCMAC for n in self.nets):
+        self._albus = (all(type(n) is AlbusCMAC for n in self.nets) and not self.record
+                       and all(n.config.n_tilings <= ALBUS_MAX_TILINGS for n in self.nets))
+        if not (self._albus or all(type(n) is FCMAC for n in self.nets)):
             return None
         cfgs = [n.config for n in self.nets]
         if [c.n_inputs for c in cfgs] != [len(t) for t in self.selection] \
                 or any(c.n_outputs != 1 for c in cfgs):
             return None
+        if self._albus:
+            L = np.array([c.n_tilings for c in cfgs], dtype=np.int64)
+            p = [self.K, self.Lam, [self.ts]]
+            for c in cfgs:
+                p.append([c.k_w, c.resolution, c.n_tilings, c.memory_size or 0, c.n_weights,
+                          0, 0, 0, 0])
+                p += [c._lo, c._inv_range]
+            return L, K.selection_array(self.selection), np.concatenate(
+                [np.asarray(a, dtype=float) for a in p])
         L = np.array([c.n_rules for c in cfgs], dtype=np.int64)
         p = [self.K, self.Lam, [self.ts]]
         for c in cfgs:
@@ -162,6 +176,8 @@ class PDFCMAC:
     def log_names(self) -> tuple[str, ...]:
         """The logged channels of the fused law, in order."""
         names = ["f_hat_x", "f_hat_y", "f_hat_R", "r_x", "r_y", "r_R"]
+        if self._albus:
+            return tuple(names + [f"norm_W_{a}" for a in AXES])
         names += [f"norm_{k}_{a}" for a in AXES for k in ("W", "c", "sigma")]
         if self.record:
             L = self._fused[0]
@@ -172,7 +188,10 @@ class PDFCMAC:
 
     def kernel_state(self) -> np.ndarray:
         """The three fuzzy CMACs' parameters as one flat array: per subsystem W, c, sigma
-        and the reciprocals 1 / sigma (which the law's kernel carries)."""
+        and the reciprocals 1 / sigma (which the law's kernel carries); for Albus CMACs
+        their weight tables one after the other."""
+        if self._albus:
+            return np.concatenate([n.W.ravel() for n in self.nets])
         return np.concatenate([a.ravel() for n in self.nets
                                for a in (n.params.W, n.params.c, n.params.sigma,
                                          1.0 / n.params.sigma)])
@@ -183,6 +202,17 @@ class PDFCMAC:
         from ..fcmac import FCMACParams
 
         o = q = 0
+        if self._albus:
+            for net in self.nets:
+                nw, l = net.config.n_weights, net.config.n_tilings
+                net.W = s[o:o + nw].reshape(1, nw)
+                if phis is not None:
+                    net._last_active = phis[q:q + l].astype(np.int64)
+                    net._last_active.flags.writeable = False
+                net._last_key = None
+                o += nw
+                q += l
+            return
         for net in self.nets:
             L, n = net.config.n_rules, net.config.n_inputs
             W = s[o:o + L].reshape(1, L)
@@ -200,13 +230,19 @@ class PDFCMAC:
     def _call_fused(self, x, ref):
         L, sel, p = self._fused
         s = self.kernel_state()
-        s_new = np.empty_like(s)
         phis = np.empty(int(L.sum()))
         names = self.log_names()
         u, lg = np.empty(3), np.empty(len(names))
         x = np.asarray(x, dtype=float)
-        if K.pdfcmac_law(L, sel, p, s, s_new, x, ref.q, ref.qd, bool(self.learning),
-                         bool(self.record), u, lg, phis, np.empty(K.FCMAC_WORK)):
+        if self._albus:  # learns in place, on the copy kernel_state made
+            s_new = s
+            bad = K.pdalbus_law(L, sel, p, s, x, ref.q, ref.qd, bool(self.learning), u, lg, phis,
+                                np.empty(K.ALBUS_WORK + int(L.max())))
+        else:
+            s_new = np.empty_like(s)
+            bad = K.pdfcmac_law(L, sel, p, s, s_new, x, ref.q, ref.qd, bool(self.learning),
+                                bool(self.record), u, lg, phis, np.empty(K.FCMAC_WORK))
+        if bad:
             raise ValueError(f"PDFCMAC {self.name}: the compensator needs a finite state, got {x!r}")
         self.set_kernel_state(s_new, phis)
         self.log = dict(zip(names, lg.tolist()))

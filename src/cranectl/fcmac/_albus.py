@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _kernels as _K
 from ._fcmac import _check_dt, _check_int, _check_positive, _normalise_range
 
 __all__ = ["AlbusCMAC", "AlbusConfig", "AlbusParams", "active_cells"]
@@ -139,17 +140,9 @@ def active_cells(config: AlbusConfig, s) -> np.ndarray:
         raise ValueError(f"s must have shape ({n},), got {s.shape}")
     if not math.isfinite(float(s.sum())):
         raise ValueError(f"Albus CMAC input must be finite, got s={s!r}")
-    s = np.minimum(np.maximum(s, 0.0), _ONE_MINUS)
-    k = np.minimum((m * s + config._offsets).astype(np.int64), m)  # floor, (l, n), 0..m
-    if config.memory_size is None:
-        return config._base + k @ config._strides
-    # The linear address modulo 2^64, then the SplitMix64 finaliser.
-    z = config._base + k.astype(np.uint64) @ config._strides
-    z = z * _GOLD + _GOLD
-    z = (z ^ (z >> np.uint64(30))) * _M1
-    z = (z ^ (z >> np.uint64(27))) * _M2
-    z = z ^ (z >> np.uint64(31))
-    return (z % np.uint64(config.memory_size)).astype(np.int64)
+    idx = np.empty(config.n_tilings, dtype=np.int64)  # the kernel clips s to [0, 1)
+    _K.albus_active(np.array(s), m, config.n_tilings, config.memory_size or 0, idx)
+    return idx
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,7 +187,11 @@ class AlbusCMAC:
 
     def __call__(self, x_raw) -> np.ndarray:
         idx = self._active(x_raw)
-        return self.W[:, idx].sum(axis=1) * (1.0 / self.config.n_tilings)
+        if idx.size > _K.ALBUS_MAX_TILINGS:  # numpy's recursive pairwise sum
+            return self.W[:, idx].sum(axis=1) * (1.0 / self.config.n_tilings)
+        y = np.empty(self.config.n_outputs)
+        _K.albus_forward(self.W, idx, np.empty(idx.size), y)
+        return y
 
     def learn(self, x_raw, r, dt: float) -> None:
         """``W <- W + dt k_w r phi^T`` at raw input ``x_raw``; ``phi = onehots / l``."""
@@ -206,11 +203,9 @@ class AlbusCMAC:
         if not math.isfinite(float(r.sum())):
             raise ValueError(f"r must be finite, got {r!r}")
         idx = self._active(x_raw)
-        step = ((dt * cfg.k_w / cfg.n_tilings) * r)[:, None]
-        if cfg.memory_size is None:  # tilings own disjoint address ranges: no repeats
-            self.W[:, idx] += step
-        else:  # hashed cells may collide: accumulate repeats
-            np.add.at(self.W, (slice(None), idx), np.broadcast_to(step, (cfg.n_outputs, idx.size)))
+        if not self.W.flags.writeable:  # a snapshot handed in (set_kernel_state's view)
+            self.W = self.W.copy()
+        _K.albus_learn(self.W, idx, r, float(dt), cfg.k_w)
 
     def reset(self) -> None:
         """Weights back to zero."""

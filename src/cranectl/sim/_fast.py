@@ -13,11 +13,12 @@ agree.
 
 :func:`plan` maps a controller object onto the flat arrays the loop takes, or returns
 None when the controller is not one the compiled loop knows (any user controller, the
-tiled FCMAC and the Albus CMAC compensators, the switching ensemble, nested
+tiled FCMAC compensator, the switching ensemble, nested
 compositions): ``simulate`` then runs the per-sample loop.
 
 Supported: PD, PID, LQR + integral (:class:`LQI`), PD + fuzzy CMAC (both learning
-laws, every robust mode, the chapter's inputs or a configured selection), each alone,
+laws, every robust mode, the chapter's inputs or a configured selection), PD + Albus
+CMAC, the sliding-mode controller, each alone,
 with the anti-swing PID (4.7), (4.9), or with the swing damper in either composition;
 and any of these inside the actuation stage of a built config
 (:class:`cranectl.control.config.Actuation`: feed-forward, force-rate limits,
@@ -39,7 +40,7 @@ from ._kernels import sensor_law
 
 _jit = njit(cache=True)
 
-POS_PD, POS_PID, POS_LQI, POS_FCMAC, POS_SMC = 0, 1, 2, 3, 4
+POS_PD, POS_PID, POS_LQI, POS_FCMAC, POS_SMC, POS_ALBUS = 0, 1, 2, 3, 4, 5
 OUT_NONE, OUT_ANTISWING, OUT_DAMPER_REF, OUT_DAMPER_FORCE, OUT_BARE = 0, 1, 2, 3, 4
 
 #: Status codes of :func:`closed_loop`.
@@ -89,6 +90,8 @@ def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, r
         K.lqi_law(pp, ps, x, lq, lqd, up, plog)
     elif pos == POS_SMC:
         K.smc_law(pp, x, lq, lqd, lqdd, up, plog)
+    elif pos == POS_ALBUS:  # learns in place
+        st = K.pdalbus_law(L, sel, pp, ps, x, lq, lqd, learning, up, plog, phis, work)
     else:
         st = K.pdfcmac_law(L, sel, pp, ps, pw, x, lq, lqd, learning, record, up, plog,
                            phis, work)
@@ -139,7 +142,7 @@ def closed_loop(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, recor
     f = np.empty(3)
     uc = np.empty(3)
     ua = np.empty(3)
-    work = np.empty(K.FCMAC_WORK)
+    work = np.empty(K.FCMAC_WORK + max(L.max(), 0))
     Kw = np.empty((7, 10))
     Mw = np.empty((5, 5))
     Jw = np.empty((3, 5))
@@ -238,7 +241,8 @@ def _position(c):
             c.set_kernel_state(s.copy(), phis.copy())
 
         L, sel, p = c._fused
-        return POS_FCMAC, L, sel, p, c.kernel_state(), c.log_names(), put
+        return (POS_ALBUS if c._albus else POS_FCMAC), L, sel, p, c.kernel_state(), \
+            c.log_names(), put
     return None
 
 
