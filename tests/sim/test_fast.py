@@ -38,7 +38,7 @@ REF = Circle(R_d=0.6)
 MUST_COMPILE = ("pd", "pd+antiswing", "pid", "pid+antiswing", "pd+fcmac", "pd+fcmac+antiswing",
                 "pd+fcmac41+antiswing", "pd+damper", "pd+fcmac+damper", "lqr+i", "smc", "pid+ff",
                 "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff", "pd+albus+antiswing")
-#: Entries that take the per-sample loop (other compensator networks).
+#: Entries that take the per-sample loop (the tiled compensator network).
 PYTHON_ONLY = ("pd+tiled", "pd+tiled+antiswing", "pd+tiled+damper")
 
 
@@ -71,7 +71,8 @@ def _pair(make, duration, model=MODEL, ref=REF, **kw):
 
 
 def test_the_compiled_loop_runs_what_it_should():
-    """Every registry entry but the tiled and Albus compensators has a compiled form;
+    """Every registry entry but the tiled compensators (and the ensemble, the MPC) has a
+    compiled form;
     ``auto`` picks it, ``compiled`` refuses what it cannot run."""
     for name in MUST_COMPILE:
         assert name in COMPILED_NAMES, name

@@ -18,8 +18,9 @@ compositions): ``simulate`` then runs the per-sample loop.
 
 Supported: PD, PID, LQR + integral (:class:`LQI`), PD + fuzzy CMAC (both learning
 laws, every robust mode, the chapter's inputs or a configured selection), PD + Albus
-CMAC, the sliding-mode controller, each alone,
-with the anti-swing PID (4.7), (4.9), or with the swing damper in either composition;
+CMAC, the sliding-mode controller, each alone, with the anti-swing PID (4.7), (4.9),
+or with the swing damper in either composition; an input shaper and the drive
+feedforward in front of / around a position law (the campaign baselines);
 and any of these inside the actuation stage of a built config
 (:class:`cranectl.control.config.Actuation`: feed-forward, force-rate limits,
 asymmetric per-axis force limits), i.e. what ``build_controller`` makes of a config
