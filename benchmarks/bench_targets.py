@@ -1,7 +1,7 @@
 """The targets of the tuned model-free controller, measured over held-out scenarios.
 
     python benchmarks/bench_targets.py [--seeds 10] [--workers 2] [--out DIR]
-    python benchmarks/bench_targets.py --industrial [--seeds 3]
+    python benchmarks/bench_targets.py --industrial [--seeds 3] [--trade]
 
 Chapter preset, the chapter's circle (3 laps, 10 s ramp to rest, 15 s hold; the printed
 step start; controller at 100 Hz, RK4 at h = 1 ms), over FCMAC seeds 0..N-1 x payload
@@ -333,9 +333,99 @@ def lean_note(rows) -> str:
     floor = lean_floor_deg(pd[0]["payload"], pd[0]["R_d"])
     return (f"\nLean floor: the transfer's largest reference acceleration leans the payload by "
             f"{floor:.3f} deg (max |a_ref| / g), which is {min(ratios):.2f} to {max(ratios):.2f} "
-            f"of PD's peak swing: a controller that tracks the transfer cannot bring its peak "
-            f"below the floor, so 'peak <= 1/2 of PD's' asks for less than the physics allows "
-            f"wherever that ratio exceeds 0.5.")
+            f"of PD's peak swing. It assumes the payload accelerates with the reference for "
+            f"long against the pendulum's period (the quasi-static lean); tracking the "
+            f"reference exactly gives more (the finite-jerk profile's overshoot), and a "
+            f"controller that shapes its own motion can go below it only by leaving the "
+            f"reference: --trade gives the least deviation each bound costs.")
+
+
+def min_deviation_mm(R_d: float, axis: int, peak_deg: float, dt: float = 0.1) -> float:
+    """The least RMS deviation [mm] of the cart from the transfer's reference on ``axis``
+    (0: x_w, 1: y_w) over the scoring window (start to 20 s after the stop) that keeps the
+    swing within ``peak_deg``, for ANY controller: the cart's acceleration is free (no force
+    limit), the pendulum linear at constant line ``R_d``
+    (``theta'' = -(g theta + a) / R``), starting at rest on the reference. A quadratic
+    programme over the cart's acceleration (piecewise constant, RK4-discretised at ``dt``),
+    solved by casadi's IPOPT. A lower bound on what shaping one's own motion costs in
+    tracking, measured against the stated reference."""
+    try:
+        import casadi as ca
+    except ImportError:
+        raise SystemExit("bench_targets --trade needs casadi: pip install 'cranectl[mpc]'") \
+            from None
+    from cranectl.plant import preset
+
+    p = preset("industrial")
+    ref = industrial_manoeuvre().reference(p, R_d)
+    t = np.arange(0.0, ref.t_stop + 20.0 + 1e-9, dt)
+    xr = np.array([ref(tt).q[axis] for tt in t])
+    g, n = p.g, len(t)
+    opti = ca.Opti()
+    s = opti.variable(4, n)  # cart position, velocity, swing angle, its rate
+    a = opti.variable(1, n - 1)
+
+    def f(z, u):
+        return ca.vertcat(z[1], u, z[3], -(g * z[2] + u) / R_d)
+
+    for k in range(n - 1):
+        z, u = s[:, k], a[k]
+        k1 = f(z, u)
+        k2 = f(z + dt / 2 * k1, u)
+        k3 = f(z + dt / 2 * k2, u)
+        k4 = f(z + dt * k3, u)
+        opti.subject_to(s[:, k + 1] == z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+    opti.subject_to(s[:, 0] == ca.vertcat(xr[0], 0.0, 0.0, 0.0))
+    th = math.radians(peak_deg)
+    opti.subject_to(opti.bounded(-th, s[2, :], th))
+    e = s[0, :] - xr.reshape(1, -1)
+    opti.minimize(ca.sumsqr(e))
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
+    sol = opti.solve()
+    return 1e3 * math.sqrt(float(np.mean(np.asarray(sol.value(e)).ravel() ** 2)))
+
+
+def exact_tracking_peak_deg(R_d: float, axis: int) -> float:
+    """The peak swing [deg] on ``axis`` of a cart that follows the transfer's reference
+    exactly (the linear pendulum of :func:`min_deviation_mm` driven by ``a_ref``)."""
+    from scipy.integrate import solve_ivp
+
+    from cranectl.plant import preset
+
+    p = preset("industrial")
+    ref = industrial_manoeuvre().reference(p, R_d)
+    t = np.arange(0.0, ref.t_stop + 20.0, 0.01)
+    a = np.array([ref(tt).qdd[axis] for tt in t])
+    sol = solve_ivp(lambda tt, z: [z[1], -(p.g * z[0] + np.interp(tt, t, a)) / R_d],
+                    (0.0, t[-1]), [0.0, 0.0], t_eval=t, max_step=0.01, rtol=1e-9, atol=1e-12)
+    return math.degrees(float(np.max(np.abs(sol.y[0]))))
+
+
+def trade_table(rows) -> str:
+    """What the peak-swing target costs in tracking: per line length (nominal payload),
+    PD's peak and RMS errors, and the least RMS deviation from the reference that any
+    controller needs on x_w and y_w to keep the swing within the lean floor's 1.05 x, 0.8 x
+    and half PD's peak (:func:`min_deviation_mm`)."""
+    pd = {r["R_d"]: r for r in rows if r["ctrl"] == "pd" and r["status"] == "ok"
+          and r["payload"] == 10000.0}
+    out = ["\nTrade: the least RMS deviation from the reference [mm] that keeps the swing "
+           "within a bound (any controller; linear pendulum, free cart acceleration):\n",
+           "| R_d [m] | PD peak [deg] | PD RMS x_w / y_w [mm] | bound [deg] | x_w [mm] | "
+           "y_w [mm] | x_w / PD's | y_w / PD's |", "|---|---|---|---|---|---|---|---|"]
+    for R in sorted(pd):
+        out.insert(1, f"Tracking the reference exactly at R_d = {R:g} m: peak swing "
+                      f"{exact_tracking_peak_deg(R, 0):.3f} deg (x_w), "
+                      f"{exact_tracking_peak_deg(R, 1):.3f} deg (y_w).")
+    out.insert(len(pd) + 1, "")
+    for R in sorted(pd):
+        r = pd[R]
+        floor = lean_floor_deg(10000.0, R)
+        for bound in (1.05 * floor, 0.8 * floor, 0.5 * r["peak_deg"]):
+            dx, dy = (min_deviation_mm(R, ax, bound) for ax in (0, 1))
+            out.append(f"| {R:g} | {r['peak_deg']:.3f} | {1e3 * r['rms_x_w']:.2f} / "
+                       f"{1e3 * r['rms_y_w']:.2f} | {bound:.3f} | {dx:.2f} | {dy:.2f} | "
+                       f"{dx / (1e3 * r['rms_x_w']):.2f} | {dy / (1e3 * r['rms_y_w']):.2f} |")
+    return "\n".join(out)
 
 
 def print_industrial(table, base, n, wall):
@@ -369,6 +459,9 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--config", default=None, help="packaged config name or TOML path")
     ap.add_argument("--industrial", action="store_true", help="the industrial transfer instead")
+    ap.add_argument("--trade", action="store_true",
+                    help="with --industrial: also the least tracking deviation that each swing "
+                         "bound costs (casadi)")
     ap.add_argument("--out", default=None, help="folder for the per-scenario CSV files")
     ap.add_argument("--rows", default=None, metavar="RUNS_CSV",
                     help="reprint the tables from a saved runs.csv instead of running")
@@ -395,6 +488,8 @@ def main(argv=None) -> int:
         print_industrial(table, baselines_table(rows, ("tuned", "pd", "pd-base")), len(per),
                          wall)
         print(lean_note(rows))
+        if a.trade:
+            print(trade_table(rows))
     else:
         per, table = chapter_table(rows)
         print_chapter(table, baselines_table(rows), len(per), wall, baseline_note(per))

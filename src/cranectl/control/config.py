@@ -16,8 +16,9 @@ naming the field and the value.
 Files are TOML (read with :mod:`tomllib`, written by :func:`dumps`, a small writer for
 this tree of tables: numbers, strings, booleans and arrays of numbers or strings).
 Sections: ``[position]``, ``[compensator]`` with ``[compensator.x]``, ``.y``, ``.R``,
-``[antiswing]``, ``[limits]``. Missing keys take the defaults below; unknown keys are
-errors.
+``[antiswing]``, ``[limits]``, ``[switching]`` and, when it is on, ``[adaptive_ff]`` (the
+adaptive feed-forward on the reference, :mod:`cranectl.control.adaptive_ff`). Missing
+keys take the defaults below; unknown keys are errors.
 
 :func:`check_effect` returns warnings for a compensator that can have no effect on the
 given crane (input ranges the crane never leaves or never enters, a learning gain that
@@ -293,6 +294,28 @@ class LimitsConfig:
 
 
 @dataclass(frozen=True)
+class AdaptiveFFConfig:
+    """The adaptive feed-forward on the reference (:mod:`cranectl.control.adaptive_ff`):
+    ``u += theta_hat . [a_d, v_d, tanh(v_d / v_eps), 1]`` per axis, learned by
+    ``theta_hat_dot = -Gamma Y_d r`` with ``Gamma`` from the adaptation time ``tau`` by
+    the rule stated there. ``tau = inf`` on an axis (the default on all three): none."""
+
+    tau: tuple[float, float, float] = (math.inf, math.inf, math.inf)  # s, adaptation time
+    t_acc: float = 10.0  # s, the drive's time to top speed (the acceleration's scale)
+    v_eps: float = 0.01  # m/s, smoothing of the Coulomb term's sign
+
+    def __post_init__(self):
+        o = "adaptive_ff"
+        _set(self, tau=_vec(o, "tau", self.tau, 3, positive=True, allow_inf=True),
+             t_acc=_num(o, "t_acc", self.t_acc, positive=True),
+             v_eps=_num(o, "v_eps", self.v_eps, positive=True))
+
+    @property
+    def active(self) -> bool:
+        return any(math.isfinite(t) for t in self.tau)
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Everything a composite controller is built from (see the module docstring)."""
 
@@ -302,13 +325,14 @@ class ControllerConfig:
     antiswing: AntiSwingConfig = field(default_factory=AntiSwingConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     switching: SwitchingConfig = field(default_factory=SwitchingConfig)
+    adaptive_ff: AdaptiveFFConfig = field(default_factory=AdaptiveFFConfig)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError(f"name must be a non-empty string, got {self.name!r}")
         for f, cls in (("position", PositionConfig), ("compensator", CompensatorConfig),
                        ("antiswing", AntiSwingConfig), ("limits", LimitsConfig),
-                       ("switching", SwitchingConfig)):
+                       ("switching", SwitchingConfig), ("adaptive_ff", AdaptiveFFConfig)):
             if not isinstance(getattr(self, f), cls):
                 raise ConfigError(f"{f} must be a {cls.__name__}, got {getattr(self, f)!r}")
 
@@ -602,6 +626,14 @@ def build_controller(cfg: ControllerConfig, ts: float = 0.01, warn: bool = True,
         inner = PDFCMAC(p.kp, p.kd, ts=ts, networks=[s.net for s in sels], name="pd+fcmac",
                         record=record, inputs=[tuple(s._idx) for s in sels])
         pos = ConfiguredFCMAC(inner, sels)
+    if cfg.adaptive_ff.active:  # on the reference the position law tracks
+        from .adaptive_ff import AdaptiveFeedforward, adaptation_gains
+
+        f = cfg.adaptive_ff
+        gamma, s = adaptation_gains(p.kd, f.tau, cfg.limits.v_max, f.t_acc)
+        u_lim = np.maximum(np.abs(cfg.limits.u_min), np.abs(cfg.limits.u_max))
+        pos = AdaptiveFeedforward(pos, p.kp, p.kd, gamma, u_lim[:, None] / s, v_eps=f.v_eps,
+                                  ts=ts)
     a = cfg.antiswing
     if a.kind == "chapter":
         ctrl = Composite(pos, AntiSwingPID(a.kp, a.kd, a.ki, ts=ts))
@@ -657,6 +689,8 @@ def dumps(cfg: ControllerConfig, header: str = "") -> str:
 
     for sect in ("position", "compensator", "antiswing", "limits", "switching"):
         table(sect, getattr(cfg, sect))
+    if cfg.adaptive_ff.active:  # written only when on: configs without it read as before
+        table("adaptive_ff", cfg.adaptive_ff)
     return "\n".join(lines)
 
 
@@ -697,6 +731,9 @@ def loads(text: str) -> ControllerConfig:
         top["limits"] = LimitsConfig(**_from(LimitsConfig, d["limits"], "limits"))
     if "switching" in top:
         top["switching"] = SwitchingConfig(**_from(SwitchingConfig, d["switching"], "switching"))
+    if "adaptive_ff" in top:
+        top["adaptive_ff"] = AdaptiveFFConfig(**_from(AdaptiveFFConfig, d["adaptive_ff"],
+                                                      "adaptive_ff"))
     return ControllerConfig(**top)
 
 
@@ -746,7 +783,7 @@ def packaged_config(name: str) -> ControllerConfig:
 
 
 __all__ = ["ANTISWING_KINDS", "CHAPTER_INPUTS", "INPUT_SOURCES", "POSITION_KINDS", "Actuation",
-           "AntiSwingConfig", "CompensatorConfig", "ConfigError", "ControllerConfig",
+           "AdaptiveFFConfig", "AntiSwingConfig", "CompensatorConfig", "ConfigError", "ControllerConfig",
            "LimitsConfig", "NetworkConfig", "PositionConfig", "build_controller", "check_effect",
            "dumps", "fitted_compensator", "load_config", "loads", "packaged_config",
            "ranges_for"]

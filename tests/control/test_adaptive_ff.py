@@ -1,0 +1,108 @@
+"""The adaptive feed-forward on the reference: its contract, its update law on a plant
+whose parameters are known (they converge to them and the error falls), the projection
+box, and its place in a config."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cranectl.control._base import check_controller
+from cranectl.control.adaptive_ff import AdaptiveFeedforward, adaptation_gains
+from cranectl.control.config import (AdaptiveFFConfig, ConfigError, ControllerConfig,
+                                     PositionConfig, build_controller, dumps, loads)
+from cranectl.control.pid import PD
+from cranectl.reference import RefSample
+
+KP, KD, TS = 400.0, 200.0, 0.01
+
+
+def _aff(tau=0.5, box=1e6, v_eps=0.05):
+    gamma, s = adaptation_gains((KD,) * 3, (tau,) * 3, (0.5,) * 3, t_acc=1.0)
+    return AdaptiveFeedforward(PD((KP,) * 3, (KD,) * 3, ts=TS), (KP,) * 3, (KD,) * 3, gamma,
+                               np.full((3, 4), box), v_eps=v_eps, ts=TS)
+
+
+def _ref(t, w=1.0, A=0.3):
+    q, qd, qdd = np.zeros(5), np.zeros(5), np.zeros(5)
+    q[0], qd[0], qdd[0] = A * math.sin(w * t), A * w * math.cos(w * t), -A * w * w * math.sin(w * t)
+    return RefSample(q, qd, qdd)
+
+
+def _run(ctrl, T, M=2.0, fv=3.0, fc=4.0, b=1.5, v_eps=0.05, sub=10):
+    """One axis (x_w): M x_dd = u - fv v - fc tanh(v / v_eps) - b, the controller at TS,
+    the plant by semi-implicit Euler at TS / sub. Returns the errors per sample."""
+    x = np.zeros(10)
+    errs = []
+    for k in range(int(round(T / TS))):
+        t = k * TS
+        ref = _ref(t)
+        u = ctrl(t, x.copy(), ref)[0]
+        errs.append(x[0] - ref.q[0])
+        h = TS / sub
+        for _ in range(sub):
+            v = x[5]
+            x[5] += h * (u - fv * v - fc * math.tanh(v / v_eps) - b) / M
+            x[0] += h * x[5]
+    return np.array(errs)
+
+
+def test_contract():
+    check_controller(_aff())
+
+
+def test_estimates_converge_to_the_plant_and_the_error_falls():
+    M, fv, fc, b = 2.0, 3.0, 4.0, 1.5
+    T, n_last = 60.0, int(2 * math.pi / TS)  # the last period of the sinusoid
+    ctrl = _aff()
+    e_aff = _run(ctrl, T, M, fv, fc, b)
+    e_pd = _run(PD((KP,) * 3, (KD,) * 3, ts=TS), T, M, fv, fc, b)
+    rms = lambda e: float(np.sqrt(np.mean(e[-n_last:] ** 2)))  # noqa: E731
+    assert rms(e_aff) < 0.05 * rms(e_pd)
+    np.testing.assert_allclose(ctrl.theta[0], [M, fv, fc, b], rtol=0.15)
+    # no regressor moves on y and R but the constant, and nothing acts there: they stay 0
+    np.testing.assert_array_equal(ctrl.theta[1:], 0.0)
+
+
+def test_the_sign_of_the_update_matters():
+    """The same law with the opposite update sign does worse than PD: the test can tell
+    a learning feed-forward from one that only adds force."""
+    ctrl = _aff()
+    ctrl.gamma = -ctrl.gamma
+    ctrl.theta_max = np.full((3, 4), 50.0)
+    e_bad = _run(ctrl, 20.0)
+    e_pd = _run(PD((KP,) * 3, (KD,) * 3, ts=TS), 20.0)
+    assert np.sqrt(np.mean(e_bad ** 2)) > 2 * np.sqrt(np.mean(e_pd ** 2))
+
+
+def test_the_box_bounds_every_estimate():
+    ctrl = _aff(tau=0.05, box=0.5)
+    _run(ctrl, 10.0, M=20.0, fv=30.0, fc=40.0, b=15.0)
+    assert np.all(np.abs(ctrl.theta) <= 0.5)
+    assert np.any(np.abs(ctrl.theta[0]) == 0.5)  # the estimates would leave it: it acts
+
+
+def test_gain_rule():
+    g, s = adaptation_gains((100.0, 100.0, 100.0), (2.0, math.inf, 4.0), (0.5, 0.5, 1.0), 5.0)
+    np.testing.assert_allclose(s[2], [0.2, 1.0, 1.0, 1.0])
+    np.testing.assert_allclose(g[0], 50.0 / np.array([0.1, 0.5, 1.0, 1.0]) ** 2)
+    np.testing.assert_array_equal(g[1], 0.0)  # tau = inf: that axis has no term
+    np.testing.assert_allclose(g[2], 25.0 / s[2] ** 2)
+
+
+def test_config_section_round_trip_and_errors():
+    plain = ControllerConfig(position=PositionConfig(kind="pd"))
+    assert "[adaptive_ff]" not in dumps(plain)  # off: configs read and write as before
+    cfg = plain.replace(adaptive_ff=AdaptiveFFConfig(tau=(2.0, 3.0, math.inf), t_acc=4.0))
+    text = dumps(cfg)
+    assert "[adaptive_ff]" in text
+    assert loads(text) == cfg
+    ctrl = build_controller(cfg, ts=TS, warn=False)
+    # the feed-forward sits on the position law, under the damper's reference shift
+    assert isinstance(ctrl.inner.position, AdaptiveFeedforward)
+    ctrl(0.0, np.zeros(10), _ref(0.0))
+    assert "aff_m_x" in ctrl.log
+    with pytest.raises(ConfigError, match="tau"):
+        AdaptiveFFConfig(tau=(2.0, -1.0, 1.0))
+    with pytest.raises(ConfigError, match="unknown key"):
+        loads(text.replace("t_acc", "t_accel"))
