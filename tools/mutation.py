@@ -168,8 +168,9 @@ def _relocate(m: dict) -> int:
         if desc != m["change"] or not line:
             continue
         text = lines[line - 1].strip()
-        if text == m["code"]:
-            same.append(i)
+        col = getattr(list(ast.walk(tree))[i], "col_offset", None)
+        if text == m["code"] and m.get("col") in (None, col):  # the column tells apart
+            same.append(i)  # the same change at two places of one line
         else:  # the line was edited since: the same change on the most similar line
             near.append((difflib.SequenceMatcher(None, text, m["code"]).ratio(), i, text))
     if same:
@@ -293,8 +294,9 @@ def main(argv=None) -> int:
                     (src_root / mod).write_text(orig)
                 dead = status != "passed"
                 src_line = (SRC / mod).read_text().splitlines()[line - 1].strip() if line else ""
+                col = getattr(list(ast.walk(tree))[index], "col_offset", None)
                 results.append({"package": pkg, "module": mod, "index": index, "kind": kind,
-                                "line": line, "change": desc, "status": status,
+                                "line": line, "col": col, "change": desc, "status": status,
                                 "killed": dead, "code": src_line})
                 judged = equivalent.get((mod, src_line, desc)) if not dead else None
                 verdict = "killed  " if dead else (f"{judged[0]:8s}" if judged else "SURVIVED")
