@@ -374,3 +374,17 @@ def test_all_metrics_compare_a_reading_over_the_time_every_run_and_baseline_ran(
     m = all_metrics(runs, s)
     assert m["faithful/fcmac42+as"]["t_common"] == pytest.approx(6.0)
     assert m["lambda/pd"]["t_common"] == pytest.approx(runs["lambda/pd"][1].time[-1])
+
+
+def test_each_target_states_the_threshold_it_applies():
+    """The target's text gives the numbers at which its verdict flips (checked on the
+    constructed cases above): 1/5 of the tracking baseline, 2x the model baseline, 1 mm
+    on R, 1/3 of the swing baseline, 0.5 deg of residual swing."""
+    import re
+
+    t = [x["target"] for x in targets(_targets_case(), RD)]
+    assert re.search(r"<= 1/5 of the tracking baseline and <= 2x the model baseline", t[0])
+    assert re.search(r"<= 1/5 of the tracking baseline and within 1 mm of the model", t[2])
+    assert "1/3 of the swing baseline" in t[3] and "< 0.5 deg" in t[4]
+    c = judge(_metrics(), RD, SETUP)
+    assert "every ratio <= 1/5" in c[1]["rule"] and "<= 1/3" in c[0]["rule"]
