@@ -22,6 +22,14 @@ Equivalent mutants (a change that cannot change behaviour) are not detected: sur
 are listed with their line so that each can be judged by reading it. ``--keys FILE``
 re-runs exactly the mutants listed in a previous ``--out`` JSON (to score "after").
 
+A score worth quoting needs a larger sample than the default, on a shared machine
+niced and in parts (about 1 min per mutant of control, whose kernels recompile; seconds
+for the others)::
+
+    MPLBACKEND=Agg nice -n 10 python tools/mutation.py --per-package 25 --seed 1 \
+        --out before.json                       # stop it any time, then add --resume
+    MPLBACKEND=Agg nice -n 10 python tools/mutation.py --keys before.json --out after.json
+
 Long runs: ``--out`` is rewritten after every mutant, and ``--resume`` skips the mutants
 already recorded in it (same module, line text and change), so a run can be stopped and
 continued, or split by ``--only``. ``--equivalent FILE`` (default
