@@ -255,3 +255,22 @@ def test_fcmac_logs_the_norms_of_the_parameters_it_holds_after_the_step():
                 want = np.linalg.norm(sd[f"{key}_{ax}"])
                 assert c.log[f"norm_{name}_{ax}"] == pytest.approx(want, rel=1e-12), (name, ax)
     assert c.log["norm_W_R"] > 0
+
+
+def test_fcmac_learning_refuses_a_reference_it_cannot_learn_from():
+    """A NaN reference velocity gives a NaN filtered error r: learning from it would
+    poison the weights for good, so the call is refused and the weights stay."""
+    from cranectl.reference import RefSample
+
+    c = PDFCMAC(LAMBDA_KP, KD, networks=make_networks(), learn=True)
+    x = np.zeros(10)
+    x[4] = 0.6
+    good = Circle(R_d=0.6)(0.0)
+    c(0.0, x, good)
+    before = {k: v.copy() for k, v in c.state_dict().items()}
+    qd = good.qd.copy()
+    qd[4] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        c(0.0, x, RefSample(good.q, qd, good.qdd))
+    for k, v in c.state_dict().items():
+        np.testing.assert_array_equal(v, before[k])
