@@ -181,8 +181,8 @@ def _relocate(m: dict) -> int:
             same.append(i)  # the same change at two places of one line
         else:  # the line was edited since: the same change on the most similar line
             near.append((difflib.SequenceMatcher(None, text, m["code"]).ratio(), i, text))
-    if same:
-        return m["index"] if m["index"] in same else same[0]
+    if same:  # "nth": which of several identical places on the line it was
+        return m["index"] if m["index"] in same else same[min(m.get("nth", 0), len(same) - 1)]
     if near and max(near)[0] >= 0.8:
         r, i, text = max(near)
         print(f"  {m['package']:10s} MOVED    {m['module']}:{m['line']} {m['change']}: that line "
