@@ -250,10 +250,13 @@ def industrial_jobs(seeds, cfg):
     man = industrial_manoeuvre()
     from cranectl.control.config import packaged_config
 
-    def pd_of(c):
+    from cranectl.control.config import AdaptiveFFConfig
+
+    def pd_of(c):  # the stated baseline: PD and the weight, nothing adaptive
         return c.replace(position=replace(c.position, kind="pd",
                                           feedforward=(0.0, 0.0, -p0.M_c * p0.g)),
-                         antiswing=replace(c.antiswing, kind="none"))
+                         antiswing=replace(c.antiswing, kind="none"),
+                         adaptive_ff=AdaptiveFFConfig())
 
     pd_cfg, pd_base = pd_of(cfg), pd_of(packaged_config("industrial-base"))
     jobs = []

@@ -106,3 +106,20 @@ def test_config_section_round_trip_and_errors():
         AdaptiveFFConfig(tau=(2.0, -1.0, 1.0))
     with pytest.raises(ConfigError, match="unknown key"):
         loads(text.replace("t_acc", "t_accel"))
+
+
+def test_the_tuner_tunes_the_adaptation_times_only_where_the_base_has_them():
+    from cranectl.control.config import packaged_config
+    from cranectl.tune import default_space
+
+    plain = default_space(packaged_config("industrial-base"))
+    assert not any(n.startswith("adaptive_ff") for n in plain.names)
+    base = packaged_config("industrial-base-aff")
+    half_on = base.replace(adaptive_ff=AdaptiveFFConfig(tau=(2.0, math.inf, 2.0)))
+    sp = default_space(half_on)
+    taus = [n for n in sp.names if n.startswith("adaptive_ff")]
+    assert taus == ["adaptive_ff.tau.0", "adaptive_ff.tau.2"]
+    u = [0.5] * len(sp)
+    u[sp.names.index("adaptive_ff.tau.2")] = 1.0
+    cfg = sp.apply(half_on, u)
+    assert cfg.adaptive_ff.tau[1] == math.inf and cfg.adaptive_ff.tau[2] == pytest.approx(30.0)
