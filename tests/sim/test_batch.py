@@ -122,6 +122,8 @@ def test_ctrl_c_during_submit_stops_the_batch_and_its_workers():
     KeyboardInterrupt in well under the runs' time, and no worker outlives it."""
     script = textwrap.dedent("""
         import multiprocessing as mp, os, signal, threading, time
+        # a suite started in the background inherits SIGINT ignored: restore Python's own
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         from cranectl.sim.batch import RunSpec, run_batch
 
         def interrupt():

@@ -11,7 +11,7 @@ def add_parser(sub, presets) -> None:
     t = sub.add_parser(
         "tune", help="tune a controller's parameters on the simulator, robustly",
         description="Tune a controller configuration with CMA-ES over a stated set of "
-                    "scenarios (payload +-50 %%, line lengths across the range, FCMAC seeds), "
+                    "scenarios (payload +-50 %, line lengths across the range, FCMAC seeds), "
                     "report it on held-out scenarios, and write the tuned TOML config. "
                     "Resumes from the checkpoint in --out unless --fresh.")
     t.add_argument("--preset", default="chapter", help=f"crane: {', '.join(presets)}")
