@@ -16,6 +16,7 @@ import pytest
 from cranectl.plant import CHAPTER
 from cranectl.sim import simulate
 from cranectl.sim.batch import RunSpec, build_run, run_batch
+from tests.processes import survivors
 
 
 def final_x(res):
@@ -75,24 +76,9 @@ def test_workers_die_with_the_parent(tmp_path):
     assert out.returncode == -signal.SIGKILL, out.stderr
     pids = [int(p) for p in out.stdout.split()]
     assert pids
-    deadline = time.time() + 10
-    alive = pids
-    while alive and time.time() < deadline:
-        time.sleep(0.2)
-        alive = [p for p in pids if _alive(p)]
+    alive = survivors(pids)
     assert not alive, f"workers {alive} outlived their parent"
 
-
-def _alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie waiting for its (dead) parent's reaper counts as gone
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().split()[2] != "Z"
-    except FileNotFoundError:
-        return False
 
 
 def test_the_progress_bar_moves_per_finished_run(monkeypatch):
@@ -157,9 +143,5 @@ def test_ctrl_c_during_submit_stops_the_batch_and_its_workers():
     # the runs take minutes: stopping within seconds means they were not waited for
     assert caught - sent < 15 and t_end - caught < 15, (sent, caught, t_end)
     pids = [int(p) for p in lines[0].split()]
-    deadline = time.time() + 10
-    alive = pids
-    while alive and time.time() < deadline:
-        time.sleep(0.2)
-        alive = [p for p in pids if _alive(p)]
+    alive = survivors(pids)
     assert not alive, f"workers {alive} outlived the batch"

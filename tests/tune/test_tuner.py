@@ -10,6 +10,7 @@ from cranectl.control.config import AntiSwingConfig, ControllerConfig, LimitsCon
 from cranectl.plant import preset
 from cranectl.tune import Manoeuvre, Param, Scenario, Space, TuneSpec, tune
 from cranectl.tune.tuner import CostWeights
+from tests.processes import survivors
 
 
 def _spec(**kw):
@@ -82,7 +83,6 @@ def test_tuner_workers_die_with_the_parent(tmp_path):
     import subprocess
     import sys
     import textwrap
-    import time
 
     script = textwrap.dedent(f"""
         import multiprocessing as mp, os, signal, threading, time
@@ -108,26 +108,9 @@ def test_tuner_workers_die_with_the_parent(tmp_path):
     assert out.returncode == -signal.SIGKILL, out.stderr
     pids = [int(p) for p in out.stdout.split()]
     assert len(pids) == 2
-    deadline = time.time() + 10
-    alive = pids
-    while alive and time.time() < deadline:
-        time.sleep(0.1)
-        alive = [p for p in pids if _alive(p)]
+    alive = survivors(pids, poll=0.1)
     assert not alive, f"tuner workers {alive} outlived their parent"
 
-
-def _alive(pid):
-    import os
-
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie waiting for its (dead) parent's reaper counts as gone
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().split()[2] != "Z"
-    except FileNotFoundError:
-        return False
 
 
 def test_cost_weighs_a_missed_target_as_judged():
