@@ -220,14 +220,7 @@ def print_chapter(table, base, n, wall, note=""):
               f"{'yes' if t['met'] else 'NO'} |")
     if note:
         print(note)
-    print("\nPer controller, median / worst over its runs (RMS over the last lap [mm], "
-          "peak and residual swing [deg]):\n")
-    print("| controller | runs | finished | RMS e_x_w | RMS e_y_w | RMS e_R | peak swing | "
-          "residual |\n|---|---|---|---|---|---|---|---|")
-    for d in base:
-        cells = " | ".join(f"{_f(d[k][0])} / {_f(d[k][1])}" for k in
-                           ("rms_x_w", "rms_y_w", "rms_R", "peak_deg", "residual_deg"))
-        print(f"| {d['controller']} | {d['runs']} | {d['finished']} | {cells} |")
+    _per_controller(base, "RMS over the last lap [mm], peak and residual swing [deg]")
 
 
 # ---- industrial ------------------------------------------------------------------------
@@ -438,7 +431,12 @@ def print_industrial(table, base, n, wall):
     for t in table:
         print(f"| {t['target']} | {t['threshold']} | {_f(t['median'])} | {_f(t['worst'])} | "
               f"{100 * t['fraction']:.0f} % | {'yes' if t['met'] else 'NO'} |")
-    print("\nPer controller, median / worst (RMS over the move and hold [mm], swing [deg]):\n")
+    _per_controller(base, "RMS over the move and hold [mm], swing [deg]")
+
+
+def _per_controller(base, what: str) -> None:
+    """The per-controller table of median / worst over each controller's runs."""
+    print(f"\nPer controller, median / worst over its runs ({what}):\n")
     print("| controller | runs | finished | RMS e_x_w | RMS e_y_w | RMS e_R | peak swing | "
           "residual |\n|---|---|---|---|---|---|---|---|")
     for d in base:
