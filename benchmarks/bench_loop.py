@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -46,20 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 sys.path.insert(0, str(SRC))
 
-
-def median_time(fn, repeat, warm=True):
-    """Median wall time of ``fn()`` over ``repeat`` calls; ``warm`` is True (one call of
-    ``fn`` first), False, or a callable that warms up (loads the compiled kernels)."""
-    if callable(warm):
-        warm()
-    elif warm:
-        fn()
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return statistics.median(out)
+from _timing import median_time  # noqa: E402  (benchmarks/_timing.py, beside this script)
 
 
 def cpu_name() -> str:

@@ -9,20 +9,9 @@ baseline named in the same block. Compile time is excluded (one warm-up call eac
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
-
-
-def timeit(fn, repeat):
-    fn()  # warm-up (Numba compiles here)
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t)
-    return statistics.median(out)
+from _timing import median_time as timeit  # one warm-up call, then the median
 
 
 def main(argv=None):
