@@ -2,15 +2,17 @@
 acceleration of all five coordinates (the angles' references are zero).
 
 The trajectories' arithmetic is written once, as compiled kernels over a parameter
-vector (``_circle_into``, ``_p2p_into``); ``__call__`` evaluates one sample and
-``table(N, ts)`` all the samples ``k ts`` of a run (what the compiled closed loop
-takes), with the same kernel.
+vector (``_circle_into``, ``_p2p_into``, ``_legs_into``); ``__call__`` evaluates one
+sample and ``table(N, ts)`` all the samples ``k ts`` of a run (what the compiled closed
+loop takes), with the same kernel. :func:`tabulate` does the same at any times for a
+composition of them (:class:`Waypoints`, :class:`Then`, as the campaigns' manoeuvres
+are built).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -131,6 +133,36 @@ def _p2p_table(par, N, ts, Q, QD, QDD):
         _p2p_into(par, k * ts, Q[k], QD[k], QDD[k])
 
 
+@_k
+def _circle_at(par, T, Q, QD, QDD):
+    for k in range(T.size):
+        _circle_into(par, T[k], Q[k], QD[k], QDD[k])
+
+
+@_k
+def _p2p_at(par, T, Q, QD, QDD):
+    for k in range(T.size):
+        _p2p_into(par, T[k], Q[k], QD[k], QDD[k])
+
+
+@_k
+def _legs_into(legs, ends, t, q, qd, qdd):
+    """A sequence of point-to-point legs at t: ``legs`` (n, 8) holds each leg's
+    parameters as :func:`_p2p_into` takes them, ``ends`` (n) the time each leg (with its
+    dwell) ends; leg k runs until ``ends[k]``, the last one for ever after."""
+    k = 0
+    n = legs.shape[0]
+    while k < n - 1 and not t < ends[k]:
+        k += 1
+    _p2p_into(legs[k], t, q, qd, qdd)
+
+
+@_k
+def _legs_at(legs, ends, T, Q, QD, QDD):
+    for k in range(T.size):
+        _legs_into(legs, ends, T[k], Q[k], QD[k], QDD[k])
+
+
 def _sample(kernel, par, t) -> RefSample:
     q, qd, qdd = np.empty(5), np.empty(5), np.empty(5)
     kernel(par, float(t), q, qd, qdd)
@@ -233,6 +265,84 @@ class PointToPoint:
     def table(self, N: int, ts: float):
         """Positions, velocities, accelerations at ``k ts``, k = 0..N: three (N+1, 5)."""
         return _table(_p2p_table, self._par, N, ts)
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """A reference through ``points`` (x_w, y_w, R): each leg a quintic move of its
+    duration (:class:`PointToPoint`), then a dwell; ``t0`` before the first leg."""
+
+    points: tuple[tuple[float, float, float], ...]
+    moves: tuple[float, ...]  # s, duration of each leg
+    dwells: tuple[float, ...]  # s, stop after each leg
+    t0: float = 0.0
+    _legs: np.ndarray = field(init=False, repr=False, compare=False)
+    _ends: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        if len(self.points) < 2 or len(self.moves) != len(self.points) - 1 \
+                or len(self.dwells) != len(self.moves):
+            raise ValueError("Waypoints: need n >= 2 points, n - 1 moves and n - 1 dwells")
+        legs, ends = [], []
+        start = self.t0
+        for k, (T, d) in enumerate(zip(self.moves, self.dwells)):
+            leg = PointToPoint(tuple(self.points[k]), tuple(self.points[k + 1]), T, start)
+            legs.append(leg._par)
+            ends.append(start + T + d)  # leg k holds while t < ends[k]
+            start += T + d
+        object.__setattr__(self, "_legs", np.array(legs, dtype=float))
+        object.__setattr__(self, "_ends", np.array(ends, dtype=float))
+
+    @property
+    def t_stop(self) -> float:
+        return self.t0 + sum(self.moves) + sum(self.dwells[:-1])
+
+    def __call__(self, t: float) -> RefSample:
+        q, qd, qdd = np.empty(5), np.empty(5), np.empty(5)
+        _legs_into(self._legs, self._ends, float(t), q, qd, qdd)
+        return RefSample(q, qd, qdd)
+
+
+@dataclass(frozen=True)
+class Then:
+    """``first`` until ``at`` [s], then ``then`` shifted to start at ``at``."""
+
+    first: object
+    then: object
+    at: float
+
+    def __call__(self, t: float) -> RefSample:
+        return self.first(t) if t < self.at else self.then(t - self.at)
+
+
+def tabulate(reference, times: np.ndarray):
+    """The reference at ``times`` (1-D) as three (len(times), 5) arrays (positions,
+    velocities, accelerations), computed by the kernels its ``__call__`` runs, so each row
+    is bit for bit ``reference(times[k])``; None when the reference is not one of this
+    module's (a user's callable is sampled by the caller)."""
+    times = np.ascontiguousarray(times, dtype=float)
+    t = type(reference)
+    if t is Then:
+        first = times < reference.at
+        a = tabulate(reference.first, times[first])
+        b = tabulate(reference.then, times[~first] - reference.at)
+        if a is None or b is None:
+            return None
+        out = tuple(np.empty((times.size, 5)) for _ in range(3))
+        for o, u, v in zip(out, a, b):
+            o[first], o[~first] = u, v
+        return out
+    if t is Circle:
+        kernel, args = _circle_at, (reference._par,)
+    elif t is PointToPoint:
+        kernel, args = _p2p_at, (reference._par,)
+    elif t is Waypoints:
+        kernel, args = _legs_at, (reference._legs, reference._ends)
+    else:
+        return None
+    Q, QD, QDD = (np.empty((times.size, 5)) for _ in range(3))
+    kernel(*args, times, Q, QD, QDD)
+    return Q, QD, QDD
 
 
 TRAJECTORIES = {

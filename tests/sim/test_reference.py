@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cranectl.reference import Circle, PointToPoint
+from cranectl.reference import Circle, PointToPoint, Then, Waypoints, tabulate
 
 
 @pytest.mark.parametrize("omega", [0.2, 0.7])
@@ -183,3 +183,72 @@ def test_speed_profile_rises_holds_falls_and_its_integral_and_derivative_agree(T
         # each ramp loses half its duration of travel against full speed
         S_end = _smooth_speed(T_end, T_in, T_end, T_out)[1]
         assert S_end == pytest.approx(T_end - 0.5 * (T_in + T_out), abs=1e-9)
+
+
+# ------------------------------------------------------------ compositions as tables
+
+
+def _leg_by_definition(w, t):
+    """The Waypoints sample by its definition: the leg whose move and dwell hold t (the
+    last one for ever after), as a PointToPoint of its own."""
+    start = w.t0
+    for k, (T, d) in enumerate(zip(w.moves, w.dwells)):
+        if t < start + T + d or k == len(w.moves) - 1:
+            return PointToPoint(w.points[k], w.points[k + 1], T, start)(t)
+        start += T + d
+
+
+WAYS = Waypoints(((0.0, 0.0, 0.7), (0.4, 0.3, 0.7), (-0.3, 0.4, 0.5), (0.1, 0.1, 0.6)),
+                 (1.3, 0.7, 2.1), (0.3, 0.0, 0.9), t0=0.25)
+
+
+def test_waypoints_are_their_legs_also_at_the_leg_boundaries():
+    start, edges = WAYS.t0, []
+    for T, d in zip(WAYS.moves, WAYS.dwells):
+        edges += [start + T, start + T + d, np.nextafter(start + T + d, -1.0)]
+        start += T + d
+    for t in [*np.linspace(-0.5, 7.0, 401), *edges]:
+        a, b = WAYS(t), _leg_by_definition(WAYS, t)
+        for u, v in zip(a, b):
+            np.testing.assert_array_equal(u, v, err_msg=f"t={t!r}")
+    with pytest.raises(ValueError, match="line length R must be > 0"):  # checked when built
+        Waypoints(((0.0, 0.0, 0.7), (0.4, 0.3, 0.0)), (1.0,), (0.0,))
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.37])
+@pytest.mark.parametrize("name", ["circle", "p2p-stop", "hoist"])
+def test_a_composed_reference_tabulated_is_its_samples(name, scale):
+    """The campaigns' manoeuvres (legs, then a circle after its approach) as one table:
+    every row bit for bit the reference called at that time (the switch time itself
+    too), and what the compiled loop takes (sim._fast.reference_table)."""
+    from cranectl.campaigns.design import manoeuvre
+    from cranectl.sim._fast import reference_table
+
+    ref, _, dur = manoeuvre(name, 0.7, scale)
+    ts = 0.01
+    N = int(round(dur / ts))
+    times = np.concatenate([np.arange(N + 1) * ts, [2.0 * scale, np.nextafter(2.0 * scale, 0)]])
+    tab = tabulate(ref, times)
+    RQ, RQD, RQDD, n, bad = reference_table(ref, N, ts)
+    assert n == N + 1 and bad is None
+    for k, t in enumerate(times):
+        s = ref(t)
+        for table, want in zip(tab, s):
+            np.testing.assert_array_equal(table[k], want, err_msg=f"t={t!r}")
+        if k <= N:
+            for table, want in zip((RQ, RQD, RQDD), s):
+                np.testing.assert_array_equal(table[k], want)
+
+
+def test_a_composition_with_a_users_callable_is_sampled_per_sample():
+    from cranectl.sim._fast import reference_table
+
+    c = Circle(R_d=0.6)
+    own = Then(WAYS, lambda t: c(t), 3.0)
+    assert tabulate(own, np.arange(5) * 0.5) is None
+    assert tabulate(lambda t: c(t), np.zeros(2)) is None
+    RQ, RQD, RQDD, n, bad = reference_table(own, 600, 0.01)
+    assert n == 601 and bad is None
+    for k in (0, 299, 300, 301, 600):
+        np.testing.assert_array_equal(RQ[k], own(k * 0.01).q)
+        np.testing.assert_array_equal(RQDD[k], own(k * 0.01).qdd)

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..reference import Circle, PointToPoint, RefSample
+from ..reference import Circle, Then, Waypoints
 from ..sim.sensors import NoisySensor  # noqa: F401  (the campaigns' sensor, compiled too)
 
 MANOEUVRES = ("circle", "p2p-stop", "hoist")
@@ -122,34 +122,6 @@ def sample_params(nominal, s: Sample):
                            name=f"{nominal.name}/sample{s.index}")
 
 
-@dataclass(frozen=True)
-class Waypoints:
-    """A reference through ``points`` (x_w, y_w, R): each leg a quintic move of its
-    duration, then a dwell; ``t0`` before the first leg."""
-
-    points: tuple[tuple[float, float, float], ...]
-    moves: tuple[float, ...]  # s, duration of each leg
-    dwells: tuple[float, ...]  # s, stop after each leg
-    t0: float = 0.0
-
-    def __post_init__(self):
-        if len(self.points) < 2 or len(self.moves) != len(self.points) - 1 \
-                or len(self.dwells) != len(self.moves):
-            raise ValueError("Waypoints: need n >= 2 points, n - 1 moves and n - 1 dwells")
-
-    @property
-    def t_stop(self) -> float:
-        return self.t0 + sum(self.moves) + sum(self.dwells[:-1])
-
-    def __call__(self, t: float) -> RefSample:
-        start = self.t0
-        for k, (T, d) in enumerate(zip(self.moves, self.dwells)):
-            if t < start + T + d or k == len(self.moves) - 1:
-                return PointToPoint(self.points[k], self.points[k + 1], T, start)(t)
-            start += T + d
-        raise AssertionError("unreachable")
-
-
 def manoeuvre(name: str, R0: float, time_scale: float = 1.0):
     """(reference, t_stop [s], duration [s]) of the named manoeuvre from (0, 0, R0)."""
     s = float(time_scale)
@@ -160,7 +132,7 @@ def manoeuvre(name: str, R0: float, time_scale: float = 1.0):
         # hanging start is part of the manoeuvre
         ref = Waypoints(((0.0, 0.0, R0), (0.0, 0.5, R0)), (2.0 * s,), (0.0,))
         circ = Circle(radius=0.5, omega=0.2 / s, R_d=R0, laps=1, ramp_out=5.0 * s)
-        ref = _Then(ref, circ, 2.0 * s)
+        ref = Then(ref, circ, 2.0 * s)
         t_stop = 2.0 * s + circ.t_stop
     elif name == "p2p-stop":
         ref = Waypoints(((0.0, 0.0, R0), (0.4, 0.3, R0), (-0.3, 0.4, R0)),
@@ -173,18 +145,6 @@ def manoeuvre(name: str, R0: float, time_scale: float = 1.0):
     else:
         raise ValueError(f"unknown manoeuvre {name!r}; choose one of {', '.join(MANOEUVRES)}")
     return ref, t_stop, t_stop + SETTLE * s
-
-
-@dataclass(frozen=True)
-class _Then:
-    """``first`` until ``at`` [s], then ``then`` shifted to start at ``at``."""
-
-    first: object
-    then: object
-    at: float
-
-    def __call__(self, t: float) -> RefSample:
-        return self.first(t) if t < self.at else self.then(t - self.at)
 
 
 def disturbances(s: Sample, duration: float, ts: float) -> tuple[np.ndarray, np.ndarray]:

@@ -348,20 +348,22 @@ def reference_table(reference, N: int, ts: float, check=None):
     ``k ts``, k = 0..N, as three (N + 1, 5) arrays, and ``(k, message)`` of the first
     sample ``check(sample, t)`` refuses (``(N + 1, None)`` when none): the table stops
     there."""
-    from ..reference import Circle, PointToPoint
+    from ..reference import tabulate
 
-    if type(reference) in (Circle, PointToPoint):  # the same kernel, every sample at once
-        RQ, RQD, RQDD = reference.table(N, ts)
-        return RQ, RQD, RQDD, N + 1, None  # finite by construction
-    RQ = np.zeros((N + 1, 5))
-    RQD = np.zeros((N + 1, 5))
-    RQDD = np.zeros((N + 1, 5))
-    for k in range(N + 1):
-        r = reference(k * ts)
-        try:
-            RQ[k], RQD[k], RQDD[k] = r
-        except (TypeError, ValueError):
-            return RQ, RQD, RQDD, k, check(r, k * ts) if check else "bad reference"
+    # the reference's own kernels, every sample at once (None: a user's callable)
+    tab = tabulate(reference, np.arange(N + 1) * ts)
+    if tab is not None:
+        RQ, RQD, RQDD = tab
+    else:
+        RQ = np.zeros((N + 1, 5))
+        RQD = np.zeros((N + 1, 5))
+        RQDD = np.zeros((N + 1, 5))
+        for k in range(N + 1):
+            r = reference(k * ts)
+            try:
+                RQ[k], RQD[k], RQDD[k] = r
+            except (TypeError, ValueError):
+                return RQ, RQD, RQDD, k, check(r, k * ts) if check else "bad reference"
     ok = np.isfinite(RQ).all(axis=1) & np.isfinite(RQD).all(axis=1) & np.isfinite(RQDD).all(axis=1)
     if not ok.all():
         k = int(np.argmin(ok))
