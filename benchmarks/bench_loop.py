@@ -162,6 +162,7 @@ def main(argv=None):
     py_dur = 20.0 if a.quick else 100.0  # per-sample Python loop baseline duration
     ivp_dur = 2.0 if a.quick else 10.0  # solve_ivp baseline duration
 
+    from cranectl._compile import njit
     from cranectl.control import _kernels as K
     from cranectl.plant import COMPILED, CraneModel
     from cranectl.reference import Circle
@@ -182,6 +183,32 @@ def main(argv=None):
         ratio = "" if base is None else f"{base / t:.1f}x faster" if base >= t else \
             f"{t / base:.1f}x slower"
         rows.append((item, case, t, (D / t) if rt else None, ratio, note))
+
+    # the plant alone: 100 s of RK4 steps (h = 1 ms, 10 per 10 ms sample, forces held) in
+    # a compiled loop, the value form the closed loop runs against the array form
+    from cranectl.plant import _kernels as PK
+
+    @njit(cache=False)
+    def plant_alone(rk4, x0, p, fr, n_samples):
+        x = x0.copy()
+        u = np.array([1.0, 0.5, -9.0])
+        fp = np.zeros(3)
+        Kw, Mw, Jw = np.empty((7, 10)), np.empty((5, 5)), np.empty((3, 5))
+        for _ in range(n_samples):
+            rk4(x, u, fp, p, fr, 0.001, 10, x, Kw, Mw, Jw)
+        return x
+
+    x0 = np.zeros(10)
+    x0[4] = 0.6
+    times = {}
+    for rk4 in (PK.rk4_ws, PK.rk4_arrays_ws):
+        plant_alone(rk4, x0, model._p, model._fr, 2)
+        times[rk4] = median_time(lambda rk4=rk4: plant_alone(rk4, x0, model._p, model._fr,
+                                                             10000), repeat)
+    row("1", "plant alone: 100 000 RK4 steps (value form) in a compiled loop",
+        times[PK.rk4_ws], times[PK.rk4_arrays_ws])
+    row("", "  the same, array form (rk4_arrays_ws)", times[PK.rk4_arrays_ws],
+        times[PK.rk4_arrays_ws])
 
     # items 1 and 2: single runs
     cases = [("1", "pd+fcmac+antiswing", "PD + FCMAC (4.2) + anti-swing"),
@@ -240,8 +267,6 @@ def main(argv=None):
         ns2.append(time.perf_counter_ns() - t)
     net_med = np.median(ns2) * 1e-9
     # inside compiled code: the law kernel in a compiled loop over the same samples
-    from cranectl._compile import njit
-
     @njit(cache=False)
     def many(L, sel, p, s, s2, xs, q, qd, u, log, phis, w, n):
         for k in range(n):

@@ -62,8 +62,10 @@ def derive():
     return dict(q=q, qd=qd, M=M, C=C, G=G, bias=bias, T=Tn, V=V, p=p, pd=pd, J=J)
 
 
-def _function(name, args, outputs, doc):
-    """Code of a function that computes ``outputs`` [(target, expr)] with CSE."""
+def _function(name, args, outputs, doc, returns=None):
+    """Code of a function that computes ``outputs`` [(target, expr)] with CSE; with
+    ``returns`` (target names) it returns those as a tuple (the other outputs only shape
+    the common subexpressions), numbers printed as floats."""
     from sympy.printing.pycode import PythonCodePrinter
 
     class Printer(PythonCodePrinter):
@@ -89,10 +91,21 @@ def _function(name, args, outputs, doc):
     for s, e in reps:
         lines.append(f"    {s} = {pr.doprint(e)}")
     for (target, _), e in zip(outputs, red):
-        lines.append(f"    {target} = {pr.doprint(e)}")
-    if name.endswith("_into") and "out" in args:
+        if returns is not None and target not in returns:
+            continue  # computed for the CSE only (the lower triangle of M)
+        text = f"{float(e)!r}" if returns is not None and e.is_Number else pr.doprint(e)
+        lines.append(f"    {target} = {text}")
+    if returns is not None:
+        lines.append(f"    return ({', '.join(returns)})")
+    elif name.endswith("_into") and "out" in args:
         lines.append("    return out")
     return "\n".join(lines).replace("math.", "")
+
+
+def _state_indexed(code: str) -> str:
+    """``code`` over q[i], qd[i] rewritten over the state x = [q, qd]."""
+    code = re.sub(r"\bqd\[(\d)\]", lambda m: f"x[{5 + int(m.group(1))}]", code)
+    return re.sub(r"\bq\[(\d)\]", r"x[\1]", code)
 
 
 def generate() -> str:
@@ -125,8 +138,17 @@ def generate() -> str:
     outs += [(f"h[{i}]", sp.expand_trig(bias[i] + G[i])) for i in range(5)]
     code = _function("mass_bias_into", ["x", "p", "M", "h"], outs,
                      "M(q) into M, C(q, qd) qd + G(q) into h; x = [q, qd].")
-    code = re.sub(r"\bqd\[(\d)\]", lambda m: f"x[{5 + int(m.group(1))}]", code)
-    parts.append("\n\n" + re.sub(r"\bq\[(\d)\]", r"x[\1]", code))
+    parts.append("\n\n" + _state_indexed(code))
+    # the same outputs (so the same CSE and the same operations) as values, for the
+    # fused state derivative: no array is written, the compiler keeps them in registers
+    names = [f"m{i}{j}" for i in range(5) for j in range(5)] + [f"h{i}" for i in range(5)]
+    upper = [f"m{i}{j}" for i in range(5) for j in range(i, 5)] + names[25:]
+    code = _function("mass_bias", ["x", "p"], list(zip(names, (e for _, e in outs))),
+                     "M(q)'s upper triangle row by row (m00, m01, .., m44; 15 values), then "
+                     "C(q, qd) qd + G(q)\n    (h0 .. h4): the values :func:`mass_bias_into` "
+                     "writes, as one tuple; x = [q, qd] (an\n    array or a tuple).",
+                     returns=upper)
+    parts.append("\n\n" + _state_indexed(code))
     zero = [(i, j) for i in range(5) for j in range(5) if sp.simplify(M[i, j]) == 0]
     parts.append("\n\n#: Entries of M(q) that are identically zero (the block solve relies on "
                  f"them).\nMASS_ZEROS = {tuple(zero)!r}")
@@ -143,6 +165,11 @@ def generate() -> str:
     parts.append("\n\n" + _function("payload_jacobian_into", ["q", "out"], outs,
                                      "d(payload position)/dq, 3x5: a world force F on the "
                                      "payload acts as J^T F."))
+    names = [f"j{i}{j}" for i in range(3) for j in range(5)]
+    parts.append("\n\n" + _function("payload_jacobian", ["q"],
+                                     list(zip(names, (e for _, e in outs))),
+                                     "The entries of :func:`payload_jacobian_into`, row by "
+                                     "row, as one tuple.", returns=names))
     return "\n".join(parts) + "\n"
 
 

@@ -190,6 +190,58 @@ def mass_bias_into(x, p, M, h):
     h[4] = -p[2]*(t1*t23 + t11*t15 + t17)
 
 
+def mass_bias(x, p):
+    """M(q)'s upper triangle row by row (m00, m01, .., m44; 15 values), then C(q, qd) qd + G(q)
+    (h0 .. h4): the values :func:`mass_bias_into` writes, as one tuple; x = [q, qd] (an
+    array or a tuple)."""
+    t0 = p[2] + p[1]
+    t1 = cos(x[2])
+    t2 = cos(x[3])
+    t3 = p[2]*t2
+    t4 = x[4]*t3
+    t5 = t1*t4
+    t6 = sin(x[2])
+    t7 = sin(x[3])
+    t8 = p[2]*t7
+    t9 = -x[4]*t6*t8
+    t10 = t3*t6
+    t11 = t2*t2
+    t12 = p[2]*x[4]*x[4]
+    t13 = 2*x[8]*x[9]
+    t14 = x[7]*x[7]
+    t15 = x[4]*t14
+    t16 = t2*t6
+    t17 = x[4]*x[8]*x[8]
+    t18 = x[4]*t7
+    t19 = x[8]*t18
+    t20 = 2*t19
+    t21 = x[7]*x[9]
+    t22 = (1/2)*t21
+    t23 = p[3]*t2
+    t24 = p[2]*x[4]
+    m00 = p[0] + t0
+    m01 = 0.0
+    m02 = t5
+    m03 = t9
+    m04 = t10
+    m11 = t0
+    m12 = 0.0
+    m13 = t4
+    m14 = t8
+    m22 = t11*t12
+    m23 = 0.0
+    m24 = 0.0
+    m33 = t12
+    m34 = 0.0
+    m44 = p[2]
+    h0 = p[2]*(2*x[7]*x[9]*t1*t2 - x[7]*t1*t20 - t13*t6*t7 - t15*t16 - t16*t17)
+    h1 = p[2]*x[8]*(2*x[9]*t2 - t19)
+    h2 = t24*(-x[7]*t2*t20 + t11*t21 + t22*(2*t11 - 1) + t22 + t23*t6)
+    h3 = t24*(p[3]*t1*t7 + t13 + t14*t18*t2)
+    h4 = -p[2]*(t1*t23 + t11*t15 + t17)
+    return (m00, m01, m02, m03, m04, m11, m12, m13, m14, m22, m23, m24, m33, m34, m44, h0, h1, h2, h3, h4)
+
+
 #: Entries of M(q) that are identically zero (the block solve relies on them).
 MASS_ZEROS = ((0, 1), (1, 0), (1, 2), (2, 1), (2, 3), (2, 4), (3, 2), (3, 4), (4, 2), (4, 3))
 
@@ -259,3 +311,30 @@ def payload_jacobian_into(q, out):
     out[2, 3] = t0*t5
     out[2, 4] = -t0*t1
     return out
+
+
+def payload_jacobian(q):
+    """The entries of :func:`payload_jacobian_into`, row by row, as one tuple."""
+    t0 = cos(q[2])
+    t1 = cos(q[3])
+    t2 = q[4]*t1
+    t3 = sin(q[2])
+    t4 = sin(q[3])
+    t5 = q[4]*t4
+    t6 = t1*t3
+    j00 = 1.0
+    j01 = 0.0
+    j02 = t0*t2
+    j03 = -t3*t5
+    j04 = t6
+    j10 = 0.0
+    j11 = 1.0
+    j12 = 0.0
+    j13 = t2
+    j14 = t4
+    j20 = 0.0
+    j21 = 0.0
+    j22 = q[4]*t6
+    j23 = t0*t5
+    j24 = -t0*t1
+    return (j00, j01, j02, j03, j04, j10, j11, j12, j13, j14, j20, j21, j22, j23, j24)

@@ -5,7 +5,7 @@ One compiled function (:func:`closed_loop`) runs the samples: at each it calls t
 controller's law kernels (:mod:`cranectl.control._kernels`, the same functions the
 Controller classes call from Python), saturates the forces, holds them (and the
 payload force) over the sample while the plant is integrated by the plant's RK4 kernel
-(:func:`cranectl.plant._kernels.rk4_ws`), checks the state against the travel,
+(:func:`cranectl.plant._kernels.rk4_ext_into`), checks the state against the travel,
 line and angle ranges, and logs states, forces and the controller's channels into
 preallocated arrays. The arithmetic is that of the per-sample loop in
 :mod:`cranectl.sim.loop`, term for term; ``tests/sim/test_fast.py`` checks the two
@@ -36,7 +36,7 @@ import numpy as np
 
 from .._compile import njit
 from ..control import _kernels as K
-from ..plant._kernels import rk4_ws
+from ..plant._kernels import rk4_ext_into
 from ._kernels import sensor_law
 
 _jit = njit(cache=True)
@@ -144,9 +144,6 @@ def closed_loop(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, recor
     uc = np.empty(3)
     ua = np.empty(3)
     work = np.empty(K.FCMAC_WORK + max(L.max(), 0))
-    Kw = np.empty((7, 10))
-    Mw = np.empty((5, 5))
-    Jw = np.empty((3, 5))
     y = np.empty(10)
     for k in range(k0, k1):
         if sense:
@@ -169,7 +166,7 @@ def closed_loop(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, recor
                 v = min(max(v, -u_max[a]), u_max[a])
             U[k, a] = v
             ua[a] = v
-        rk4_ws(x, ua, FP[k], plant_p, fr, h, n_sub, x, Kw, Mw, Jw)
+        rk4_ext_into(x, ua, FP[k], plant_p, fr, h, n_sub, x)
         for i in range(10):
             X[k + 1, i] = x[i]
         for i in range(10):
