@@ -27,6 +27,7 @@ import numpy as np
 from .._layout import IA, IB, IR, IX, IY
 from ..fcmac._kernels import ALBUS_MAX_TILINGS
 from ..fcmac._kernels import ROBUST_CODES as K_ROBUST
+from . import _calls
 from . import _kernels as K
 from ._base import check_gains, check_positive, check_state_dict, tracking_errors
 from .pid import CHAPTER_KD, CHAPTER_KP
@@ -97,6 +98,63 @@ def make_networks(kind: str = "fcmac", law: str = "full", n_rules: int = 20, k_w
 AXES = ("x", "y", "R")
 
 
+class _FlatState:
+    """The buffers of :func:`_calls.pdfcmac_call` for three fuzzy CMACs (layouts in
+    :mod:`cranectl.control._calls`), and the read-back of one network's parameters and
+    firing strengths from them (:meth:`materialize`, copies: a network's parameters stay
+    snapshots while the buffers move on). ``version`` counts the steps taken;
+    ``marks[k]`` is what network ``k`` holds while its parameters live here."""
+
+    def __init__(self, nets, L, sel, p, names, learning, record, s):
+        self.version = 0
+        self.record = record
+        self.names = names
+        nl, nph, n_p = len(names), int(L.sum()), p.size
+        self.I = np.concatenate([[int(learning), int(record), 0, n_p, nl, nph], L, sel]
+                                ).astype(np.int64)
+        self.F = np.zeros(n_p + 2 * nl + 2 * nph + K.FCMAC_WORK)
+        self.F[:n_p] = p
+        # offsets, not views: a copy (deepcopy, pickle) of views would not share F
+        self._lg = (n_p, nl)
+        self._phis = (n_p + 2 * nl, nph)
+        self.phis(0)[:] = np.concatenate([n.last_phi for n in nets])
+        self.S = np.empty((2, s.size))
+        self.S[0] = s
+        self.S[1] = s
+        self.marks = tuple((self, k) for k in range(len(nets)))
+        self.layout = []  # per network: state offset, rules, inputs, offset in phis
+        o = q = 0
+        for n in nets:
+            nr, ni = n.config.n_rules, n.config.n_inputs
+            self.layout.append((o, nr, ni, q))
+            o += nr + 3 * nr * ni
+            q += nr
+
+    def log_values(self, par) -> np.ndarray:
+        o, n = self._lg
+        return self.F[o + par * n:o + (par + 1) * n]
+
+    def phis(self, par) -> np.ndarray:
+        o, n = self._phis
+        return self.F[o + par * n:o + (par + 1) * n]
+
+    def holds(self, nets) -> bool:
+        return all(n._bound is m for n, m in zip(nets, self.marks))
+
+    def materialize(self, k):
+        from ..fcmac import FCMACParams
+
+        par = self.I[_calls.I_PARITY]
+        o, nr, ni, q = self.layout[k]
+        row = self.S[par]
+        W = row[o:o + nr].reshape(1, nr).copy()
+        c = row[o + nr:o + nr + nr * ni].reshape(nr, ni).copy()
+        sg = row[o + nr + nr * ni:o + nr + 2 * nr * ni].reshape(nr, ni).copy()
+        phi = self.phis(par)[q:q + nr].copy()
+        phi.flags.writeable = False
+        return FCMACParams(W, c, sg), phi
+
+
 
 class PDFCMAC:
     """PD with FCMAC compensation (4.14). ``networks`` are three objects with
@@ -127,13 +185,49 @@ class PDFCMAC:
         #: what each network sees: positions in [x (10), e (3)]
         self.selection = sel
         self._chapter_inputs = sel == K.CHAPTER_SELECTION
+        self._flat = None  # the compiled call's state (_FlatState), built at the first call
+        self._log: dict[str, float] | None = {}
         self.learning = bool(learn)
         #: also log every weight and normalised firing strength (for the Lyapunov check)
         self.record = record
         self.name = name
-        self.log: dict[str, float] = {}
         self._albus = False
         self._fused = self._fused_plan()
+
+    @property
+    def learning(self) -> bool:
+        return self._learning
+
+    @learning.setter
+    def learning(self, on: bool) -> None:
+        self._learning = bool(on)
+        if self._flat is not None:
+            self._flat.I[_calls.I_LEARNING] = self._learning
+
+    @property
+    def record(self) -> bool:
+        return self._record
+
+    @record.setter
+    def record(self, on: bool) -> None:
+        self._record = bool(on)
+        if self._flat is not None and self._flat.record != self._record:
+            self.log  # noqa: B018  (the latest channels, before the buffers change)
+            self._flat = None
+
+    @property
+    def log(self) -> dict[str, float]:
+        """The channels of the latest call (:meth:`log_names`); the compiled call leaves
+        them in its buffer and the dict is made when it is first read."""
+        d = self._log
+        if d is None:
+            f = self._flat
+            d = self._log = dict(zip(f.names, f.log_values(f.I[_calls.I_PARITY]).tolist()))
+        return d
+
+    @log.setter
+    def log(self, value: dict[str, float]) -> None:
+        self._log = value
 
     def _fused_plan(self):
         """``(L, sel, p)`` of :func:`_kernels.pdfcmac_law` when the three networks are
@@ -192,6 +286,9 @@ class PDFCMAC:
         their weight tables one after the other."""
         if self._albus:
             return np.concatenate([n.W.ravel() for n in self.nets])
+        f = self._flat
+        if f is not None and f.holds(self.nets):  # the carried reciprocals: the same numbers
+            return f.S[f.I[_calls.I_PARITY]].copy()
         return np.concatenate([a.ravel() for n in self.nets
                                for a in (n.params.W, n.params.c, n.params.sigma,
                                          1.0 / n.params.sigma)])
@@ -218,8 +315,7 @@ class PDFCMAC:
             W = s[o:o + L].reshape(1, L)
             c = s[o + L:o + L + L * n].reshape(L, n)
             sg = s[o + L + L * n:o + L + 2 * L * n].reshape(L, n)
-            net._params = FCMACParams(W, c, sg)
-            net._cache = None
+            net._own(FCMACParams(W, c, sg))
             if phis is not None:
                 phi = phis[q:q + L]
                 phi.flags.writeable = False
@@ -228,23 +324,42 @@ class PDFCMAC:
             q += L
 
     def _call_fused(self, x, ref):
+        """One sample through :func:`_calls.pdfcmac_call`: the state stays in the flat
+        buffers between calls, the networks read it back only when asked
+        (:meth:`FCMAC._bind`), and the log dict is made when read."""
+        f = self._flat
+        nets = self.nets
+        if f is None or nets[0]._bound is not f.marks[0] or nets[1]._bound is not f.marks[1] \
+                or nets[2]._bound is not f.marks[2]:
+            f = self._new_flat()
+        u = np.empty(3)
+        if _calls.pdfcmac_call(f.I, f.F, f.S, np.asarray(x, dtype=float), ref.q, ref.qd, u):
+            raise ValueError(f"PDFCMAC {self.name}: the compensator needs a finite state, got {x!r}")
+        f.version += 1
+        self._log = None
+        return u
+
+    def _new_flat(self):
+        self.log  # noqa: B018  (the latest channels, before the buffers change)
+        L, sel, p = self._fused
+        f = self._flat = _FlatState(self.nets, L, sel, p, self.log_names(), self._learning,
+                                    self._record, self.kernel_state())
+        for net, mark in zip(self.nets, f.marks):
+            net._bind(mark)
+        return f
+
+    def _call_albus(self, x, ref):
         L, sel, p = self._fused
         s = self.kernel_state()
         phis = np.empty(int(L.sum()))
         names = self.log_names()
         u, lg = np.empty(3), np.empty(len(names))
         x = np.asarray(x, dtype=float)
-        if self._albus:  # learns in place, on the copy kernel_state made
-            s_new = s
-            bad = K.pdalbus_law(L, sel, p, s, x, ref.q, ref.qd, bool(self.learning), u, lg, phis,
-                                np.empty(K.ALBUS_WORK + int(L.max())))
-        else:
-            s_new = np.empty_like(s)
-            bad = K.pdfcmac_law(L, sel, p, s, s_new, x, ref.q, ref.qd, bool(self.learning),
-                                bool(self.record), u, lg, phis, np.empty(K.FCMAC_WORK))
-        if bad:
+        # learns in place, on the copy kernel_state made
+        if K.pdalbus_law(L, sel, p, s, x, ref.q, ref.qd, bool(self.learning), u, lg, phis,
+                         np.empty(K.ALBUS_WORK + int(L.max()))):
             raise ValueError(f"PDFCMAC {self.name}: the compensator needs a finite state, got {x!r}")
-        self.set_kernel_state(s_new, phis)
+        self.set_kernel_state(s, phis)
         self.log = dict(zip(names, lg.tolist()))
         return u
 
@@ -288,8 +403,8 @@ class PDFCMAC:
         return ed + self.Lam * e, e
 
     def __call__(self, t, x, ref):
-        if self._fused is not None:  # three fuzzy CMACs: the compiled law
-            return self._call_fused(x, ref)
+        if self._fused is not None:  # three fuzzy or Albus CMACs: the compiled law
+            return self._call_albus(x, ref) if self._albus else self._call_fused(x, ref)
         r, e = self.filtered_error(x, ref)
         ins = subsystem_inputs(x, e, None if self._chapter_inputs else self.selection)
         f_hat = np.array([float(net(s)[0]) for net, s in zip(self.nets, ins)])

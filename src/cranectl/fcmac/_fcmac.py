@@ -497,10 +497,37 @@ class FCMAC:
         self._params = init_params(config, seed)
         self._last_phi = np.zeros(config.n_rules)
         self._cache = None  # (s bytes, params, layers) of the latest single-sample call
+        #: (owner, index) while the parameters live in an owner's flat state (the PD +
+        #: FCMAC controller's compiled call): :attr:`params` and :attr:`last_phi` are
+        #: then read from ``owner.materialize(index)`` when ``owner.version`` moved.
+        self._bound = None
+        self._bound_version = -1
+
+    def _bind(self, mark) -> None:
+        """Let ``owner`` hold the parameters from now on (``mark = (owner, index)``, see
+        ``_bound``); any other change of the parameters (:meth:`learn`, :meth:`reset`,
+        setting :attr:`params`) ends it."""
+        self._bound = mark
+        self._bound_version = -1
+        self._cache = None
+
+    def _sync(self) -> None:
+        owner, index = self._bound
+        if self._bound_version != owner.version:
+            self._params, self._last_phi = owner.materialize(index)
+            self._bound_version = owner.version
+
+    def _own(self, params: FCMACParams) -> None:
+        """Take ``params`` as the parameters (ending an owner's hold)."""
+        self._params = params
+        self._bound = None
+        self._cache = None
 
     def __call__(self, x_raw) -> np.ndarray:
         """Output ``y`` (``(n_outputs,)``) at raw input ``x_raw``; remembers ``phi``."""
         s = scale(self.config, x_raw)
+        if self._bound is not None:
+            self._sync()
         if s.ndim == 1 and _KERNELS is not None:  # compiled single-sample path
             p = self._params
             y = np.empty(self.config.n_outputs)
@@ -536,6 +563,8 @@ class FCMAC:
             )
         if not math.isfinite(float(s.sum()) + float(r.sum())):
             raise ValueError(f"learn needs finite x_raw and r, got {x_raw!r} and {r!r}")
+        if self._bound is not None:
+            self._sync()
         cache, layers = self._cache, None
         if cache is not None and cache[1] is self._params and cache[0] == s.tobytes():
             layers = cache[2]
@@ -544,15 +573,14 @@ class FCMAC:
             if phi is not None:
                 phi.flags.writeable = False
                 self._last_phi = phi
-                self._cache = None
                 return
             layers = None
         elif layers is not None and len(layers) == 2:
             layers = None
-        self._params, _, phi = _update(cfg, self._params, s, r, dt, 1.0, layers)
+        params, _, phi = _update(cfg, self._params, s, r, dt, 1.0, layers)
+        self._own(params)
         phi.flags.writeable = False
         self._last_phi = phi
-        self._cache = None
 
     def _learn_compiled(self, s, r, dt, layers):
         """The compiled step; returns the phi it used, or None to fall back to NumPy (the
@@ -566,23 +594,25 @@ class FCMAC:
             if not _KERNELS[0](p.W, p.c, p.sigma, s, y, phi):
                 return None
         if cfg.robust == "deadzone" and math.sqrt(float(r @ r)) < cfg.deadzone:
+            self._cache = None
             return phi
         W, c, sg = np.empty_like(p.W), np.empty_like(p.c), np.empty_like(p.sigma)
         _KERNELS[1](p.W, p.c, p.sigma, 1.0 / p.sigma, s, r, float(dt), y, phi, cfg.k_w, cfg.k_c,
                     cfg.k_b, cfg.sigma_min, cfg.law == "full", _ROBUST_CODES[cfg.robust],
                     cfg.sigma_mod, cfg.deadzone, cfg.w_max, W, c, sg, np.empty_like(p.sigma))
-        self._params = FCMACParams(W, c, sg)
+        self._own(FCMACParams(W, c, sg))
         return phi
 
     def reset(self) -> None:
         """Back to the seeded initial parameters."""
-        self._params = init_params(self.config, self.seed)
+        self._own(init_params(self.config, self.seed))
         self._last_phi = np.zeros(self.config.n_rules)
-        self._cache = None
 
     @property
     def params(self) -> FCMACParams:
         """The current parameters (an immutable snapshot; :meth:`learn` replaces it)."""
+        if self._bound is not None:
+            self._sync()
         return self._params
 
     @params.setter
@@ -590,17 +620,18 @@ class FCMAC:
         if not isinstance(value, FCMACParams):
             raise TypeError(f"params must be an FCMACParams, got {type(value).__name__}")
         value.check(self.config)
-        self._params = value
-        self._cache = None
+        self._own(value)
 
     @property
     def last_phi(self) -> np.ndarray:
         """Normalised firing strengths (``(n_rules,)``) of the latest evaluation."""
+        if self._bound is not None:
+            self._sync()
         return self._last_phi
 
     def norms(self) -> dict[str, float]:
         """Frobenius norms of ``W``, ``c`` and ``sigma``."""
-        p = self._params
+        p = self.params
         return {k: math.sqrt(float(a.ravel() @ a.ravel()))
                 for k, a in (("W", p.W), ("c", p.c), ("sigma", p.sigma))}
 

@@ -1,0 +1,62 @@
+"""Compiled entry points for calling a law from Python: one call per sample with few
+arguments.
+
+Calling a compiled function from Python costs about 0.1 us per argument (Numba checks
+each argument's type, then unboxes it), so a law kernel taking fourteen arrays pays
+more for the call than a small law costs to compute. The entries here take the law's
+fixed arrays packed into two buffers that the Controller object builds once, and
+slice them inside compiled code; they call the law kernels of
+:mod:`cranectl.control._kernels` unchanged (the same arithmetic as the compiled closed
+loop).
+
+:func:`pdfcmac_call` keeps the learned state double-buffered: ``S`` holds two copies of
+the flat state of :func:`_kernels.pdfcmac_law`, the law reads row ``parity`` and writes
+the other, and only after a successful step the parity flips. The channels (``log``)
+and firing strengths (``phis``) alternate between two halves in the same way, so a
+failed step (a NaN input) leaves every visible value as it was.
+
+Layout of ``I`` (int64): ``[learning, record, parity, len(p), len(log), len(phis),
+L (3), sel (...)]``; of ``F`` (float64): ``[p | log (2 halves) | phis (2 halves)
+| work]``.
+"""
+
+from __future__ import annotations
+
+from .._compile import njit
+from . import _kernels as K
+
+_jit = njit(cache=True)
+
+#: Header entries of ``I`` before ``L``.
+I_LEARNING, I_RECORD, I_PARITY, I_NP, I_NLOG, I_NPHI = range(6)
+I_HEAD = 6
+
+
+def _k(f):
+    return _jit(f) if _jit is not None else f
+
+
+@_k
+def pdfcmac_call(I, F, S, x, rq, rqd, u):
+    """One sample of PD + fuzzy CMAC (:func:`_kernels.pdfcmac_law`) on the packed buffers
+    (module docstring); forces to ``u``. Returns the law's code (0, or 1 for a bad input, when
+    nothing changed)."""
+    par = I[I_PARITY]
+    nq = I[I_NP]
+    nl = I[I_NLOG]
+    nph = I[I_NPHI]
+    L = I[I_HEAD:I_HEAD + 3]
+    sel = I[I_HEAD + 3:]
+    p = F[0:nq]
+    o = nq + (1 - par) * nl
+    lg = F[o:o + nl]
+    o = nq + 2 * nl + (1 - par) * nph
+    phis = F[o:o + nph]
+    w = F[nq + 2 * nl + 2 * nph:]
+    s = S[par]
+    s_new = S[1 - par]
+    bad = K.pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, I[I_LEARNING] != 0, I[I_RECORD] != 0,
+                        u, lg, phis, w)
+    if bad == 0:
+        I[I_PARITY] = 1 - par
+    return bad
