@@ -114,8 +114,23 @@ def batch_specs(n, engine="auto", seed=0):
 
 # ------------------------------------------------------------------ subprocess items
 
-COLD = textwrap.dedent("""
-    import time, resource, sys
+# A child's own peak resident set [kB]: VmHWM where Linux has it. (ru_maxrss is no use
+# here: across fork + exec Linux carries the parent's peak into the child's ru_maxrss,
+# so every child of this benchmark reported at least the benchmark's own size.)
+PEAK = textwrap.dedent("""
+    import resource
+    def peak_kb():
+        try:
+            for line in open("/proc/self/status"):
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+        except OSError:
+            pass
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+""")
+
+COLD = PEAK + textwrap.dedent("""
+    import time, sys
     t0 = time.perf_counter()
     sys.path.insert(0, {src!r})
     from cranectl.control import registry
@@ -123,31 +138,31 @@ COLD = textwrap.dedent("""
     from cranectl.reference import Circle
     from cranectl.sim import simulate
     m = CraneModel("chapter")
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rss0 = peak_kb()
     c = registry.build("pd+fcmac+antiswing", ts=0.01, u_max=m.params.limits.u_max)
     r = simulate(m, c, Circle(R_d=0.6), 100.0)
     assert r.ok and r.meta["engine"] == "compiled", (r.status, r.meta["engine"])
-    print(time.perf_counter() - t0, rss0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+    print(time.perf_counter() - t0, rss0, peak_kb(), time.time())
 """)
 
-BATCH_MEM = textwrap.dedent("""
-    import resource, sys
+BATCH_MEM = PEAK + textwrap.dedent("""
+    import sys
     sys.path.insert(0, {src!r}); sys.path.insert(0, {bench!r})
     import bench_loop
     from cranectl.sim.batch import run_batch
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rss0 = peak_kb()
     rows = run_batch(bench_loop.batch_specs({n}), progress=False, metrics=bench_loop.batch_metrics)
     assert len(rows) == {n}
-    print(rss0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
-          resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+    print(rss0, peak_kb(), resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
 """)
 
 
 def run_py(code, env=None):
-    t = time.perf_counter()
+    """(wall time of the whole process, its output words, ``time.time()`` at its start)."""
+    t, w = time.perf_counter(), time.time()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                          check=True)
-    return time.perf_counter() - t, out.stdout.split()
+    return time.perf_counter() - t, out.stdout.split(), w
 
 
 def main(argv=None):
@@ -252,6 +267,13 @@ def main(argv=None):
         c(0.0, x, r)
         ns.append(time.perf_counter_ns() - t)
     py_med, py_p99 = np.median(ns) * 1e-9, np.percentile(ns, 99) * 1e-9
+    ns_log = []  # the call and reading its log (the dict is made when read)
+    for x, r in zip(xs, rs):
+        t = time.perf_counter_ns()
+        c(0.0, x, r)
+        c.log  # noqa: B018
+        ns_log.append(time.perf_counter_ns() - t)
+    log_med = np.median(ns_log) * 1e-9
     # per-network path: FCMAC objects, forward + learn each
     from cranectl.control.pd_fcmac import subsystem_inputs
 
@@ -284,6 +306,8 @@ def main(argv=None):
     t_in = median_time(lambda: many(*args, 20000), repeat, warm=False) / 20000
     rows.append(("3", "FCMAC step (3 x 20 rules, law 4.2 + PD): from Python, median", py_med, None,
                  f"p99 {py_p99 * 1e6:.1f} us", "us"))
+    rows.append(("", "  from Python, the call and reading its log (median)", log_med, None,
+                 f"{log_med / py_med:.2f}x the call alone", "us"))
     rows.append(("", "  inside compiled code, per sample", t_in, None,
                  f"{py_med / t_in:.1f}x below the Python call", "us"))
     rows.append(("", "  per-network FCMAC objects, forward + learn x 3 (median)", net_med, None,
@@ -310,18 +334,21 @@ def main(argv=None):
     if not a.no_cold:
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-            t_cold, _ = run_py(code, env)
-            t_warm, (_, rss0, rss1) = run_py(code, env)
+            t_cold, out, w = run_py(code, env)
+            r_cold = float(out[3]) - w  # the first result's time stamp - the start
+            t_warm, (_, rss0, rss1, stamp), w = run_py(code, env)
+            r_warm = float(stamp) - w
         rows.append(("5", "cold start: import + first 100 s run, empty Numba cache", t_cold, None,
-                     "", "s"))
+                     f"first result after {r_cold:.2f} s", "s"))
         rows.append(("", "  the same, warm cache (second process)", t_warm, None,
-                     f"{t_cold / t_warm:.1f}x faster than cold", "s"))
+                     f"first result after {r_warm:.2f} s; {t_cold / t_warm:.1f}x faster than "
+                     "cold", "s"))
     else:
-        _, (_, rss0, rss1) = run_py(code)
+        _, (_, rss0, rss1, _), _ = run_py(code)
     rows.append(("6", "peak RSS, one 100 s chapter run (after import)", float(rss1) / 1024, None,
                  f"import alone {float(rss0) / 1024:.0f} MB", "MB"))
     nm = min(n_batch, 200)
-    _, (_, b1, bc) = run_py(BATCH_MEM.format(src=str(SRC), bench=str(Path(__file__).parent),
+    _, (_, b1, bc), _ = run_py(BATCH_MEM.format(src=str(SRC), bench=str(Path(__file__).parent),
                                               n=nm))
     rows.append(("", f"peak RSS, batch of {nm} (parent / largest worker)", float(b1) / 1024, None,
                  f"worker {float(bc) / 1024:.0f} MB", "MB"))
