@@ -30,7 +30,7 @@ def fast_job(monkeypatch):
 
     started = []
 
-    def write(tmp, results, animation=True, progress=None):
+    def write(tmp, results, animation=True, progress=None, workers=1):
         (tmp / "REPORT.md").write_text("new report")
         (tmp / "runs").mkdir()
         (tmp / "runs" / "a.npz").write_bytes(b"x")
@@ -38,13 +38,12 @@ def fast_job(monkeypatch):
 
     def runs(setup, progress=None):
         started.append(1)
-        return {}
+        return {}, {}, {}, None
 
     monkeypatch.setattr(chapter_report, "write", write)
-    monkeypatch.setattr(chapter, "run_all", runs)
+    monkeypatch.setattr(chapter, "run_experiment", runs)
     for name, fn in (("all_metrics", lambda r, s: {}), ("judge", lambda m, rd, s: []),
-                     ("reading_checks", lambda s: {}), ("targets", lambda m, rd: []),
-                     ("analyse", lambda r, s: {})):
+                     ("targets", lambda m, rd: [])):
         monkeypatch.setattr(chapter, name, fn)
     return started
 

@@ -120,13 +120,11 @@ def test_interrupted_run_leaves_no_half_written_report(tmp_path, monkeypatch):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(chapter_report, "write", fail)
-    monkeypatch.setattr(chapter, "run_all", lambda setup, progress=None: _tiny_runs(setup))
+    monkeypatch.setattr(chapter, "run_experiment",
+                        lambda setup, progress=None: (_tiny_runs(setup), {}, {}, None))
     monkeypatch.setattr(chapter, "all_metrics", lambda runs, setup: {})
     monkeypatch.setattr(chapter, "judge", lambda m, rd, setup: [])
-    monkeypatch.setattr(chapter, "reading_checks", lambda setup: {})
     monkeypatch.setattr(chapter, "targets", lambda m, rd: [])
-    monkeypatch.setattr(chapter, "analyse", lambda runs, setup: {})
-    monkeypatch.setattr(chapter, "compare_structures", lambda setup: None)
     with pytest.raises(KeyboardInterrupt):
         chapter.run_job(chapter.quick_setup(), out, overwrite=True)
     assert (out / "REPORT.md").read_text() == "the old report"

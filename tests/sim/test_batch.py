@@ -145,3 +145,69 @@ def test_ctrl_c_during_submit_stops_the_batch_and_its_workers():
     pids = [int(p) for p in lines[0].split()]
     alive = survivors(pids)
     assert not alive, f"workers {alive} outlived the batch"
+
+
+def test_forked_tasks_share_what_they_close_over_and_run_in_workers():
+    """The tasks are closures (not picklable): the workers inherit them by fork; each
+    result comes back under its index."""
+    from cranectl.sim.batch import can_fork, map_forked
+
+    if not can_fork():
+        pytest.skip("processes here do not start by fork")
+    big = np.arange(1_000_000, dtype=float)
+    tasks = [(lambda k=k: (os.getpid(), float(big[k::7].sum()))) for k in range(7)]
+    got = dict(map_forked(tasks, 2))
+    assert sorted(got) == list(range(7))
+    assert all(got[k][1] == float(big[k::7].sum()) for k in range(7))
+    assert os.getpid() not in {pid for pid, _ in got.values()}
+    # one worker: here, in order
+    assert [i for i, _ in map_forked(tasks, 1)] == list(range(7))
+
+
+def test_ctrl_c_during_forked_tasks_stops_them_and_their_writing(tmp_path):
+    """SIGINT while forked workers write files: map_forked stops with KeyboardInterrupt
+    at once, and once it has raised no worker is left to write into a folder the caller
+    then removes."""
+    script = textwrap.dedent(f"""
+        import contextlib, os, shutil, signal, threading, time
+        from pathlib import Path
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        from cranectl._io import atomic_write
+        from cranectl.sim.batch import map_forked
+
+        out = Path({str(tmp_path / "out")!r})
+        out.mkdir()
+
+        def writer(k):
+            def task():
+                n = 0
+                while True:  # never ends on its own
+                    n += 1
+                    atomic_write(out / f"{{k}}.txt", lambda fh: fh.write(str(n) * 1000))
+            return task
+
+        def interrupt():
+            time.sleep(1.0)
+            import multiprocessing as mp
+            print(" ".join(str(p.pid) for p in mp.active_children()), flush=True)
+            os.kill(os.getpid(), signal.SIGINT)
+
+        threading.Thread(target=interrupt, daemon=True).start()
+        try:
+            with contextlib.closing(map_forked([writer(k) for k in range(4)], 2)) as done:
+                for _ in done:
+                    pass
+        except KeyboardInterrupt:
+            shutil.rmtree(out)
+            time.sleep(0.5)
+            print("interrupted", out.exists(), flush=True)
+    """)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env=env, timeout=60)
+    lines = out.stdout.splitlines()
+    assert lines and lines[-1] == "interrupted False", (out.stdout, out.stderr)
+    pids = [int(p) for p in lines[0].split()]
+    assert len(pids) == 2
+    alive = survivors(pids)
+    assert not alive, f"workers {alive} outlived the interrupt"

@@ -185,8 +185,8 @@ def compare_estimate(res, f_true, t0: float = 0.0) -> dict[str, dict[str, float]
     return out
 
 
-__all__ = ["COORD_NAMES", "analyse", "compare_estimate", "filtered_error_5", "fit_w0", "lyapunov",
-           "recorded", "swing_modes", "true_uncertainty"]
+__all__ = ["COORD_NAMES", "analyse", "analyse_reading", "compare_estimate", "filtered_error_5",
+           "fit_w0", "lyapunov", "recorded", "swing_modes", "true_uncertainty"]
 
 
 def swing_modes(model, kp, kd, antiswing_kp=(0.0, 0.0), antiswing_kd=(0.0, 0.0), R_d=0.6,
@@ -235,32 +235,39 @@ def _t_return(spec) -> float:
 
 def analyse(runs: dict, setup: ChapterSetup) -> dict:
     """Per reading: the true uncertainty f(s) along the main run and how well f_hat
-    tracks it over the last lap; the Lyapunov function (4.22) along the Theorem 4.1 run."""
-    from ..plant import CraneModel, preset
+    tracks it over the last lap; the Lyapunov function (4.22) along the Theorem 4.1 run
+    (:func:`analyse_reading`)."""
     from .runs import ROLES
+
+    return {rd: analyse_reading(runs[f"{rd}/{ROLES['main']}"], runs[f"{rd}/{ROLES['lyapunov']}"],
+                                rd, setup) for rd in setup.readings}
+
+
+def analyse_reading(main_run: tuple, lyapunov_run: tuple, reading: str,
+                    setup: ChapterSetup) -> dict:
+    """:func:`analyse` of one reading, from its main run and its Theorem 4.1 run, each a
+    (RunSpec, SimResult)."""
+    from ..plant import CraneModel, preset
     from .setup import gains
 
     model = CraneModel(preset(setup.preset))
     ref = setup.reference()
-    out = {}
-    for rd in setup.readings:
-        g = gains(rd, setup)
-        lam = g["kp"] / g["kd"]
-        spec, main = runs[f"{rd}/{ROLES['main']}"]
-        f_true = true_uncertainty(model, main, ref, lam, _t_return(spec))
-        spec41, r41 = runs[f"{rd}/{ROLES['lyapunov']}"]
-        k_w = (setup.k_w if spec41.config is None else
-               [getattr(spec41.config.compensator, a).k_w for a in ("x", "y", "R")])
-        ly = lyapunov(model, r41, ref, lam, k_w=k_w, t_return=_t_return(spec41))
-        dV = np.diff(ly["V"])
-        big = ly["r_norm"][:-1] > np.quantile(ly["r_norm"], 0.8)
-        out[rd] = {
-            "f_true": f_true,
-            "fhat_vs_true_last_lap": compare_estimate(main, f_true, t0=setup.last_lap()[0]),
-            "lyapunov_series": ly,
-            "lyapunov": {"V0": float(ly["V"][0]), "V_max": float(np.max(ly["V"])),
-                         "V_end": float(ly["V"][-1]),
-                         "frac_decreasing_when_r_large": float(np.mean(dV[big] < 0)),
-                         "status": r41.status},
-        }
-    return out
+    g = gains(reading, setup)
+    lam = g["kp"] / g["kd"]
+    spec, main = main_run
+    f_true = true_uncertainty(model, main, ref, lam, _t_return(spec))
+    spec41, r41 = lyapunov_run
+    k_w = (setup.k_w if spec41.config is None else
+           [getattr(spec41.config.compensator, a).k_w for a in ("x", "y", "R")])
+    ly = lyapunov(model, r41, ref, lam, k_w=k_w, t_return=_t_return(spec41))
+    dV = np.diff(ly["V"])
+    big = ly["r_norm"][:-1] > np.quantile(ly["r_norm"], 0.8)
+    return {
+        "f_true": f_true,
+        "fhat_vs_true_last_lap": compare_estimate(main, f_true, t0=setup.last_lap()[0]),
+        "lyapunov_series": ly,
+        "lyapunov": {"V0": float(ly["V"][0]), "V_max": float(np.max(ly["V"])),
+                     "V_end": float(ly["V"][-1]),
+                     "frac_decreasing_when_r_large": float(np.mean(dV[big] < 0)),
+                     "status": r41.status},
+    }

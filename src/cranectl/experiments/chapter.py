@@ -10,6 +10,7 @@ verdicts, targets), :mod:`.readings` (the gain readings checked) and :mod:`.anal
 
 from __future__ import annotations
 
+import contextlib
 import platform
 import shutil
 import sys
@@ -20,9 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from .._io import check_output_dir, new_partial_dir, publish_dir
+from ..sim.batch import pool_map
 from ..control import CHAPTER_ANTISWING
 from ..control.registry import LQI_TOLERANCES
-from .analysis import analyse
+from .analysis import analyse, analyse_reading
 from .judging import (
     BASELINES,
     CLAIMS,
@@ -38,7 +40,7 @@ from .runs import (COMPARED, ROLES, RunSpec, build_controller, lqi_baseline, run
                    run_specs, scaled_key)
 from .setup import (READINGS, TUNED, TUNED_CHANGES, ChapterSetup, gains, quick_setup,
                     tuned_command, tuned_config)
-from .structure import compare_structures
+from .structure import collect, run_structure, structure_jobs
 
 
 @dataclass
@@ -116,6 +118,83 @@ def tuned_info(setup: ChapterSetup) -> dict:
             "w_init_R": cfg.compensator.R.w_init}
 
 
+def _job(kind: str, arg, setup: ChapterSetup):
+    """One job of :func:`run_experiment`, in a worker process or here."""
+    if kind == "runs":
+        return [run_one(spec, setup) for spec in arg]
+    if kind == "reading":  # the main and the Theorem 4.1 runs of a reading, and their analysis
+        main, ly = (run_one(spec, setup) for spec in arg)
+        return [main, ly], analyse_reading(main, ly, arg[0].reading, setup)
+    if kind == "structure":
+        return run_structure(arg)
+    if kind == "checks":
+        return reading_checks(setup)
+    raise ValueError(f"unknown job kind {kind!r}")
+
+
+def experiment_jobs(setup: ChapterSetup) -> list[tuple]:
+    """The jobs of :func:`run_experiment` as (kind, argument), the longest first: the
+    structure comparison's runs (the ensemble first), each reading's main and Theorem 4.1
+    runs with their analysis, the LQR baselines together (they share one design's
+    imports), the gain-reading checks, then every other run."""
+    specs = run_specs(setup)
+    jobs = []
+    if setup.structure:
+        jobs += sorted((("structure", a) for a in structure_jobs(setup)),
+                       key=lambda j: j[1][0] != "switching")
+    by_key = {s.key: s for s in specs}
+    paired = set()
+    for rd in setup.readings:
+        pair = (by_key[f"{rd}/{ROLES['main']}"], by_key[f"{rd}/{ROLES['lyapunov']}"])
+        paired.update(s.key for s in pair)
+        jobs.append(("reading", pair))
+    rest = [s for s in specs if s.key not in paired]
+    lqr = [s for s in rest if s.controller == "lqr+i"]
+    if lqr:
+        jobs.append(("runs", lqr))
+    jobs.append(("checks", None))
+    jobs += [("runs", [s]) for s in rest if s.controller != "lqr+i"]
+    return jobs
+
+
+def run_experiment(setup: ChapterSetup, progress=None) -> tuple[dict, dict, dict, dict | None]:
+    """Every simulation of the job and what is computed from single runs, in one pool of
+    ``setup.workers`` processes (:func:`~cranectl.sim.batch.pool_map`: they die with this
+    process), the longest jobs first so that the cores finish together; in this process
+    when ``setup.workers`` is 1. Returns the runs (key -> (RunSpec, SimResult), in the
+    order of :func:`run_specs`), the gain-reading checks, the analysis per reading
+    (:func:`.analysis.analyse_reading`) and the structure comparison (None if the setup
+    has none)."""
+    jobs = experiment_jobs(setup)
+    done = [None] * len(jobs)
+    if setup.workers > 1:
+        with contextlib.closing(pool_map(_job, [(k, a, setup) for k, a in jobs],
+                                         setup.workers)) as results:
+            for n, (i, out) in enumerate(results, 1):
+                done[i] = out
+                if progress:
+                    progress(n / len(jobs))
+    else:
+        for i, (kind, arg) in enumerate(jobs):
+            done[i] = _job(kind, arg, setup)
+            if progress:
+                progress((i + 1) / len(jobs))
+    runs, analysis, checks, structure = {}, {}, {}, []
+    for (kind, arg), out in zip(jobs, done):
+        if kind == "runs":
+            runs.update((spec.key, (spec, res)) for spec, res in out)
+        elif kind == "reading":
+            runs.update((spec.key, (spec, res)) for spec, res in out[0])
+            analysis[arg[0].reading] = out[1]
+        elif kind == "structure":
+            structure.append(out)
+        else:
+            checks = out
+    runs = {s.key: runs[s.key] for s in run_specs(setup)}
+    return (runs, checks, {rd: analysis[rd] for rd in setup.readings},
+            collect(setup, structure) if setup.structure else None)
+
+
 def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animation: bool = True,
             progress=None) -> dict:
     """Run the experiment and write the report into ``out_dir``. The destination is
@@ -129,15 +208,13 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
     # progress: the runs take the first 60 %, the analysis and the report the rest
     step = (lambda lo, hi: (lambda f: progress(lo + (hi - lo) * f))) if progress else (
         lambda lo, hi: None)
-    runs = run_all(setup, progress=step(0.0, 0.6))
+    runs, checks, analysis, structure = run_experiment(setup, progress=step(0.0, 0.6))
     metrics = all_metrics(runs, setup)
     results = ChapterResults(
         setup=setup, runs=runs, metrics=metrics,
         verdicts={rd: judge(metrics, rd, setup) for rd in setup.readings},
-        checks=reading_checks(setup),
-        goals={rd: targets(metrics, rd) for rd in setup.readings},
-        analysis=analyse(runs, setup), versions=versions(), tuned=tuned_info(setup),
-        structure=compare_structures(setup) if setup.structure else None)
+        checks=checks, goals={rd: targets(metrics, rd) for rd in setup.readings},
+        analysis=analysis, versions=versions(), tuned=tuned_info(setup), structure=structure)
     if progress:
         progress(0.7)
     out_dir = check_output_dir(out_dir, "chapter", overwrite=overwrite)  # still as it was
@@ -145,7 +222,7 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
     try:
         results.t_runs = time.perf_counter() - t0
         summary_ = chapter_report.write(tmp, results, animation=animation,
-                                        progress=step(0.7, 1.0))
+                                        progress=step(0.7, 1.0), workers=setup.workers)
         if progress:
             progress(1.0)  # the last chance to stop before the report replaces the old one
     except BaseException:
@@ -157,6 +234,7 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
 
 
 __all__ = ["CLAIMS", "COMPARED", "READINGS", "ROLES", "ChapterResults", "ChapterSetup",
-           "RunSpec", "all_metrics", "analyse", "build_controller", "gains", "judge",
-           "lqi_baseline", "quick_setup", "reading_checks", "run_all", "run_job", "run_metrics",
-           "run_one", "run_specs", "runs_ok", "scaled_key", "settle_time", "targets", "versions"]
+           "RunSpec", "all_metrics", "analyse", "build_controller", "experiment_jobs", "gains",
+           "judge", "lqi_baseline", "quick_setup", "reading_checks", "run_all", "run_experiment",
+           "run_job", "run_metrics", "run_one", "run_specs", "runs_ok", "scaled_key",
+           "settle_time", "targets", "versions"]

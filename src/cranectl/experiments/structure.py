@@ -116,23 +116,35 @@ def run_structure(args) -> tuple[str, dict, object]:
     return structure, row, res
 
 
+def structure_jobs(setup: ChapterSetup) -> list[tuple]:
+    """The arguments of :func:`run_structure`, one per structure and the ensemble."""
+    short, rd = structure_setup(setup)
+    return [(s, short, rd) for s in STRUCTURES + ("switching",)]
+
+
+def collect(setup: ChapterSetup, out) -> dict:
+    """The comparison from the :func:`run_structure` outputs (any order)."""
+    short, rd = structure_setup(setup)
+    by = {s: (row, res) for s, row, res in out}
+    rows = {s: by[s][0] for s in STRUCTURES + ("switching",)}
+    t0, t1 = short.last_lap()
+    return {"reading": rd, "laps": short.laps, "duration": short.duration,
+            "window": (max(t0, 0.0), t1), "rows": rows, "switching_run": by["switching"][1]}
+
+
 def compare_structures(setup: ChapterSetup, workers: int | None = None) -> dict:
     """Run every structure and the ensemble (in ``setup.workers`` processes); returns
     ``{"setup": ..., "reading": ..., "rows": {structure: row}, "switching_run": SimResult,
     "window": (t0, t1)}``."""
-    short, rd = structure_setup(setup)
-    jobs = [(s, short, rd) for s in STRUCTURES + ("switching",)]
+    jobs = structure_jobs(setup)
     workers = setup.workers if workers is None else workers
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
             out = list(ex.map(run_structure, jobs))
     else:
         out = [run_structure(j) for j in jobs]
-    rows = {s: row for s, row, _ in out}
-    sw = next(res for s, _, res in out if s == "switching")
-    t0, t1 = short.last_lap()
-    return {"reading": rd, "laps": short.laps, "duration": short.duration,
-            "window": (max(t0, 0.0), t1), "rows": rows, "switching_run": sw}
+    return collect(setup, out)
 
 
-__all__ = ["STRUCTURES", "build", "compare_structures", "run_structure", "structure_setup"]
+__all__ = ["STRUCTURES", "build", "collect", "compare_structures", "run_structure", "structure_jobs",
+           "structure_setup"]

@@ -262,45 +262,82 @@ def metrics_table(results, reading) -> str:
     return "\n".join(lines)
 
 
-def write(out: Path, results, animation=True, progress=None):
-    """Write the figures, the animation, the runs, metrics.json, metrics.md and REPORT.md
-    of ``results`` into ``out``; returns the headline and the verdicts."""
-    out = Path(out)
+def drawing_tasks(out: Path, results, animation=True) -> list:
+    """Every figure, the animation and every run's archive of ``results`` as a task (a
+    call without arguments that writes one file into ``out``), the longest first."""
+    from functools import partial as task
+
     setup = results.setup
-    (out / "runs").mkdir(exist_ok=True)
-    sections = []
-    extra = {}
+    primary = _primary(setup)
+    first, figures, archives = [], [], []
+    if animation:
+        first.append(task(animate, results.run(primary, "main")[1], out / f"crane_{primary}.gif",
+                          frames=setup.frames, title=f"PD + FCMAC + anti-swing, {primary}"))
     for rd in setup.readings:
         _, main = results.run(rd, "main")
         _, pid = results.run(rd, "pid")
         tag = f" ({rd} gains)"
-        fig_positions(main, out / f"fig4_4_positions_{rd}.png", "Fig. 4.4 Positions, PD + FCMAC" + tag)
-        fig_angles(main, out / f"fig4_5_angles_fcmac_{rd}.png", "Fig. 4.5 Angles, PD + FCMAC" + tag)
-        fig_forces(main, out / f"fig4_6_forces_{rd}.png", "Fig. 4.6 Control inputs, PD + FCMAC" + tag)
-        fig_positions(pid, out / f"fig4_7_pid_positions_{rd}.png", "Fig. 4.7 Positions, PID" + tag)
-        fig_angles(pid, out / f"fig4_8_pid_angles_{rd}.png", "Fig. 4.8 Angles, PID" + tag)
-        fig_errors(results, rd, out / f"errors_{rd}.png")
         a = results.analysis[rd]
-        fig_fhat(main, a["f_true"], out / f"fhat_vs_true_{rd}.png",
-                 "f_hat against the true uncertainty f(s)" + tag)
-        fig_lyapunov(results.run(rd, "lyapunov")[1], a["lyapunov_series"],
-                     out / f"lyapunov_{rd}.png",
-                     "Lyapunov function (4.22) along the Theorem 4.1 run, W0 fitted" + tag)
-        extra[rd] = {"fhat_vs_true_last_lap": a["fhat_vs_true_last_lap"],
-                     "lyapunov": a["lyapunov"]}
-        if progress:
-            progress(0.6 * (setup.readings.index(rd) + 1) / len(setup.readings))
+        first.append(task(fig_errors, results, rd, out / f"errors_{rd}.png"))
+        first.append(task(fig_lyapunov, results.run(rd, "lyapunov")[1], a["lyapunov_series"],
+                          out / f"lyapunov_{rd}.png",
+                          "Lyapunov function (4.22) along the Theorem 4.1 run, W0 fitted" + tag))
+        figures += [
+            task(fig_positions, main, out / f"fig4_4_positions_{rd}.png",
+                 "Fig. 4.4 Positions, PD + FCMAC" + tag),
+            task(fig_angles, main, out / f"fig4_5_angles_fcmac_{rd}.png",
+                 "Fig. 4.5 Angles, PD + FCMAC" + tag),
+            task(fig_forces, main, out / f"fig4_6_forces_{rd}.png",
+                 "Fig. 4.6 Control inputs, PD + FCMAC" + tag),
+            task(fig_positions, pid, out / f"fig4_7_pid_positions_{rd}.png",
+                 "Fig. 4.7 Positions, PID" + tag),
+            task(fig_angles, pid, out / f"fig4_8_pid_angles_{rd}.png", "Fig. 4.8 Angles, PID" + tag),
+            task(fig_fhat, main, a["f_true"], out / f"fhat_vs_true_{rd}.png",
+                 "f_hat against the true uncertainty f(s)" + tag)]
+    comparison = getattr(results, "structure", None)
+    if comparison:
+        figures.append(task(fig_switching, comparison["switching_run"],
+                            comparison["rows"]["switching"]["names"],
+                            out / "structure_switching.png",
+                            "Switching ensemble: driver and performance indices"))
     for key, (_spec, res) in results.runs.items():
-        res.save(out / "runs" / (key.replace("/", "__").replace("*", "x") + ".npz"))
-    gif = None
-    # the chapter's controller as reproduced: the lambda reading when it was run
-    primary = "lambda" if "lambda" in setup.readings else setup.readings[-1]
-    if animation:
-        gif = f"crane_{primary}.gif"
-        animate(results.run(primary, "main")[1], out / gif, frames=setup.frames,
-                title=f"PD + FCMAC + anti-swing, {primary}")
-    if progress:
-        progress(0.9)
+        archives.append(task(res.save, out / "runs" / (key.replace("/", "__").replace("*", "x")
+                                                       + ".npz")))
+    return [_quiet(t) for t in first + figures + archives]
+
+
+def _quiet(t):
+    """The task, returning nothing (a worker sends back only that it is done)."""
+    return lambda: (t(), None)[1]
+
+
+def _primary(setup) -> str:
+    """The chapter's controller as reproduced: the lambda reading when it was run."""
+    return "lambda" if "lambda" in setup.readings else setup.readings[-1]
+
+
+def write(out: Path, results, animation=True, progress=None, workers=1):
+    """Write the figures, the animation, the runs, metrics.json, metrics.md and REPORT.md
+    of ``results`` into ``out``; returns the headline and the verdicts. The figures, the
+    animation and the runs' archives are drawn and written by ``workers`` processes
+    (forked: they share ``results``; each file is written atomically)."""
+    import contextlib
+
+    from ..sim.batch import map_forked
+
+    out = Path(out)
+    setup = results.setup
+    (out / "runs").mkdir(exist_ok=True)
+    sections = []
+    extra = {rd: {"fhat_vs_true_last_lap": results.analysis[rd]["fhat_vs_true_last_lap"],
+                  "lyapunov": results.analysis[rd]["lyapunov"]} for rd in setup.readings}
+    tasks = drawing_tasks(out, results, animation)
+    with contextlib.closing(map_forked(tasks, workers)) as done:
+        for n, _ in enumerate(done, 1):
+            if progress:
+                progress(0.9 * n / len(tasks))
+    primary = _primary(setup)
+    gif = f"crane_{primary}.gif" if animation else None
 
     doc = {"setup": results.setup_dict(), "versions": results.versions,
            "metrics": results.metrics, "claims": results.verdicts,
@@ -319,7 +356,7 @@ def write(out: Path, results, animation=True, progress=None):
         sections.append(_section(rd, results, tables[rd], extra[rd]))
     comparison = getattr(results, "structure", None)
     if comparison:
-        sections.append(structure_section(out, comparison))
+        sections.append(structure_section(out, comparison, draw=False))
     report = _report(results, sections, gif)
     atomic_write(out / "REPORT.md", lambda fh: fh.write(report))
     if progress:
@@ -568,15 +605,17 @@ def fig_switching(res, names, path, title):
     _finish(fig, path, title)
 
 
-def structure_section(out: Path, comparison: dict) -> str:
+def structure_section(out: Path, comparison: dict, draw: bool = True) -> str:
     """The structure comparison of the job (computed by the experiment in short runs) as
-    a Markdown section, with a figure of the switching ensemble; the prose follows from
-    the rows."""
+    a Markdown section, with a figure of the switching ensemble (drawn here unless
+    ``draw`` is false: :func:`write` draws it with the other figures); the prose follows
+    from the rows."""
     rows = comparison["rows"]
     singles = [s for s in rows if s != "switching"]
     sw = rows.get("switching")
-    fig_switching(comparison["switching_run"], sw["names"], out / "structure_switching.png",
-                  "Switching ensemble: driver and performance indices")
+    if draw:
+        fig_switching(comparison["switching_run"], sw["names"], out / "structure_switching.png",
+                      "Switching ensemble: driver and performance indices")
 
     def err(r):  # one tracking number: RMS over the three axes' RMS errors [m]
         return math.sqrt(sum(r[f"rms_e_{a}"] ** 2 for a in ("x_w", "y_w", "R")) / 3)

@@ -195,12 +195,53 @@ def pool_map(fn: Callable, jobs: Sequence[tuple], workers: int):
     except BaseException:
         if ex is not None:
             with signals_held():
-                for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                procs = list((getattr(ex, "_processes", None) or {}).values())
+                for proc in procs:
                     proc.kill()
+                for proc in procs:  # gone before the caller cleans up what they wrote into
+                    proc.join(5.0)
                 ex.shutdown(wait=False, cancel_futures=True)
         raise
     with signals_held():
         ex.shutdown()
+
+
+#: The tasks of :func:`map_forked`, inherited by its forked workers.
+_FORKED: list = []
+
+
+def _call_forked(i: int):
+    return _FORKED[i]()
+
+
+def can_fork() -> bool:
+    """True where worker processes start by fork (and so inherit this process's memory)."""
+    return _context().get_start_method() == "fork"
+
+
+def map_forked(tasks: Sequence[Callable[[], Any]], workers: int):
+    """Yield ``(i, tasks[i]())`` as each task finishes, run by ``workers`` processes
+    forked after the tasks exist (:func:`pool_map`: they die with this process and are
+    killed at once when it stops). The workers inherit the tasks, closures over large data
+    included: only the index goes to a worker and only the task's return value comes back,
+    so return something small. Tasks are started in list order: put the longest first.
+    With one worker, one task, or where processes do not start by fork, the tasks run
+    here, in order. Use it inside ``contextlib.closing``."""
+    global _FORKED
+    tasks = list(tasks)
+    if workers <= 1 or len(tasks) <= 1 or not can_fork():
+        for i, task in enumerate(tasks):
+            yield i, task()
+        return
+    if _FORKED:
+        raise RuntimeError("map_forked does not nest")
+    _FORKED = tasks
+    try:
+        with contextlib.closing(pool_map(_call_forked, [(i,) for i in range(len(tasks))],
+                                         workers)) as done:
+            yield from done
+    finally:
+        _FORKED = []
 
 
 def run_batch(jobs: Sequence[RunSpec], *, workers: int | None = None, progress: bool = True,
