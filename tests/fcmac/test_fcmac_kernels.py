@@ -45,3 +45,58 @@ def test_compiled_learn_without_a_preceding_call_and_overflow_guard():
     assert np.all(np.isfinite(y)) and net.last_phi.sum() == pytest.approx(1.0)
     net.learn(far, [0.1], 0.01)
     assert np.all(np.isfinite(net.params.W))
+
+
+@pytest.mark.parametrize("law", ["weights", "full"])
+@pytest.mark.parametrize("robust", [0, 1, 3])
+def test_flat_kernels_read_and_write_only_their_block_at_an_offset(law, robust):
+    """The offset forms the compiled laws call (a network stored flat in a longer buffer,
+    inputs, outputs and firing strengths at offsets) give what the 2-D kernels give, touch
+    nothing outside their block, and return the new c's and sigma's sums of squares as a
+    norm sums them."""
+    import math
+
+    from cranectl.control._kernels import _norm_at
+    from cranectl.fcmac._kernels import net_forward, net_update
+
+    fwd, upd = KERNELS
+    rng = np.random.default_rng(5)
+    P, L, n, o = 2, 7, 3, 5
+    for _ in range(20):
+        W = rng.normal(0.0, 1.0, (P, L))
+        c = rng.uniform(0.0, 1.0, (L, n))
+        sg = rng.uniform(0.05, 0.4, (L, n))
+        iv = 1.0 / sg
+        s = rng.uniform(-0.1, 1.1, n)
+        r = rng.normal(0.0, 1.0, P)
+        block = np.concatenate([W.ravel(), c.ravel(), sg.ravel(), iv.ravel()])
+        A = np.concatenate([rng.normal(size=o), block, rng.normal(size=4)])
+        A0 = A.copy()
+        xin = np.r_[9.0, 9.0, s]
+        y = np.full(P + 2, np.nan)
+        phi = np.full(L + 5, np.nan)
+        assert net_forward(A, o, P, L, n, xin, 2, y, 1, phi, 3)
+        y2, phi2 = np.empty(P), np.empty(L)
+        assert fwd(W, c, sg, s, y2, phi2)
+        np.testing.assert_array_equal(y[1:1 + P], y2)
+        np.testing.assert_array_equal(phi[3:3 + L], phi2)
+        assert np.isnan(y[[0, -1]]).all() and np.isnan(phi[[0, 1, 2, -2, -1]]).all()
+        np.testing.assert_allclose(phi2.sum(), 1.0, rtol=1e-12)
+        # the update, with sigma_min binding for some widths
+        args = (0.01, 40.0, 5.0, 5.0, 0.2, law == "full", robust, 0.5, 0.0, 1.5)
+        B = np.full_like(A, np.nan)
+        qc, qg = net_update(A, o, B, P, L, n, xin, 2, np.r_[0.0, r], 1, args[0], y, 1, phi, 3,
+                            *args[1:])
+        np.testing.assert_array_equal(A, A0)
+        assert np.isnan(B[:o]).all() and np.isnan(B[o + block.size:]).all()
+        Wn, cn, sn, ivn = (np.empty_like(W), np.empty_like(c), np.empty_like(sg),
+                           np.empty_like(sg))
+        upd(W, c, sg, iv, s, r, args[0], y2, phi2, *args[1:], Wn, cn, sn, ivn)
+        np.testing.assert_array_equal(B[o:o + block.size],
+                                      np.concatenate([Wn.ravel(), cn.ravel(), sn.ravel(),
+                                                      ivn.ravel()]))
+        co = o + P * L
+        assert math.sqrt(qc) == _norm_at(B, co, co + L * n)
+        assert math.sqrt(qg) == _norm_at(B, co + L * n, co + 2 * L * n)
+        if law == "full":
+            assert (sn == 0.2).any() and (sn > 0.2).any()  # the floor bound for some

@@ -25,8 +25,7 @@ import math
 import numpy as np
 
 from .._compile import njit
-from ..fcmac._kernels import (albus_active, albus_forward, albus_learn, forward_kernel,
-                              update_kernel)
+from ..fcmac._kernels import albus_active, albus_forward, albus_learn, net_forward, net_update
 
 _jit = njit(cache=True)
 COMPILED = _jit is not None
@@ -157,8 +156,14 @@ def selection_array(selection) -> np.ndarray:
 
 @_k
 def _norm(a):
+    return _norm_at(a, 0, a.size)
+
+
+@_k
+def _norm_at(a, lo, hi):
+    """The Euclidean norm of ``a[lo:hi]``, summed in index order."""
     acc = 0.0
-    for i in range(a.size):
+    for i in range(lo, hi):
         acc += a[i] * a[i]
     return math.sqrt(acc)
 
@@ -167,10 +172,18 @@ def _norm(a):
 def _pd_errors(p, x, rq, rqd, e, r):
     """Tracking errors ``e`` and filtered errors ``r = e_dot + Lambda e`` on (x_w, y_w,
     R) of the PD + compensator laws (``p = [K(3), Lambda(3), ...]``)."""
+    _pd_errors_at(p, x, rq, rqd, e, 0, r, 0)
+
+
+@_k
+def _pd_errors_at(p, x, rq, rqd, E, eo, R, ro):
+    """:func:`_pd_errors` into ``E[eo:eo + 3]`` and ``R[ro:ro + 3]`` (offsets into
+    storage, where a slice would make a new array)."""
     for a in range(3):
         i = 4 if a == 2 else a
-        e[a] = x[i] - rq[i]
-        r[a] = (x[5 + i] - rqd[i]) + p[3 + a] * e[a]
+        e = x[i] - rq[i]
+        E[eo + a] = e
+        R[ro + a] = (x[5 + i] - rqd[i]) + p[3 + a] * e
 
 
 @_k
@@ -180,17 +193,34 @@ def _scaled_inputs(sel, qo, n, x, e, lo, inv, raw, sc):
     for j in range(n):
         q = sel[qo + j]
         raw[j] = x[q] if q < 10 else e[q - 10]
+    _scale_at(n, raw, 0, lo, 0, inv, 0, sc, 0)
+
+
+@_k
+def _scale_at(n, raw, ro, lo, lo0, inv, io, sc, so):
+    """``sc[so + j] = (raw[ro + j] - lo[lo0 + j]) * inv[io + j]``, j < n."""
     for j in range(n):
-        sc[j] = (raw[j] - lo[j]) * inv[j]
+        sc[so + j] = (raw[ro + j] - lo[lo0 + j]) * inv[io + j]
 
 
 @_k
 def _pd_output(p, r, fh, u, log):
     """``u = -K r - f_hat`` (4.14), and the channels ``f_hat``, ``r``."""
+    _pd_output_at(p, r, 0, fh, 0, u, log)
+
+
+@_k
+def _pd_output_at(p, R, ro, FH, fo, u, log):
+    """:func:`_pd_output` with ``r = R[ro:ro + 3]``, ``f_hat = FH[fo:fo + 3]``."""
     for a in range(3):
-        u[a] = -p[a] * r[a] - fh[a]
-        log[a] = fh[a]
-        log[3 + a] = r[a]
+        u[a] = -p[a] * R[ro + a] - FH[fo + a]
+        log[a] = FH[fo + a]
+        log[3 + a] = R[ro + a]
+
+
+#: Where :func:`pdfcmac_law` keeps its values in the scratch ``w``: r (3), e (3),
+#: f_hat (3), y, r of one subsystem, a subsystem's raw inputs, then its scaled inputs.
+W_R, W_E, W_FH, W_Y, W_RA, W_RAW, W_SC = 0, 3, 6, 9, 10, 11, 11 + FCMAC_MAX_INPUTS
 
 
 @_k
@@ -210,72 +240,66 @@ def pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, learning, record, u, log, phis,
     |W|, |c|, |sigma| per subsystem, then with ``record`` per subsystem w_i, phi_i for
     each rule (the weights before the step)]``; ``phis`` (sum of ``L``) gets the
     subsystems' normalised firing strengths; ``w`` is scratch storage (at least
-    :data:`FCMAC_WORK` floats). Returns 0, or 1 for a NaN input (or a
+    :data:`FCMAC_WORK` floats, layout ``W_R`` ..). Returns 0, or 1 for a NaN input (or a
     non-finite one while learning, which would poison the parameters for good).
+
+    Storage is addressed by offsets (the networks' in ``s``, the scratch in ``w``), not by
+    slices: a slice or a reshape in compiled code is a new reference-counted array, and
+    the seventy or so a sample made (slices and their reshapes) cost a third of the
+    sample's time.
     """
-    r = w[0:3]
-    e = w[3:6]
-    _pd_errors(p, x, rq, rqd, e, r)
+    _pd_errors_at(p, x, rq, rqd, w, W_E, w, W_R)
     dt = p[6]
     po = 7
     so = 0
     lo_rec = 15
     lo_phi = 0
-    fh = w[6:9]
-    y = w[9:10]
-    ra = w[10:11]
     qo = 3
     for a in range(3):
         n = sel[a]
         nl = L[a]
-        sc = w[11 + FCMAC_MAX_INPUTS:11 + FCMAC_MAX_INPUTS + n]
-        _scaled_inputs(sel, qo, n, x, e, p[po + FCMAC_CFG:po + FCMAC_CFG + n],
-                       p[po + FCMAC_CFG + n:po + FCMAC_CFG + 2 * n], w[11:11 + n], sc)
+        for j in range(n):
+            q = sel[qo + j]
+            w[W_RAW + j] = x[q] if q < 10 else w[W_E + q - 10]
+        _scale_at(n, w, W_RAW, p, po + FCMAC_CFG, p, po + FCMAC_CFG + n, w, W_SC)
         qo += n
-        W = s[so:so + nl].reshape((1, nl))
-        c = s[so + nl:so + nl + nl * n].reshape((nl, n))
-        sg = s[so + nl + nl * n:so + nl + 2 * nl * n].reshape((nl, n))
-        iv = s[so + nl + 2 * nl * n:so + nl + 3 * nl * n].reshape((nl, n))
-        Wn = s_new[so:so + nl].reshape((1, nl))
-        cn = s_new[so + nl:so + nl + nl * n].reshape((nl, n))
-        sgn_ = s_new[so + nl + nl * n:so + nl + 2 * nl * n].reshape((nl, n))
-        ivn = s_new[so + nl + 2 * nl * n:so + nl + 3 * nl * n].reshape((nl, n))
-        phi = phis[lo_phi:lo_phi + nl]
-        lo_phi += nl
         if learning:
             for j in range(n):
-                if not math.isfinite(sc[j]):
+                if not math.isfinite(w[W_SC + j]):
                     return 1
-            if not math.isfinite(r[a]):
+            if not math.isfinite(w[W_R + a]):
                 return 1
-        if not forward_kernel(W, c, sg, sc, y, phi):
+        if not net_forward(s, so, 1, nl, n, w, W_SC, w, W_Y, phis, lo_phi):
             for j in range(n):
-                if math.isnan(sc[j]):
+                if math.isnan(w[W_SC + j]):
                     return 1
-                sc[j] = min(max(sc[j], -S_CLIP), S_CLIP)
-            forward_kernel(W, c, sg, sc, y, phi)
-        fh[a] = y[0]
+                w[W_SC + j] = min(max(w[W_SC + j], -S_CLIP), S_CLIP)
+            net_forward(s, so, 1, nl, n, w, W_SC, w, W_Y, phis, lo_phi)
+        w[W_FH + a] = w[W_Y]
         if record:
             for i in range(nl):
-                log[lo_rec + 2 * i] = W[0, i]
-                log[lo_rec + 2 * i + 1] = phi[i]
+                log[lo_rec + 2 * i] = s[so + i]
+                log[lo_rec + 2 * i + 1] = phis[lo_phi + i]
             lo_rec += 2 * nl
-        ra[0] = r[a]
+        w[W_RA] = w[W_R + a]
         robust = int(p[po + 5])
-        inside = robust == 2 and math.sqrt(ra[0] * ra[0]) < p[po + 7]
+        inside = robust == 2 and math.sqrt(w[W_RA] * w[W_RA]) < p[po + 7]
         if learning and not inside:
-            update_kernel(W, c, sg, iv, sc, ra, dt, y, phi, p[po], p[po + 1], p[po + 2],
-                          p[po + 3], p[po + 4] != 0.0, robust, p[po + 6], p[po + 7], p[po + 8],
-                          Wn, cn, sgn_, ivn)
+            qc, qg = net_update(s, so, s_new, 1, nl, n, w, W_SC, w, W_RA, dt, w, W_Y, phis,
+                                lo_phi, p[po], p[po + 1], p[po + 2], p[po + 3],
+                                p[po + 4] != 0.0, robust, p[po + 6], p[po + 7], p[po + 8])
+            log[7 + 3 * a] = math.sqrt(qc)  # |c|, |sigma| of the new parameters
+            log[8 + 3 * a] = math.sqrt(qg)
         else:
             for k in range(so, so + nl + 3 * nl * n):
                 s_new[k] = s[k]
-        log[6 + 3 * a] = _norm(s_new[so:so + nl])
-        log[7 + 3 * a] = _norm(s_new[so + nl:so + nl + nl * n])
-        log[8 + 3 * a] = _norm(s_new[so + nl + nl * n:so + nl + 2 * nl * n])
+            log[7 + 3 * a] = _norm_at(s_new, so + nl, so + nl + nl * n)
+            log[8 + 3 * a] = _norm_at(s_new, so + nl + nl * n, so + nl + 2 * nl * n)
+        lo_phi += nl
+        log[6 + 3 * a] = _norm_at(s_new, so, so + nl)
         po += FCMAC_CFG + 2 * n
         so += nl + 3 * nl * n
-    _pd_output(p, r, fh, u, log)
+    _pd_output_at(p, w, W_R, w, W_FH, u, log)
     return 0
 
 

@@ -18,94 +18,183 @@ from .._compile import njit
 ROBUST_CODES = {"none": 0, "sigma": 1, "deadzone": 2, "projection": 3}
 
 
-def _forward(W, c, sigma, s, y, phi):
-    """y = W phi at scaled input s; returns False if every squared distance overflowed
-    (the caller then takes the guarded NumPy path)."""
-    L, n = c.shape
+def _net_forward(A, o, P, L, n, s, so, y, yo, phi, fo):
+    """The forward pass of one network stored flat in ``A`` from ``o``: ``W`` (P x L),
+    then ``c`` and ``sigma`` (L x n each), row-major. ``y[yo:yo + P] = W phi`` at the
+    scaled input ``s[so:so + n]``, the normalised firing strengths to ``phi[fo:fo + L]``.
+    Returns False if every squared distance overflowed (the caller then takes the
+    guarded path).
+
+    Offsets instead of slices: a slice or a reshape in compiled code is a new array
+    (a reference-counted structure), which costs more than the arithmetic of a small
+    network inside a control loop."""
+    co = o + P * L
+    go = co + L * n
     m = -math.inf
     for i in range(L):
         acc = 0.0
+        b = i * n
         for j in range(n):
-            d = (s[j] - c[i, j]) / sigma[i, j]
+            d = (s[so + j] - A[co + b + j]) / A[go + b + j]
             acc += d * d
-        phi[i] = -acc
-        if phi[i] > m:
-            m = phi[i]
+        v = -acc
+        phi[fo + i] = v
+        if v > m:
+            m = v
     if not math.isfinite(m):
         return False
     tot = 0.0
     for i in range(L):
-        phi[i] = math.exp(phi[i] - m)
-        tot += phi[i]
+        v = math.exp(phi[fo + i] - m)
+        phi[fo + i] = v
+        tot += v
     inv = 1.0 / tot
     for i in range(L):
-        phi[i] *= inv
-    P = W.shape[0]
+        phi[fo + i] *= inv
     for p in range(P):
         acc = 0.0
         for i in range(L):
-            acc += W[p, i] * phi[i]
-        y[p] = acc
+            acc += A[o + p * L + i] * phi[fo + i]
+        y[yo + p] = acc
     return True
+
+
+def _net_update(A, o, B, P, L, n, s, so, r, ro, dt, y, yo, phi, fo, k_w, k_c, k_b,
+                sigma_min, full, robust, sigma_mod, deadzone, w_max):
+    """One explicit-Euler step of the learning law (sign +) of the network stored in
+    ``A`` from ``o`` (``W`` (P x L), ``c``, ``sigma``, ``1 / sigma`` (L x n each),
+    row-major), from ``y``, ``phi`` of its forward pass (:func:`_net_forward`) at the
+    scaled input ``s[so:]`` with the error ``r[ro:ro + P]``; the new parameters go to
+    ``B`` from ``o``, in the same layout. The reciprocals are computed beforehand (by
+    the previous step, which writes ``1 / sigma_new``: the same numbers as dividing
+    now, one division per width and step instead of two). The dead zone (robust code
+    2) is decided by the caller, which keeps the parameters themselves when inside it.
+
+    Returns the sums of squares of the new ``c`` and ``sigma``, each summed in storage
+    order (what a norm of them sums, without reading them again)."""
+    co = o + P * L
+    go = co + L * n
+    io = go + L * n
+    qc = 0.0
+    qg = 0.0
+    for p in range(P):
+        g = dt * k_w * r[ro + p]
+        for i in range(L):
+            k = o + p * L + i
+            v = A[k] + g * phi[fo + i]
+            if robust == 1:
+                v -= dt * k_w * sigma_mod * A[k]
+            B[k] = v
+    if full:
+        for i in range(L):
+            rg = 0.0
+            for p in range(P):
+                rg += r[ro + p] * (A[o + p * L + i] - y[yo + p])
+            rg *= phi[fo + i] * 2.0 * dt
+            b = i * n
+            for j in range(n):
+                iv = A[io + b + j]
+                ci = A[co + b + j]
+                u = s[so + j] - ci
+                t = u * iv * iv * rg
+                cn = ci + k_c * t
+                B[co + b + j] = cn
+                qc += cn * cn
+                sg = A[go + b + j] + k_b * t * u * iv
+                sg = sg if sg > sigma_min else sigma_min
+                B[go + b + j] = sg
+                qg += sg * sg
+                B[io + b + j] = 1.0 / sg
+    else:
+        for k in range(co, go):
+            v = A[k]
+            B[k] = v
+            qc += v * v
+        for k in range(go, io):
+            v = A[k]
+            B[k] = v
+            qg += v * v
+        for k in range(io, io + L * n):
+            B[k] = A[k]
+    if robust == 3:
+        nw = 0.0
+        for k in range(o, co):
+            nw += B[k] * B[k]
+        nw = math.sqrt(nw)
+        if nw > w_max:
+            f = w_max / nw
+            for k in range(o, co):
+                B[k] *= f
+    return qc, qg
+
+
+def _forward(W, c, sigma, s, y, phi):
+    """y = W phi at scaled input s (``W`` P x L, ``c``, ``sigma`` L x n); returns False
+    if every squared distance overflowed (the caller then takes the guarded NumPy
+    path). :func:`_net_forward` on the three arrays packed in one."""
+    P, L = W.shape
+    n = c.shape[1]
+    A = np.empty(P * L + 2 * L * n)
+    _pack(A, 0, W, c, sigma, sigma)
+    return net_forward(A, 0, P, L, n, s, 0, y, 0, phi, 0)
 
 
 def _update(W, c, sigma, inv, s, r, dt, y, phi, k_w, k_c, k_b, sigma_min, full, robust,
             sigma_mod, deadzone, w_max, W_new, c_new, sigma_new, inv_new):
     """One explicit-Euler step of the learning law (sign +), from y, phi at (W, c, sigma),
-    with ``inv = 1 / sigma`` computed beforehand (by the previous step, which writes
-    ``inv_new = 1 / sigma_new``: the same numbers as dividing now, one division per
-    width and step instead of two). The dead zone (robust
-    code 2) is decided by the caller, which keeps the parameters object itself when
-    inside it."""
+    with ``inv = 1 / sigma`` computed beforehand: :func:`_net_update` on the arrays
+    packed in one; the new parameters to ``W_new``, ``c_new``, ``sigma_new``,
+    ``inv_new``."""
     P, L = W.shape
     n = c.shape[1]
+    A = np.empty(P * L + 3 * L * n)
+    _pack(A, 1, W, c, sigma, inv)
+    B = np.empty_like(A)
+    net_update(A, 0, B, P, L, n, s, 0, r, 0, dt, y, 0, phi, 0, k_w, k_c, k_b, sigma_min,
+               full, robust, sigma_mod, deadzone, w_max)
+    k = 0
     for p in range(P):
-        g = dt * k_w * r[p]
         for i in range(L):
-            W_new[p, i] = W[p, i] + g * phi[i]
-            if robust == 1:
-                W_new[p, i] -= dt * k_w * sigma_mod * W[p, i]
-    if full:
+            W_new[p, i] = B[k]
+            k += 1
+    for M in (c_new, sigma_new, inv_new):
         for i in range(L):
-            rg = 0.0
-            for p in range(P):
-                rg += r[p] * (W[p, i] - y[p])
-            rg *= phi[i] * 2.0 * dt
             for j in range(n):
-                iv = inv[i, j]
-                u = s[j] - c[i, j]
-                t = u * iv * iv * rg
-                c_new[i, j] = c[i, j] + k_c * t
-                sg = sigma[i, j] + k_b * t * u * iv
-                sg = sg if sg > sigma_min else sigma_min
-                sigma_new[i, j] = sg
-                inv_new[i, j] = 1.0 / sg
-    else:
-        c_new[:, :] = c
-        sigma_new[:, :] = sigma
-        inv_new[:, :] = inv
-    if robust == 3:
-        nw = 0.0
-        for p in range(P):
-            for i in range(L):
-                nw += W_new[p, i] * W_new[p, i]
-        nw = math.sqrt(nw)
-        if nw > w_max:
-            f = w_max / nw
-            for p in range(P):
-                for i in range(L):
-                    W_new[p, i] *= f
+                M[i, j] = B[k]
+                k += 1
+
+
+def _pack(A, with_inv, W, c, sigma, inv):
+    """W, c, sigma (and, with ``with_inv``, inv) one after the other, row-major, into A."""
+    P, L = W.shape
+    n = c.shape[1]
+    k = 0
+    for p in range(P):
+        for i in range(L):
+            A[k] = W[p, i]
+            k += 1
+    for i in range(L):
+        for j in range(n):
+            A[k] = c[i, j]
+            A[k + L * n] = sigma[i, j]
+            if with_inv:
+                A[k + 2 * L * n] = inv[i, j]
+            k += 1
 
 
 _jit = njit(cache=True)
 #: The forward pass and the learning step as the compiled controller kernels call them
 #: (compiled, or the plain-Python functions without Numba).
+net_forward = _jit(_net_forward) if _jit is not None else _net_forward
+net_update = _jit(_net_update) if _jit is not None else _net_update
+_pack = _jit(_pack) if _jit is not None else _pack
 forward_kernel = _jit(_forward) if _jit is not None else _forward
 update_kernel = _jit(_update) if _jit is not None else _update
 #: (forward, update) compiled, or None.
 KERNELS = (forward_kernel, update_kernel) if _jit is not None else None
 
-__all__ = ["KERNELS", "ROBUST_CODES", "forward_kernel", "update_kernel"]
+__all__ = ["KERNELS", "ROBUST_CODES", "forward_kernel", "net_forward", "net_update",
+           "update_kernel"]
 
 
 # ---------------------------------------------------------------------- Albus CMAC
