@@ -186,7 +186,7 @@ def compare_estimate(res, f_true, t0: float = 0.0) -> dict[str, dict[str, float]
 
 
 __all__ = ["COORD_NAMES", "analyse", "analyse_reading", "compare_estimate", "filtered_error_5",
-           "fit_w0", "lyapunov", "recorded", "swing_modes", "true_uncertainty"]
+           "fit_w0", "lyapunov", "payload_path", "recorded", "swing_modes", "true_uncertainty"]
 
 
 def swing_modes(model, kp, kd, antiswing_kp=(0.0, 0.0), antiswing_kd=(0.0, 0.0), R_d=0.6,
@@ -233,10 +233,16 @@ def _t_return(spec) -> float:
         else math.inf
 
 
+def payload_path(model, res) -> np.ndarray:
+    """(N, 3) payload position in the world frame at every sample of ``res`` [m]."""
+    X = res.states
+    return np.array([model.payload(X[k])[0] for k in range(len(res))]).reshape(len(res), 3)
+
+
 def analyse(runs: dict, setup: ChapterSetup) -> dict:
     """Per reading: the true uncertainty f(s) along the main run and how well f_hat
-    tracks it over the last lap; the Lyapunov function (4.22) along the Theorem 4.1 run
-    (:func:`analyse_reading`)."""
+    tracks it over the last lap; the Lyapunov function (4.22) along the Theorem 4.1 run;
+    the main run's payload path (:func:`analyse_reading`)."""
     from .runs import ROLES
 
     return {rd: analyse_reading(runs[f"{rd}/{ROLES['main']}"], runs[f"{rd}/{ROLES['lyapunov']}"],
@@ -264,6 +270,7 @@ def analyse_reading(main_run: tuple, lyapunov_run: tuple, reading: str,
     big = ly["r_norm"][:-1] > np.quantile(ly["r_norm"], 0.8)
     return {
         "f_true": f_true,
+        "payload": payload_path(model, main),
         "fhat_vs_true_last_lap": compare_estimate(main, f_true, t0=setup.last_lap()[0]),
         "lyapunov_series": ly,
         "lyapunov": {"V0": float(ly["V"][0]), "V_max": float(np.max(ly["V"])),

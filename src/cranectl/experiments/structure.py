@@ -13,9 +13,14 @@ ramp-out and 5 s hold) so the job stays fast; the full answer over a scenario se
 Per run: RMS tracking error per axis over the last full-speed lap (the whole lap of a
 one-lap run, learning included), peak swing, the estimate against the true uncertainty
 f(s) (:func:`.analysis.true_uncertainty`) over the same window, the controller's wall
-time per sample (the median over the run's samples, so that the first call's loading of
-the compiled kernels does not count) and its learned parameters' memory; for the ensemble which candidate
-drove when.
+time per sample and its learned parameters' memory; for the ensemble which candidate
+drove when. The run itself takes the compiled loop where it can (:func:`simulate`'s
+default; its numbers are the per-sample loop's, bit for bit). The time per sample is
+the median wall time of the controller's call from Python over the first
+:data:`TIMING_WINDOW` s of the run (the median, so that the first call's loading of the
+compiled kernels does not count): measured in the run when it takes the per-sample loop
+anyway, else in a per-sample run of that window alone with a new controller built the
+same way (the same trajectory: the loops agree bit for bit).
 """
 
 from __future__ import annotations
@@ -30,6 +35,9 @@ import numpy as np
 from .setup import ChapterSetup, gains
 
 STRUCTURES = ("dense10", "dense20", "dense50", "tiled16", "tiled32", "albus")
+
+#: The first part of a run over which the controller's calls are timed [s].
+TIMING_WINDOW = 5.0
 
 
 def structure_setup(setup: ChapterSetup) -> tuple[ChapterSetup, str]:
@@ -80,20 +88,31 @@ def run_structure(args) -> tuple[str, dict, object]:
     from ..sim import simulate
     from .analysis import compare_estimate, true_uncertainty
 
+    from ..sim.loop import compiled_engine_for
+
     structure, setup, reading = args
     ctrl = build(structure, setup, reading)
     learned = sum(np.asarray(v).nbytes for k, v in ctrl.state_dict().items()
                   if k in ctrl.learned_keys)
-    timed = _Timed(ctrl)
     model = CraneModel(preset(setup.preset))
     ref = setup.reference()
-    res = simulate(model, timed, ref, setup.duration, ts=setup.ts, h=setup.h,
-                   meta={"structure": structure, "reading": reading})
+    meta = {"structure": structure, "reading": reading}
+    n_timed = max(1, round(min(TIMING_WINDOW, setup.duration) / setup.ts))
+    if compiled_engine_for(model, ctrl) is None:  # the per-sample loop anyway: timed in it
+        timed = _Timed(ctrl)
+        res = simulate(model, timed, ref, setup.duration, ts=setup.ts, h=setup.h, meta=meta)
+        walls = timed.walls[:n_timed]
+    else:
+        res = simulate(model, ctrl, ref, setup.duration, ts=setup.ts, h=setup.h, meta=meta)
+        timed = _Timed(build(structure, setup, reading))
+        simulate(model, timed, ref, n_timed * setup.ts, ts=setup.ts, h=setup.h,
+                 engine="python")
+        walls = timed.walls
     t0, t1 = setup.last_lap()
     if t0 < 0:  # less than a lap: the whole full-speed part
         t0 = 0.0
     row = {"structure": structure, "status": res.status, "ok": res.ok,
-           "us_per_sample": 1e6 * float(np.median(timed.walls)) if timed.walls else math.nan,
+           "us_per_sample": 1e6 * float(np.median(walls)) if walls else math.nan,
            "param_kB": learned / 1e3}
     lap = summary(res, t0, t1)
     for a in ("x_w", "y_w", "R"):
@@ -129,7 +148,8 @@ def collect(setup: ChapterSetup, out) -> dict:
     rows = {s: by[s][0] for s in STRUCTURES + ("switching",)}
     t0, t1 = short.last_lap()
     return {"reading": rd, "laps": short.laps, "duration": short.duration,
-            "window": (max(t0, 0.0), t1), "rows": rows, "switching_run": by["switching"][1]}
+            "window": (max(t0, 0.0), t1), "timing_window": min(TIMING_WINDOW, short.duration),
+            "rows": rows, "switching_run": by["switching"][1]}
 
 
 def compare_structures(setup: ChapterSetup, workers: int | None = None) -> dict:

@@ -154,10 +154,38 @@ def fig_lyapunov(res, ly, path, title):
     _finish(fig, path, title)
 
 
-def animate(res, path, frames=48, title=""):
-    """GIF of the crane from above (X-Y) and from the side (X-Z)."""
+def _clear_of_frame(line, dpi, margin=4.0) -> bool:
+    """True if every point of ``line``, with its width or marker and ``margin`` pixels
+    more, lies inside its axes' box: no spine or tick can share a pixel with it."""
+    xy = np.asarray(line.get_xydata(), float)
+    if xy.size == 0:
+        return True
+    if not np.all(np.isfinite(xy)):
+        return False
+    ax = line.axes
+    p = ax.transData.transform(xy)
+    size = max(line.get_linewidth(), line.get_markersize() if line.get_marker() not in
+               (None, "None", "", " ") else 0.0) + line.get_markeredgewidth()
+    r = 0.5 * size * dpi / 72 + margin
+    b = ax.bbox
+    return bool(p[:, 0].min() - r > b.x0 and p[:, 0].max() + r < b.x1
+                and p[:, 1].min() - r > b.y0 and p[:, 1].max() + r < b.y1)
+
+
+def animate(res, path, frames=48, title="", dpi=80, fps=10, payload=None, full=False) -> int:
+    """GIF of the crane from above (X-Y) and from the side (X-Z). ``payload``: the
+    payload's world position at every sample (N, 3) [m], if the caller has it
+    (:func:`cranectl.experiments.analysis.payload_path`); else it is computed here.
+    Returns how many frames were drawn in full (all of them with ``full``).
+
+    The axes, their ticks and labels and the reference are drawn once; a frame whose
+    moving parts (rail, cart, payload, trail, line) all stay clear of the axes' frame
+    redraws only those and the time over them, which gives the image a full redraw
+    gives (nothing drawn after them in a full redraw touches their pixels); a frame with
+    any of them near the frame, where a spine or tick is drawn over them, is drawn in
+    full (a test compares the two ways)."""
     plt = _plt()
-    from matplotlib.animation import PillowWriter
+    from PIL import Image
 
     model = CraneModel(preset(res.meta.get("preset", "chapter")))
     lim = model.params.limits
@@ -165,55 +193,80 @@ def animate(res, path, frames=48, title=""):
     idx = np.linspace(0, len(res) - 1, frames).astype(int)
     X = res.states
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(8, 3.8))
-    a1.plot(res["x_w_ref"], res["y_w_ref"], "k--", lw=0.8)
-    a1.set_xlim(lim.x[0] - pad, lim.x[1] + pad)
-    a1.set_ylim(lim.y[0] - pad, lim.y[1] + pad)
-    a1.set_aspect("equal")
-    a1.set_xlabel("X [m]")
-    a1.set_ylabel("Y [m]")
-    a1.set_title("from above", fontsize=9)
-    a2.set_xlim(lim.x[0] - pad, lim.x[1] + pad)
-    zmax = float(np.max(X[:, 4])) + 2 * pad
-    a2.set_ylim(-zmax, 2 * pad)
-    a2.set_aspect("equal")
-    a2.set_xlabel("X [m]")
-    a2.set_ylabel("Z [m]")
-    a2.set_title("from the side", fontsize=9)
-    rail, = a1.plot([], [], "C0", lw=4, alpha=0.5)
-    cart, = a1.plot([], [], "s", color="C0", ms=8)
-    load1, = a1.plot([], [], "o", color="C3", ms=7)
-    trail, = a1.plot([], [], "C3", lw=0.8)
-    line2, = a2.plot([], [], "k", lw=1)
-    cart2, = a2.plot([], [], "s", color="C0", ms=8)
-    load2, = a2.plot([], [], "o", color="C3", ms=8)
-    txt = fig.suptitle("", fontsize=9)
-    writer = PillowWriter(fps=10)
-    pts = np.array([model.payload(X[k])[0] for k in range(len(res))])
+    try:
+        a1.plot(res["x_w_ref"], res["y_w_ref"], "k--", lw=0.8)
+        a1.set_xlim(lim.x[0] - pad, lim.x[1] + pad)
+        a1.set_ylim(lim.y[0] - pad, lim.y[1] + pad)
+        a1.set_aspect("equal")
+        a1.set_xlabel("X [m]")
+        a1.set_ylabel("Y [m]")
+        a1.set_title("from above", fontsize=9)
+        a2.set_xlim(lim.x[0] - pad, lim.x[1] + pad)
+        zmax = float(np.max(X[:, 4])) + 2 * pad
+        a2.set_ylim(-zmax, 2 * pad)
+        a2.set_aspect("equal")
+        a2.set_xlabel("X [m]")
+        a2.set_ylabel("Z [m]")
+        a2.set_title("from the side", fontsize=9)
+        rail, = a1.plot([], [], "C0", lw=4, alpha=0.5)
+        cart, = a1.plot([], [], "s", color="C0", ms=8)
+        load1, = a1.plot([], [], "o", color="C3", ms=7)
+        trail, = a1.plot([], [], "C3", lw=0.8)
+        line2, = a2.plot([], [], "k", lw=1)
+        cart2, = a2.plot([], [], "s", color="C0", ms=8)
+        load2, = a2.plot([], [], "o", color="C3", ms=8)
+        moving = (rail, cart, load1, trail, line2, cart2, load2)
+        txt = fig.suptitle("", fontsize=9)
+        pts = (np.array([model.payload(X[k])[0] for k in range(len(res))]) if payload is None
+               else np.asarray(payload, float))
 
-    def draw(k):
-        x = X[k]
-        rail.set_data([x[0], x[0]], [lim.y[0], lim.y[1]])
-        cart.set_data([x[0]], [x[1]])
-        load1.set_data([pts[k, 0]], [pts[k, 1]])
-        lo = max(0, k - 300)
-        trail.set_data(pts[lo:k + 1, 0], pts[lo:k + 1, 1])
-        line2.set_data([x[0], pts[k, 0]], [0.0, pts[k, 2]])
-        cart2.set_data([x[0]], [0.0])
-        load2.set_data([pts[k, 0]], [pts[k, 2]])
-        txt.set_text(f"{title}   t = {res.time[k]:5.1f} s")
+        def draw(k):
+            x = X[k]
+            rail.set_data([x[0], x[0]], [lim.y[0], lim.y[1]])
+            cart.set_data([x[0]], [x[1]])
+            load1.set_data([pts[k, 0]], [pts[k, 1]])
+            lo = max(0, k - 300)
+            trail.set_data(pts[lo:k + 1, 0], pts[lo:k + 1, 1])
+            line2.set_data([x[0], pts[k, 0]], [0.0, pts[k, 2]])
+            cart2.set_data([x[0]], [0.0])
+            load2.set_data([pts[k, 0]], [pts[k, 2]])
+            txt.set_text(f"{title}   t = {res.time[k]:5.1f} s")
 
+        fig.set_dpi(dpi)
+        size = tuple(int(v * dpi + 1e-8) for v in fig.get_size_inches())
+        canvas = fig.canvas
+        for a in moving:
+            a.set_visible(False)
+        canvas.draw()  # everything that stays
+        still = canvas.copy_from_bbox(fig.bbox)
+        for a in moving:
+            a.set_visible(True)
+        images = []
+        n_full = 0
+        for k in idx:
+            draw(k)
+            if not full and all(_clear_of_frame(a, dpi) for a in moving):
+                canvas.restore_region(still)
+                for a in moving:
+                    a.axes.draw_artist(a)
+                fig.draw_artist(txt)
+            else:
+                canvas.draw()
+                n_full += 1
+            im = Image.frombuffer("RGBA", size, bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
+            images.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
+    finally:
+        plt.close(fig)
     tmp = Path(path).with_name("." + Path(path).name + ".tmp.gif")
     try:
-        with writer.saving(fig, str(tmp), dpi=80):
-            for k in idx:
-                draw(k)
-                writer.grab_frame()
+        images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(1000 / fps),
+                       loop=0)
         tmp.chmod(default_mode())
         tmp.replace(path)
     finally:
         if tmp.exists():
             tmp.unlink()
-        plt.close(fig)
+    return n_full
 
 
 # ---- tables and the report ------------------------------------------------------------
@@ -272,7 +325,8 @@ def drawing_tasks(out: Path, results, animation=True) -> list:
     first, figures, archives = [], [], []
     if animation:
         first.append(task(animate, results.run(primary, "main")[1], out / f"crane_{primary}.gif",
-                          frames=setup.frames, title=f"PD + FCMAC + anti-swing, {primary}"))
+                          frames=setup.frames, title=f"PD + FCMAC + anti-swing, {primary}",
+                          payload=results.analysis.get(primary, {}).get("payload")))
     for rd in setup.readings:
         _, main = results.run(rd, "main")
         _, pid = results.run(rd, "pid")
@@ -631,7 +685,11 @@ def structure_section(out: Path, comparison: dict, draw: bool = True) -> str:
              f"in short runs inside this job ({comparison['laps']:g} lap(s), "
              f"{comparison['duration']:.0f} s); metrics over t = {t0:.1f} ... {t1:.1f} s "
              f"(learning included). The full answer over payloads, line lengths and seeds is "
-             f"`python benchmarks/bench_structure.py`.", "",
+             f"`python benchmarks/bench_structure.py`."
+             + (f" us/sample is the median wall time of one controller call from Python "
+                f"over the first {comparison['timing_window']:g} s of the run (per-sample "
+                f"loop; the metrics may come from the compiled loop, which agrees bit for "
+                f"bit)." if "timing_window" in comparison else ""), "",
              "| structure | status | e_x [mm] | e_y [mm] | e_R [mm] | peak swing [deg] | "
              "corr x | corr R | gap x [N] | gap R [N] | us/sample (median, wall) | "
              "memory [kB] |",
