@@ -60,3 +60,27 @@ def pdfcmac_call(I, F, S, x, rq, rqd, u):
     if bad == 0:
         I[I_PARITY] = 1 - par
     return bad
+
+
+@_k
+def pdfcmac_antiswing_call(I, F, S, pa, sa, A, x, rq, rqd, u):
+    """One sample of the composition (4.7) of PD + fuzzy CMAC with the anti-swing PID
+    (4.9): :func:`pdfcmac_call`, then :func:`_kernels.antiswing_law` (parameters ``pa``,
+    integral ``sa``, advanced in place) added to its forces, as the compiled loop
+    composes them. ``A`` gets the composition's channels (the position law's, then A1,
+    B1 (its forces on x and y), then A2, B2) and has three floats of scratch after
+    them. Returns the position law's code; on a bad input nothing changed."""
+    bad = pdfcmac_call(I, F, S, x, rq, rqd, u)
+    if bad != 0:
+        return bad
+    nl = I[I_NLOG]
+    o = I[I_NP] + I[I_PARITY] * nl  # the half the step just wrote
+    for i in range(nl):
+        A[i] = F[o + i]
+    A[nl] = u[0]
+    A[nl + 1] = u[1]
+    f = A[nl + 4:nl + 7]
+    K.antiswing_law(pa, sa, x, f, A[nl + 2:nl + 4])
+    for a in range(3):
+        u[a] = u[a] + f[a]
+    return 0

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from .._layout import IR
+from . import _calls
 from . import _kernels as K
 from ._base import check_gains, check_positive, check_state_dict, prefixed, unprefixed
 
@@ -55,6 +56,20 @@ class AntiSwingPID:
 
     LOG = ("A2", "B2")
 
+    @property
+    def log(self) -> dict[str, float]:
+        """``A2``, ``B2`` of the latest call (after a composite's compiled call, made
+        from its buffer when first read)."""
+        d = self._log
+        if d is None:
+            buf, o = self._log_src
+            d = self._log = dict(zip(self.LOG, buf[o:o + 2].tolist()))
+        return d
+
+    @log.setter
+    def log(self, value: dict[str, float]) -> None:
+        self._log = value
+
     def __call__(self, t, x, ref):
         f, lg = np.empty(3), np.empty(2)
         integral = self.integral.copy()
@@ -78,6 +93,28 @@ class Composite:
                              f"the anti-swing law at ts={antiswing.ts!r} s; they must agree")
         self.name = position.name + ("+antiswing" if antiswing is not None else "")
         self.log: dict[str, float] = {}
+        from .pd_fcmac import PDFCMAC
+
+        #: (position, antiswing) when both laws run as one compiled call
+        #: (:func:`_calls.pdfcmac_antiswing_call`), while they are still the parts
+        self._one_call = (position, antiswing) if (
+            type(position) is PDFCMAC and position.fused and not position._albus
+            and type(antiswing) is AntiSwingPID) else None
+        self._pack = None  # (channels buffer, names, the position's flat state, log source)
+
+    @property
+    def log(self) -> dict[str, float]:
+        """The position law's channels, ``A1``, ``B1`` (its forces on x and y), then the
+        anti-swing law's; after the compiled call made from its buffer when first read."""
+        d = self._log
+        if d is None:
+            A, names = self._pack[0], self._pack[1]
+            d = self._log = dict(zip(names, A[:len(names)].tolist()))
+        return d
+
+    @log.setter
+    def log(self, value: dict[str, float]) -> None:
+        self._log = value
 
     def _parts(self):
         return [("position", self.position)] + (
@@ -117,7 +154,31 @@ class Composite:
             self.antiswing.reset()
         self.log = {}
 
+    def _call_one(self, x, ref):
+        pos, a = self.position, self.antiswing
+        f = pos._ready()
+        pk = self._pack
+        if pk is None or pk[2] is not f:
+            self.log  # noqa: B018  (the latest channels, before the buffer changes)
+            names = f.names + ("A1", "B1") + AntiSwingPID.LOG
+            A = np.zeros(len(names) + 3)
+            pk = self._pack = (A, names, f, (A, len(names) - 2))
+        s = a.integral.copy()
+        u = np.empty(3)
+        if _calls.pdfcmac_antiswing_call(f.I, f.F, f.S, a.kernel_params, s, pk[0],
+                                         np.asarray(x, dtype=float), ref.q, ref.qd, u):
+            pos._refuse(x)
+        f.version += 1
+        pos._log = None
+        a.integral = s
+        a._log, a._log_src = None, pk[3]
+        self._log = None
+        return u
+
     def __call__(self, t, x, ref):
+        one = self._one_call
+        if one is not None and one[0] is self.position and one[1] is self.antiswing:
+            return self._call_one(x, ref)
         u = np.asarray(self.position(t, x, ref), dtype=float)
         log = dict(self.position.log)
         log.update(A1=u[0], B1=u[1])

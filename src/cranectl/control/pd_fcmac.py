@@ -327,17 +327,26 @@ class PDFCMAC:
         """One sample through :func:`_calls.pdfcmac_call`: the state stays in the flat
         buffers between calls, the networks read it back only when asked
         (:meth:`FCMAC._bind`), and the log dict is made when read."""
+        f = self._ready()
+        u = np.empty(3)
+        if _calls.pdfcmac_call(f.I, f.F, f.S, np.asarray(x, dtype=float), ref.q, ref.qd, u):
+            self._refuse(x)
+        f.version += 1
+        self._log = None
+        return u
+
+    def _refuse(self, x):
+        raise ValueError(f"PDFCMAC {self.name}: the compensator needs a finite state, got {x!r}")
+
+    def _ready(self) -> _FlatState:
+        """The flat state for the next step (made again from the networks when one of
+        them was changed by other means since)."""
         f = self._flat
         nets = self.nets
         if f is None or nets[0]._bound is not f.marks[0] or nets[1]._bound is not f.marks[1] \
                 or nets[2]._bound is not f.marks[2]:
             f = self._new_flat()
-        u = np.empty(3)
-        if _calls.pdfcmac_call(f.I, f.F, f.S, np.asarray(x, dtype=float), ref.q, ref.qd, u):
-            raise ValueError(f"PDFCMAC {self.name}: the compensator needs a finite state, got {x!r}")
-        f.version += 1
-        self._log = None
-        return u
+        return f
 
     def _new_flat(self):
         self.log  # noqa: B018  (the latest channels, before the buffers change)
@@ -358,7 +367,7 @@ class PDFCMAC:
         # learns in place, on the copy kernel_state made
         if K.pdalbus_law(L, sel, p, s, x, ref.q, ref.qd, bool(self.learning), u, lg, phis,
                          np.empty(K.ALBUS_WORK + int(L.max()))):
-            raise ValueError(f"PDFCMAC {self.name}: the compensator needs a finite state, got {x!r}")
+            self._refuse(x)
         self.set_kernel_state(s, phis)
         self.log = dict(zip(names, lg.tolist()))
         return u
