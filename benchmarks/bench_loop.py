@@ -274,6 +274,16 @@ def main(argv=None):
         c.log  # noqa: B018
         ns_log.append(time.perf_counter_ns() - t)
     log_med = np.median(ns_log) * 1e-9
+    calls = []  # the registry's composed controllers, called as the real-time loop calls them
+    for name in ("pd+fcmac+antiswing", "pid+antiswing"):
+        cc = build(name, model)
+        cc(0.0, xs[0], rs[0])
+        ns_c = []
+        for x, r in zip(xs, rs):
+            t = time.perf_counter_ns()
+            cc(0.0, x, r)
+            ns_c.append(time.perf_counter_ns() - t)
+        calls.append((name, np.median(ns_c) * 1e-9, np.percentile(ns_c, 99) * 1e-9))
     # per-network path: FCMAC objects, forward + learn each
     from cranectl.control.pd_fcmac import subsystem_inputs
 
@@ -312,6 +322,9 @@ def main(argv=None):
                  f"{py_med / t_in:.1f}x below the Python call", "us"))
     rows.append(("", "  per-network FCMAC objects, forward + learn x 3 (median)", net_med, None,
                  f"{net_med / py_med:.1f}x the fused call", "us"))
+    for name, med, p99 in calls:
+        rows.append(("", f"  the whole {name} controller from Python, median", med, None,
+                     f"p99 {p99 * 1e6:.1f} us", "us"))
 
     # item 4: batch
     specs = batch_specs(n_batch)
