@@ -84,3 +84,27 @@ def pdfcmac_antiswing_call(I, F, S, pa, sa, A, x, rq, rqd, u):
     for a in range(3):
         u[a] = u[a] + f[a]
     return 0
+
+
+#: Position laws :func:`law_antiswing_call` composes.
+LAW_PD, LAW_PID = 0, 1
+
+
+@_k
+def law_antiswing_call(kind, pp, ps, pa, sa, A, x, rq, rqd, u):
+    """One sample of the composition (4.7) of PD (``kind`` :data:`LAW_PD`) or PID
+    (:data:`LAW_PID`, integral ``ps`` advanced in place) with the anti-swing PID, as
+    :func:`pdfcmac_antiswing_call` composes them. ``A`` gets the channels: the position
+    law's (none for PD, three for PID), A1, B1, A2, B2, then three floats of scratch."""
+    nl = 0
+    if kind == LAW_PD:
+        K.pd_law(pp, x, rq, rqd, u)
+    else:
+        nl = 3
+        K.pid_law(pp, ps, x, rq, rqd, u, A[0:3])
+    A[nl] = u[0]
+    A[nl + 1] = u[1]
+    f = A[nl + 4:nl + 7]
+    K.antiswing_law(pa, sa, x, f, A[nl + 2:nl + 4])
+    for a in range(3):
+        u[a] = u[a] + f[a]

@@ -94,13 +94,20 @@ class Composite:
         self.name = position.name + ("+antiswing" if antiswing is not None else "")
         self.log: dict[str, float] = {}
         from .pd_fcmac import PDFCMAC
+        from .pid import PD, PID
 
-        #: (position, antiswing) when both laws run as one compiled call
-        #: (:func:`_calls.pdfcmac_antiswing_call`), while they are still the parts
-        self._one_call = (position, antiswing) if (
-            type(position) is PDFCMAC and position.fused and not position._albus
-            and type(antiswing) is AntiSwingPID) else None
-        self._pack = None  # (channels buffer, names, the position's flat state, log source)
+        #: (position, antiswing, kind) when both laws run as one compiled call
+        #: (:mod:`cranectl.control._calls`), while they are still the parts: kind -1 for
+        #: PD + fuzzy CMAC, else the ``law_antiswing_call`` code
+        self._one_call = None
+        if type(antiswing) is AntiSwingPID:
+            t = type(position)
+            kind = -1 if t is PDFCMAC and position.fused and not position._albus else \
+                _calls.LAW_PD if t is PD else _calls.LAW_PID if t is PID else None
+            if kind is not None:
+                self._one_call = (position, antiswing, kind)
+        #: (channels buffer, names, the position's flat state, log sources)
+        self._pack = None
 
     @property
     def log(self) -> dict[str, float]:
@@ -175,10 +182,35 @@ class Composite:
         self._log = None
         return u
 
+    def _call_law(self, kind, x, ref):
+        pos, a = self.position, self.antiswing
+        pk = self._pack
+        if pk is None:
+            names = (pos.LOG if kind == _calls.LAW_PID else ()) + ("A1", "B1") + AntiSwingPID.LOG
+            A = np.zeros(len(names) + 3)
+            pk = self._pack = (A, names, None, (A, len(names) - 2))
+        sa = a.integral.copy()
+        u = np.empty(3)
+        if kind == _calls.LAW_PID:
+            ps = pos.integral.copy()
+            _calls.law_antiswing_call(kind, pos.kernel_params, ps, a.kernel_params, sa, pk[0],
+                                      np.asarray(x, dtype=float), ref.q, ref.qd, u)
+            pos.integral = ps
+            pos._log, pos._log_src = None, (pk[0], 0)
+        else:
+            _calls.law_antiswing_call(kind, pos.kernel_params, sa, a.kernel_params, sa, pk[0],
+                                      np.asarray(x, dtype=float), ref.q, ref.qd, u)
+        a.integral = sa
+        a._log, a._log_src = None, pk[3]
+        self._log = None
+        return u
+
     def __call__(self, t, x, ref):
         one = self._one_call
         if one is not None and one[0] is self.position and one[1] is self.antiswing:
-            return self._call_one(x, ref)
+            if one[2] < 0:
+                return self._call_one(x, ref)
+            return self._call_law(one[2], x, ref)
         u = np.asarray(self.position(t, x, ref), dtype=float)
         log = dict(self.position.log)
         log.update(A1=u[0], B1=u[1])

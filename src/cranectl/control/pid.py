@@ -113,6 +113,20 @@ class PID:
 
     LOG = ("int_x", "int_y", "int_R")
 
+    @property
+    def log(self) -> dict[str, float]:
+        """The integrals after the latest call (after a composite's compiled call, made
+        from its buffer when first read)."""
+        d = self._log
+        if d is None:
+            buf, o = self._log_src
+            d = self._log = dict(zip(self.LOG, buf[o:o + 3].tolist()))
+        return d
+
+    @log.setter
+    def log(self, value: dict[str, float]) -> None:
+        self._log = value
+
     def __call__(self, t, x, ref):
         # integrating e moves u by -ki*e: the kernel blocks it where u is beyond the limit
         # and the step would push it further out
