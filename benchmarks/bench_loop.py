@@ -18,7 +18,7 @@ Items (the 100 s chapter run: Ts = 10 ms, h = 1 ms, the chapter's circle, R_d = 
    (0.4-0.9 m) and friction (x0.5-1.5)
    over all cores (``run_batch``), against the per-sample loop (a few runs, scaled).
 5. Cold start (a fresh process: import, build, first 100 s run) with an empty Numba
-   cache and with the warm cache.
+   cache and with the warm cache (Python's bytecode cache on in both, as installed).
 6. Peak memory (resident set) of a process doing item 1 and of the batch of item 4.
 
 Times are medians of repeats (``--repeat``); compile time is excluded from items 1-3
@@ -347,6 +347,10 @@ def main(argv=None):
     if not a.no_cold:
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            # as installed: Python's bytecode cache on (a pip install compiles it; with
+            # PYTHONDONTWRITEBYTECODE every process compiles the package's sources again,
+            # ~0.1 s), so the second process starts with both caches warm
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
             t_cold, out, w = run_py(code, env)
             r_cold = float(out[3]) - w  # the first result's time stamp - the start
             t_warm, (_, rss0, rss1, stamp), w = run_py(code, env)
