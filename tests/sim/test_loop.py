@@ -151,7 +151,7 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(np, "savez_compressed", boom)
+    monkeypatch.setattr(np.lib.format, "write_array", boom)  # the archive's writer
     with pytest.raises(RuntimeError):
         r.save(tmp_path / "run.npz")
     assert list(tmp_path.iterdir()) == []

@@ -32,6 +32,22 @@ def test_every_format_round_trips_with_units_and_meta(tmp_path, result, ext):
     assert back.status == result.status
 
 
+def test_npz_is_the_archive_numpy_writes_deflated(tmp_path, result):
+    """The .npz holds what np.savez_compressed would (the same members and arrays, each
+    member deflated), read by np.load."""
+    path = result.save(tmp_path / "run.npz")
+    ref = tmp_path / "ref.npz"
+    with np.load(path) as a:
+        np.savez_compressed(ref, **{k: a[k] for k in a.files})
+    with zipfile.ZipFile(path) as z, zipfile.ZipFile(ref) as r:
+        assert z.namelist() == r.namelist()
+        assert all(i.compress_type == zipfile.ZIP_DEFLATED for i in z.infolist())
+        assert sum(i.compress_size for i in z.infolist()) < sum(i.file_size for i in z.infolist())
+    with np.load(path) as a, np.load(ref) as b:
+        for k in a.files:
+            np.testing.assert_array_equal(a[k], b[k])
+
+
 def _refused(path, *needles):
     with pytest.raises(ValueError) as e:
         SimResult.load(path)

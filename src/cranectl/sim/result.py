@@ -13,6 +13,19 @@ from .._io import atomic_write, default_mode  # noqa: F401 (re-exported)
 from .._layout import INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS
 
 
+def _savez(fh, arrays: dict) -> None:
+    """``np.savez_compressed`` at zlib level 1: the same archive (one ``.npy`` member per
+    array, deflated; ``np.load`` reads it alike), about the same size for float data,
+    written in about 60 % of the default level's time."""
+    import zipfile
+
+    with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=1,
+                         allowZip64=True) as z:
+        for name, a in arrays.items():
+            with z.open(name + ".npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(a), allow_pickle=False)
+
+
 @dataclass
 class SimResult:
     """Named channels sampled at the controller rate.
@@ -78,8 +91,8 @@ class SimResult:
         if ext == ".npz":
             arrays = {"time": self.time, **{"ch:" + k: v for k, v in self.channels.items()}}
             info = json.dumps(self._info(), default=_json_default)
-            atomic_write(path, lambda fh: np.savez_compressed(fh, __info__=np.array(info),
-                                                              **arrays), mode="wb")
+            atomic_write(path, lambda fh: _savez(fh, {"__info__": np.array(info), **arrays}),
+                         mode="wb")
         elif ext == ".csv":
             names = list(self.channels)
 
