@@ -200,7 +200,9 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
     """Run the experiment and write the report into ``out_dir``. The destination is
     checked before anything runs (:func:`cranectl._io.check_output_dir`: an existing
     folder is replaced only with ``overwrite`` and only if this job wrote all it
-    holds); the folder is built beside it and moved into place only when complete."""
+    holds); the folder is built beside it and moved into place only when complete.
+    Returns the report's summary with the job's wall time (``wall_time_s``) and that of
+    its phases (``phases_s``: simulations, judging, report)."""
     from ..report import chapter_report
 
     out_dir = check_output_dir(out_dir, "chapter", overwrite=overwrite)
@@ -209,6 +211,7 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
     step = (lambda lo, hi: (lambda f: progress(lo + (hi - lo) * f))) if progress else (
         lambda lo, hi: None)
     runs, checks, analysis, structure = run_experiment(setup, progress=step(0.0, 0.6))
+    phases = {"simulations": time.perf_counter() - t0}
     metrics = all_metrics(runs, setup)
     results = ChapterResults(
         setup=setup, runs=runs, metrics=metrics,
@@ -221,8 +224,10 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
     tmp = new_partial_dir(out_dir)
     try:
         results.t_runs = time.perf_counter() - t0
+        phases["judging"] = results.t_runs - phases["simulations"]
         summary_ = chapter_report.write(tmp, results, animation=animation,
                                         progress=step(0.7, 1.0), workers=setup.workers)
+        phases["report"] = time.perf_counter() - t0 - results.t_runs
         if progress:
             progress(1.0)  # the last chance to stop before the report replaces the old one
     except BaseException:
@@ -230,6 +235,7 @@ def run_job(setup: ChapterSetup, out_dir: Path, overwrite: bool = False, animati
         raise
     publish_dir(tmp, out_dir, "chapter")
     summary_["wall_time_s"] = time.perf_counter() - t0
+    summary_["phases_s"] = phases
     return summary_
 
 
