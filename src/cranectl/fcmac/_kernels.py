@@ -185,8 +185,16 @@ def _pack(A, with_inv, W, c, sigma, inv):
 _jit = njit(cache=True)
 #: The forward pass and the learning step as the compiled controller kernels call them
 #: (compiled, or the plain-Python functions without Numba).
-net_forward = _jit(_net_forward) if _jit is not None else _net_forward
-net_update = _jit(_net_update) if _jit is not None else _net_update
+#: The network kernels divide only by widths (positive: ``FCMACParams.check``, and the
+#: learning law floors them at ``sigma_min > 0``), by the firing strengths' sum (at
+#: least 1, the largest term is exp(0))
+#: and by a weight norm above ``w_max``: never by zero. Numba's default error model
+#: tests every divisor for zero (to raise ZeroDivisionError as Python would), a branch
+#: in every inner loop; the NumPy error model leaves IEEE division as it is (same
+#: quotients) and the loops without it (about 7 % of the law's sample).
+_jit_ieee = njit(cache=True, error_model="numpy")
+net_forward = _jit_ieee(_net_forward) if _jit_ieee is not None else _net_forward
+net_update = _jit_ieee(_net_update) if _jit_ieee is not None else _net_update
 _pack = _jit(_pack) if _jit is not None else _pack
 forward_kernel = _jit(_forward) if _jit is not None else _forward
 update_kernel = _jit(_update) if _jit is not None else _update
