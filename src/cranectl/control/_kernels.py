@@ -100,32 +100,27 @@ def lqi_law(p, s, x, rq, rqd, u, log):
     """LQR with integral action: ``u = u_0 - K_x (x - x_d) - K_i int e``, clamping
     anti-windup. ``p = [K_x (3 x 10, row-major), K_i (3 x 3), u_0(3), u_max(3), ts]``,
     ``s = integral(3)``, ``log = [int_x, int_y, int_R]``."""
-    e = np.empty(10)
-    for j in range(5):
-        e[j] = x[j] - rq[j]
-        e[5 + j] = x[5 + j] - rqd[j]
-    ts = p[45]
+    ts = p[45]  # the errors e = x - x_d are formed where used (no work array per sample)
     for a in range(3):
         acc = 0.0
-        for j in range(10):
-            acc += p[10 * a + j] * e[j]
+        for j in range(5):
+            acc += p[10 * a + j] * (x[j] - rq[j])
+        for j in range(5):
+            acc += p[10 * a + 5 + j] * (x[5 + j] - rqd[j])
         ai = 0.0
         for j in range(3):
             ai += p[30 + 3 * a + j] * s[j]
         u[a] = p[39 + a] - acc - ai
-    ki_e = np.empty(3)
     for a in range(3):
-        acc = 0.0
+        ki_e = 0.0
         for j in range(3):
             jj = 4 if j == 2 else j
-            acc += p[30 + 3 * a + j] * e[jj]
-        ki_e[a] = acc
-    for a in range(3):
+            ki_e += p[30 + 3 * a + j] * (x[jj] - rq[jj])
         i = 4 if a == 2 else a
         grow = True
-        if abs(u[a]) > p[42 + a] and sgn(-ki_e[a]) == sgn(u[a]):
+        if abs(u[a]) > p[42 + a] and sgn(-ki_e) == sgn(u[a]):
             grow = False
-        s[a] = s[a] + (e[i] * ts if grow else 0.0)
+        s[a] = s[a] + ((x[i] - rq[i]) * ts if grow else 0.0)
         log[a] = s[a]
 
 
