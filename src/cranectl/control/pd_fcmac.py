@@ -193,6 +193,10 @@ class PDFCMAC:
         self.name = name
         self._albus = False
         self._fused = self._fused_plan()
+        from ._learning_kernels import TiledLaw
+
+        #: the compiled law of three tiled fuzzy CMACs (record off), or None
+        self._tiled = TiledLaw.plan(self) if self._fused is None else None
 
     @property
     def learning(self) -> bool:
@@ -414,6 +418,8 @@ class PDFCMAC:
     def __call__(self, t, x, ref):
         if self._fused is not None:  # three fuzzy or Albus CMACs: the compiled law
             return self._call_albus(x, ref) if self._albus else self._call_fused(x, ref)
+        if self._tiled is not None:  # three tiled fuzzy CMACs: their compiled law
+            return self._tiled(self, x, ref)
         r, e = self.filtered_error(x, ref)
         ins = subsystem_inputs(x, e, None if self._chapter_inputs else self.selection)
         f_hat = np.array([float(net(s)[0]) for net, s in zip(self.nets, ins)])

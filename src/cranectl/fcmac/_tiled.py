@@ -239,6 +239,26 @@ def _step(W, C, S, s, r, dt, m, p, shifts, nb, layer, memsize, blk, idx, phi, y,
     return ok
 
 
+def _sumsq(a):
+    """``sum(a_i^2)`` of a 1-D array in a fixed order: four interleaved partial sums
+    (element ``i`` into sum ``i mod 4``, the tail into the first), added as ``(s0 + s1) +
+    (s2 + s3)``. The norms of :meth:`TiledFCMAC.norms` and of the compiled law's log are
+    this one function, so they agree bit for bit."""
+    n = a.size
+    s0 = s1 = s2 = s3 = 0.0
+    i = 0
+    while i + 4 <= n:
+        s0 += a[i] * a[i]
+        s1 += a[i + 1] * a[i + 1]
+        s2 += a[i + 2] * a[i + 2]
+        s3 += a[i + 3] * a[i + 3]
+        i += 4
+    while i < n:
+        s0 += a[i] * a[i]
+        i += 1
+    return (s0 + s1) + (s2 + s3)
+
+
 _jit = njit(cache=True)
 # inlined into their callers at Numba's IR level: a call between compiled functions
 # passes every array as a struct and counts its references, which for these short
@@ -249,6 +269,9 @@ if _jit is not None:
     _forward = _jit_inline(_forward)
     _learn = _jit_inline(_learn)
     _step = _jit_inline(_step)
+    sumsq = _jit(_sumsq)
+else:
+    sumsq = _sumsq
 #: The kernels, compiled when Numba is on, plain Python otherwise (the same source).
 KERNELS = {"select": _select, "forward": _forward, "learn": _learn, "step": _step}
 
@@ -553,9 +576,14 @@ class TiledFCMAC:
         return dW, dc, ds
 
     def norms(self) -> dict[str, float]:
-        """Frobenius norms of ``W``, ``c`` and ``sigma`` (summed by ``einsum``, not BLAS:
-        a threaded BLAS dot on a large table costs milliseconds on a busy machine)."""
-        return {k: math.sqrt(float(np.einsum("i,i->", a.ravel(), a.ravel()))) for k, a in
+        """Frobenius norms of ``W``, ``c`` and ``sigma``, summed by the compiled
+        :func:`_sumsq` (the compiled controller's log computes them with it too; not
+        BLAS: a threaded BLAS dot on a large table costs milliseconds on a busy
+        machine). Without Numba, by ``einsum``."""
+        if _jit is None:
+            return {k: math.sqrt(float(np.einsum("i,i->", a.ravel(), a.ravel()))) for k, a in
+                    (("W", self.W), ("c", self.c), ("sigma", self.sigma))}
+        return {k: math.sqrt(sumsq(np.ascontiguousarray(a).ravel())) for k, a in
                 (("W", self.W), ("c", self.c), ("sigma", self.sigma))}
 
     @property

@@ -13,12 +13,11 @@ agree.
 
 :func:`plan` maps a controller object onto the flat arrays the loop takes, or returns
 None when the controller is not one the compiled loop knows (any user controller, the
-tiled FCMAC compensator, the switching ensemble, nested
-compositions): ``simulate`` then runs the per-sample loop.
+switching ensemble, nested compositions): ``simulate`` then runs the per-sample loop.
 
 Supported: PD, PID, LQR + integral (:class:`LQI`), PD + fuzzy CMAC (both learning
 laws, every robust mode, the chapter's inputs or a configured selection), PD + Albus
-CMAC, the sliding-mode controller, each alone, with the anti-swing PID (4.7), (4.9),
+CMAC, PD + the tiled fuzzy CMAC (:mod:`cranectl.control._learning_kernels`), the sliding-mode controller, each alone, with the anti-swing PID (4.7), (4.9),
 or with the swing damper in either composition; an input shaper and the drive
 feedforward in front of / around a position law (the campaign baselines);
 and any of these inside the actuation stage of a built config
@@ -36,12 +35,14 @@ import numpy as np
 
 from .._compile import njit
 from ..control import _kernels as K
+from ..control import _learning_kernels as KL
 from ..plant._kernels import rk4_ext_into
 from ._kernels import sensor_law
 
 _jit = njit(cache=True)
 
 POS_PD, POS_PID, POS_LQI, POS_FCMAC, POS_SMC, POS_ALBUS = 0, 1, 2, 3, 4, 5
+POS_TILED = 6
 OUT_NONE, OUT_ANTISWING, OUT_DAMPER_REF, OUT_DAMPER_FORCE, OUT_BARE = 0, 1, 2, 3, 4
 
 #: Status codes of :func:`closed_loop`.
@@ -93,6 +94,8 @@ def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, r
         K.smc_law(pp, x, lq, lqd, lqdd, up, plog)
     elif pos == POS_ALBUS:  # learns in place
         st = K.pdalbus_law(L, sel, pp, ps, x, lq, lqd, learning, up, plog, phis, work)
+    elif pos == POS_TILED:  # learns in place
+        st = KL.pdtiled_law(sel, pp, ps, x, lq, lqd, learning, up, plog, phis)
     else:
         st = K.pdfcmac_law(L, sel, pp, ps, pw, x, lq, lqd, learning, record, up, plog,
                            phis, work)
@@ -241,6 +244,13 @@ def _position(c):
         L, sel, p = c._fused
         return (POS_ALBUS if c._albus else POS_FCMAC), L, sel, p, c.kernel_state(), \
             c.log_names(), put
+    if t is PDFCMAC and getattr(c, "_tiled", None) is not None:  # three tiled fuzzy CMACs
+        law = c._tiled
+
+        def put(s, phis, law=law):
+            law.set_state(s.copy(), phis)
+
+        return POS_TILED, law.L, law.sel, law.p, law.state(), law.names, put
     return None
 
 

@@ -1,0 +1,204 @@
+"""The compiled loop against the per-sample loop for the compensators of
+:mod:`cranectl.control._learning_kernels` (the tiled fuzzy CMAC), bit for bit: every
+state, force and logged channel, the learned parameters written back, the last firing;
+through the campaigns' noisy sensor, with learning off, with a hashed table, and in a
+run that diverges. And the law's kernel against the generic PD + FCMAC path (the
+networks' own calls, the PD arithmetic in NumPy), an independent composition."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from cranectl.control import registry
+from cranectl.plant import CraneModel, _kernels
+from cranectl.reference import Circle, PointToPoint
+from cranectl.sim import simulate
+from cranectl.sim.loop import compiled_engine_for
+
+pytestmark = pytest.mark.skipif(not _kernels.COMPILED, reason="Numba not active")
+
+MODEL = CraneModel("chapter")
+REF = Circle(R_d=0.6)
+
+
+def _build(name, **kw):
+    return registry.build(name, ts=0.01, u_max=MODEL.params.limits.u_max, model=MODEL, R_d=0.6,
+                          **kw)
+
+
+def _bitwise(a, b):
+    assert a.status == b.status
+    assert list(a.channels) == list(b.channels)
+    for k in a.channels:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def _states_equal(c1, c2):
+    s1, s2 = c1.state_dict(), c2.state_dict()
+    assert list(s1) == list(s2)
+    for k in s1:
+        np.testing.assert_array_equal(s2[k], s1[k], err_msg=k)
+    assert list(c1.log) == list(c2.log)
+    np.testing.assert_array_equal(list(c2.log.values()), list(c1.log.values()))
+
+
+def _pair(make, duration, ref=REF, sensor=None, **kw):
+    c1, c2 = make(), make()
+    s1, s2 = (None, None) if sensor is None else (sensor(), sensor())
+    assert compiled_engine_for(MODEL, c2, s2) is not None
+    a = simulate(MODEL, c1, ref, duration, engine="python", sensor=s1, **kw)
+    b = simulate(MODEL, c2, ref, duration, engine="compiled", sensor=s2, **kw)
+    assert b.meta["engine"] == "compiled"
+    return a, b, c1, c2
+
+
+def _noise(n, seed=5):
+    rng = np.random.default_rng(seed)
+    out = rng.normal(0.0, 1.0, (n, 5))
+    out[:, [0, 1, 4]] *= 3e-4
+    out[:, [2, 3]] *= 1.5e-3
+    return out
+
+
+def _tiled_nets(ctrl):
+    pos = getattr(ctrl, "position", ctrl)
+    return pos.nets
+
+
+# ---------------------------------------------------------------- PD + tiled FCMAC
+
+
+@pytest.mark.parametrize("name", ["pd+tiled", "pd+tiled+antiswing", "pd+tiled+damper"])
+def test_tiled_compensators_compiled_equal_the_per_sample_loop_bit_for_bit(name):
+    """20 s of the circle: every channel, the learned tables and the networks' last
+    firing (written back from the compiled loop) are the same bits."""
+    a, b, c1, c2 = _pair(lambda: _build(name), 20.0)
+    assert a.ok, a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+    for n1, n2 in zip(_tiled_nets(c1), _tiled_nets(c2)):
+        np.testing.assert_array_equal(n1.last_phi, n2.last_phi)
+        assert n1.last_phi.sum() == pytest.approx(1.0)
+    assert np.ptp(a["ctrl.norm_W_x"]) > 0 and np.ptp(a["ctrl.norm_sigma_y"]) > 0  # it learned
+
+
+def test_tiled_through_the_campaign_sensor_with_a_payload_force():
+    from cranectl.campaigns.design import manoeuvre
+    from cranectl.sim.sensors import NoisySensor
+
+    ref, _, dur = manoeuvre("p2p-stop", 0.7, 0.5)
+    noise = _noise(int(dur / 0.01) + 1)
+    fp = np.random.default_rng(2).normal(0.0, 1.0, (int(round(dur / 0.01)), 3))
+    a, b, c1, c2 = _pair(lambda: _build("pd+tiled+damper"), dur, ref=ref,
+                         sensor=lambda: NoisySensor(noise), payload_force=fp)
+    assert a.ok, a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+
+
+def test_tiled_learning_off_hashed_tables_and_the_weights_law():
+    """A hashed weight table (collisions), Theorem 4.1 on one axis, and learning off."""
+    from cranectl.control import Composite, AntiSwingPID
+    from cranectl.control.pd_fcmac import PDFCMAC, make_networks
+
+    def make(learn=True):
+        nets = make_networks(kind="tiled", memory_size=97, resolution=32)
+        nets[1] = make_networks(kind="tiled", law="weights")[1]
+        return Composite(PDFCMAC(ts=0.01, networks=nets, learn=learn), AntiSwingPID(ts=0.01))
+
+    a, b, c1, c2 = _pair(make, 10.0)
+    assert a.ok, a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+    a, b, c1, c2 = _pair(lambda: make(False), 3.0)
+    _bitwise(a, b)
+    assert np.ptp(a["ctrl.norm_W_x"]) == 0  # nothing learned
+
+
+def test_tiled_configured_inputs_run_compiled():
+    """A built config whose networks are tiled (inputs of its own choice)."""
+    import warnings
+
+    from cranectl.control.config import build_controller, load_config, packaged_config_path
+
+    cfg = load_config(packaged_config_path("chapter-tuned"))
+    comp = cfg.compensator
+    cfg = cfg.replace(compensator=replace(
+        comp, x=replace(comp.x, network="tiled", resolution=16, block=4, n_layers=3,
+                        robust="none"),
+        y=replace(comp.y, network="tiled", robust="none"),
+        R=replace(comp.R, network="tiled", robust="none", inputs=("R", "e_R"),
+                  lo=comp.R.lo[:1] + comp.R.lo[2:], hi=comp.R.hi[:1] + comp.R.hi[2:])))
+
+    def make():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return build_controller(cfg, ts=0.01)
+
+    a, b, c1, c2 = _pair(make, 6.0)
+    assert a.ok, a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+
+
+def test_a_diverging_tiled_run_stops_alike():
+    """Rate gains far too high for the sample time, unsaturated: both loops stop at the
+    same sample with the same status, and the tables after the stop agree."""
+    from cranectl.control.pd_fcmac import PDFCMAC, make_networks
+
+    def make():
+        return PDFCMAC(kp=(10.0, 10.0, 10.0), kd=(2000.0, 2000.0, 10.0), ts=0.01,
+                       networks=make_networks(kind="tiled"))
+
+    a, b, c1, c2 = _pair(make, 20.0, saturate=False, x0=[0.0, 0.5, 0.05, 0, 0.6, 0, 0, 0, 0, 0])
+    assert a.status.startswith("diverged"), a.status
+    assert len(a) < 2000
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+
+
+def test_the_tiled_law_kernel_is_the_networks_own_steps():
+    """The compiled law (one call per sample) against the generic PD + FCMAC path, where
+    each network is called and taught by its own methods and the PD arithmetic is
+    NumPy's: the same forces, parameters and log, bit for bit, over random states."""
+    from cranectl.control.pd_fcmac import PDFCMAC, make_networks
+    from cranectl.reference import RefSample
+
+    def make():
+        return PDFCMAC(ts=0.01, networks=make_networks(kind="tiled", memory_size=501))
+
+    fused, generic = make(), make()
+    assert fused._tiled is not None
+    generic._tiled = None  # the generic path: net(s), net.learn(s, r, dt)
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        x = rng.normal(0.0, 1.0, 10) * [0.4, 0.4, 0.03, 0.03, 0.3, 0.2, 0.2, 0.1, 0.1, 0.1]
+        x[4] += 0.7
+        ref = RefSample(rng.normal(0.0, 0.3, 5), rng.normal(0.0, 0.2, 5), np.zeros(5))
+        np.testing.assert_array_equal(fused(0.0, x, ref), generic(0.0, x, ref))
+        assert fused.log == generic.log
+    _states_equal(fused, generic)
+    x[0] = np.nan
+    with pytest.raises(ValueError, match="needs a finite state"):
+        fused(0.0, x, ref)
+    _states_equal(fused, generic)  # a refused sample changes nothing
+
+
+def test_the_norms_are_a_fixed_order_sum_of_squares():
+    from cranectl.fcmac._tiled import _sumsq, sumsq
+
+    rng = np.random.default_rng(1)
+    for n in (0, 1, 3, 4, 5, 17, 1944):
+        a = rng.normal(0.0, 1.0, n)
+        assert sumsq(a) == _sumsq(a)  # compiled and plain Python: the same order
+        assert sumsq(a) == pytest.approx(float(a @ a), rel=1e-13, abs=0)
+
+
+def test_a_recording_tiled_controller_keeps_the_per_sample_loop():
+    c = _build("pd+tiled", record=True)
+    assert compiled_engine_for(MODEL, c) is None
+    res = simulate(MODEL, c, PointToPoint(), 0.05)
+    assert res.meta["engine"] == "python" and "ctrl.phi_x_0" in res.channels
