@@ -38,9 +38,7 @@ REF = Circle(R_d=0.6)
 MUST_COMPILE = ("pd", "pd+antiswing", "pid", "pid+antiswing", "pd+fcmac", "pd+fcmac+antiswing",
                 "pd+fcmac41+antiswing", "pd+damper", "pd+fcmac+damper", "lqr+i", "smc", "pid+ff",
                 "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff", "pd+albus+antiswing", "pd+tiled",
-                "pd+tiled+antiswing", "pd+tiled+damper")
-#: Entries that take the per-sample loop (the switching ensemble).
-PYTHON_ONLY = ("pd+switching", "pd+switching+antiswing")
+                "pd+tiled+antiswing", "pd+tiled+damper", "pd+switching", "pd+switching+antiswing")
 
 
 def _build(name, **kw):
@@ -72,12 +70,11 @@ def _pair(make, duration, model=MODEL, ref=REF, **kw):
 
 
 def test_the_compiled_loop_runs_what_it_should():
-    """Every registry entry but the ensemble (and the MPC) has a compiled form;
+    """Every registry entry but the MPC has a compiled form (a recording tiled
+    compensator does not);
     ``auto`` picks it, ``compiled`` refuses what it cannot run."""
     for name in MUST_COMPILE:
         assert name in COMPILED_NAMES, name
-    for name in PYTHON_ONLY:
-        assert compiled_engine_for(MODEL, _build(name)) is None, name
     with pytest.raises(ValueError, match="engine='compiled' cannot run controller 'pd\\+tiled'"):
         simulate(MODEL, _build("pd+tiled", record=True), REF, 0.1, engine="compiled")
     with pytest.raises(ValueError, match="with this sensor"):

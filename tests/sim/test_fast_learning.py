@@ -202,3 +202,136 @@ def test_a_recording_tiled_controller_keeps_the_per_sample_loop():
     assert compiled_engine_for(MODEL, c) is None
     res = simulate(MODEL, c, PointToPoint(), 0.05)
     assert res.meta["engine"] == "python" and "ctrl.phi_x_0" in res.channels
+
+
+# ---------------------------------------------------------------- switching ensemble
+
+
+def _ensemble(ctrl):
+    ctrl = getattr(ctrl, "inner", ctrl)  # a built config's actuation stage
+    return getattr(ctrl, "position", ctrl).ensemble
+
+
+def _same_switching(c1, c2):
+    e1, e2 = _ensemble(c1), _ensemble(c2)
+    assert e1.switches == e2.switches
+    assert (e1.driver, e1.since, e1.n_switches) == (e2.driver, e2.since, e2.n_switches)
+    assert (e1.last_driver, e1.last_switched) == (e2.last_driver, e2.last_switched)
+
+
+@pytest.mark.parametrize("name", ["pd+switching", "pd+switching+antiswing"])
+def test_the_switching_ensemble_compiled_equals_the_per_sample_loop_bit_for_bit(name):
+    """Six candidates (dense 10/20/50, tiled m = 16/32, Albus) learning side by side: every
+    channel, every candidate's parameters, the index, the switches (at least one)."""
+    a, b, c1, c2 = _pair(lambda: _build(name), 12.0)
+    assert a.ok, a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+    _same_switching(c1, c2)
+    assert _ensemble(c1).switches  # the rule did act
+
+
+def _switching_config(dwell=0.3):
+    """A built config: candidates of all three kinds on the compensator's own inputs,
+    dense ones with robust modes (dead zone, projection, sigma-modification), a short
+    dwell time so that the driver changes often."""
+    from cranectl.control.config import load_config, packaged_config_path
+
+    cfg = load_config(packaged_config_path("chapter-tuned"))
+    comp = cfg.compensator
+    comp = replace(comp, x=replace(comp.x, robust="deadzone"),
+                   y=replace(comp.y, robust="projection"),
+                   R=replace(comp.R, robust="sigma", law="weights", w_init=0.0))
+    return cfg.replace(position=replace(cfg.position, kind="pd+switching"), compensator=comp,
+                       switching=replace(cfg.switching,
+                                         candidates=("dense10", "tiled16", "albus", "dense20"),
+                                         dwell=dwell, hysteresis=0.0, alpha=1.0, lam=2.0))
+
+
+def test_a_configured_ensemble_with_robust_modes_through_the_sensor_is_the_same():
+    import warnings
+
+    from cranectl.campaigns.design import manoeuvre
+    from cranectl.control.config import build_controller
+    from cranectl.sim.sensors import NoisySensor
+
+    cfg = _switching_config()
+
+    def make():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return build_controller(cfg, ts=0.01)
+
+    ref, _, dur = manoeuvre("circle", 0.7, 0.25)
+    noise = _noise(int(dur / 0.01) + 1, seed=8)
+    fp = np.random.default_rng(3).normal(0.0, 1.0, (int(round(dur / 0.01)), 3))
+    a, b, c1, c2 = _pair(make, dur, ref=ref, sensor=lambda: NoisySensor(noise),
+                         payload_force=fp)
+    assert a.ok, a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+    _same_switching(c1, c2)
+    assert len(_ensemble(c1).switches) >= 2
+    c2.learning = False  # and a run that learns nothing, from where this one ended
+    c1.learning = False
+    c1.reset(), c2.reset()
+    a = simulate(MODEL, c1, ref, 3.0, engine="python")
+    b = simulate(MODEL, c2, ref, 3.0, engine="compiled")
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+
+
+def test_a_diverging_ensemble_run_stops_alike():
+    from cranectl.control.ensemble import PDSwitching
+
+    def make():
+        return PDSwitching(kp=(10.0, 10.0, 10.0), kd=(2000.0, 2000.0, 10.0), ts=0.01, dwell=0.1)
+
+    a, b, c1, c2 = _pair(make, 20.0, saturate=False, x0=[0.0, 0.5, 0.05, 0, 0.6, 0, 0, 0, 0, 0])
+    assert a.status.startswith("diverged"), a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+    _same_switching(c1, c2)
+
+
+def test_the_switching_kernel_is_the_ensembles_own_step():
+    """The compiled law against the generic path (SwitchingEnsemble.step calling each
+    network's own methods, NumPy for the index and the PD law): the same forces, log,
+    parameters, index and switches over random states, with switches happening."""
+    from cranectl.control.config import build_controller
+    from cranectl.reference import RefSample
+
+    cfg = _switching_config(dwell=0.02)
+    cfg = cfg.replace(switching=replace(cfg.switching, hysteresis=0.05))
+    fused = build_controller(cfg, ts=0.01, warn=False).inner.position
+    generic = build_controller(cfg, ts=0.01, warn=False).inner.position
+    assert fused._law is not None
+    generic._law = None
+    rng = np.random.default_rng(11)
+    for k in range(250):
+        x = rng.normal(0.0, 1.0, 10) * [0.4, 0.4, 0.03, 0.03, 0.3, 0.2, 0.2, 0.1, 0.1, 0.1]
+        x[4] += 0.7
+        ref = RefSample(rng.normal(0.0, 0.3, 5), rng.normal(0.0, 0.2, 5), np.zeros(5))
+        np.testing.assert_array_equal(fused(k * 0.01, x, ref), generic(k * 0.01, x, ref))
+        assert fused.log == generic.log
+    _states_equal(fused, generic)
+    _same_switching(fused, generic)
+    assert fused.ensemble.n_switches >= 2
+    x[0] = np.inf
+    with pytest.raises(ValueError, match="needs a finite state"):
+        fused(0.0, x, ref)
+    _states_equal(fused, generic)  # a refused sample changes nothing
+
+
+def test_an_ensemble_of_other_networks_keeps_the_per_sample_loop():
+    from cranectl.control.ensemble import PDSwitching
+
+    def inputs(x, e):
+        from cranectl.control.pd_fcmac import subsystem_inputs
+
+        return subsystem_inputs(x, e)
+
+    c = PDSwitching(ts=0.01, inputs=inputs)  # a callable: its inputs are its own
+    assert c._law is None and compiled_engine_for(MODEL, c) is None
+    res = simulate(MODEL, c, PointToPoint(), 0.05)
+    assert res.ok and res.meta["engine"] == "python"

@@ -594,11 +594,8 @@ def _switching(p: PositionConfig, comp: CompensatorConfig, sw: SwitchingConfig, 
                 nets.append(_network(replace(net, **o), comp.seed + k))
         cands[name] = nets
     sels = [SelectInputs(None, net.inputs) for net in axes]
-
-    def inputs(x, e):
-        return [s.gather(x, e) for s in sels]
-
-    return PDSwitching(p.kp, p.kd, ts=ts, candidates=cands, inputs=inputs, **sw.options())
+    return PDSwitching(p.kp, p.kd, ts=ts, candidates=cands,
+                       inputs=[tuple(int(i) for i in s._idx) for s in sels], **sw.options())
 
 
 def build_controller(cfg: ControllerConfig, ts: float = 0.01, warn: bool = True, record=False):

@@ -118,6 +118,8 @@ class PDSwitching:
     def __init__(self, kp=CHAPTER_KP, kd=CHAPTER_KD, ts: float = 0.01, candidates=None,
                  learn: bool = True, name: str = "pd+switching", inputs=None, **switching):
         from ..fcmac._switching import SwitchingEnsemble
+        from . import _kernels as K
+        from ._learning_kernels import SwitchingLaw
 
         g = check_gains("PDSwitching", axes=3, kp=kp, kd=kd)
         self.kp = np.broadcast_to(g["kp"], 3).copy()
@@ -131,9 +133,29 @@ class PDSwitching:
         self.ensemble = SwitchingEnsemble(cands, self.K, self.ts, **switching)
         self.learning = bool(learn)
         self.name = name
+        #: what each axis's networks see, three tuples of positions in ``[x (10), e (3)]``
+        #: (``inputs`` given as such, default the antecedents of (4.12)); None when
+        #: ``inputs`` is a callable
+        self.selection = None
+        if inputs is None:
+            self.selection = K.CHAPTER_SELECTION
+        elif not callable(inputs):
+            sel = tuple(tuple(int(i) for i in t) for t in inputs)
+            if len(sel) != 3 or any(not t or min(t) < 0 or max(t) >= 13 for t in sel):
+                raise ValueError(f"PDSwitching: inputs must be a callable or three non-empty "
+                                 f"tuples of positions in [x (10), e (3)] (0..12), "
+                                 f"got {inputs!r}")
+            self.selection = sel
         #: ``(x, e) -> [s_x, s_y, s_R]``, the networks' inputs (default (4.12))
-        self.inputs = inputs if inputs is not None else subsystem_inputs
+        if callable(inputs):
+            self.inputs = inputs
+        elif inputs is None:
+            self.inputs = subsystem_inputs
+        else:
+            self.inputs = lambda x, e, sel=self.selection: subsystem_inputs(x, e, sel)
         self.log: dict[str, float] = {}
+        #: the compiled law (dense, tiled and Albus candidates on a selection), or None
+        self._law = SwitchingLaw.plan(self)
 
     def reset(self) -> None:
         self.ensemble.reset()
@@ -151,6 +173,8 @@ class PDSwitching:
         self.ensemble.load_state_dict(d)
 
     def __call__(self, t, x, ref):
+        if self._law is not None:  # the compiled law, with the networks' parameters
+            return self._law(self, t, x, ref)
         e, ed = tracking_errors(x, ref)
         r = ed + self.Lam * e
         ins = self.inputs(x, e)

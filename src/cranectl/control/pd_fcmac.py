@@ -418,7 +418,7 @@ class PDFCMAC:
     def __call__(self, t, x, ref):
         if self._fused is not None:  # three fuzzy or Albus CMACs: the compiled law
             return self._call_albus(x, ref) if self._albus else self._call_fused(x, ref)
-        if self._tiled is not None:  # three tiled fuzzy CMACs: their compiled law
+        if self._tiled is not None and not self.record:  # three tiled fuzzy CMACs: compiled
             return self._tiled(self, x, ref)
         r, e = self.filtered_error(x, ref)
         ins = subsystem_inputs(x, e, None if self._chapter_inputs else self.selection)

@@ -12,12 +12,13 @@ preallocated arrays. The arithmetic is that of the per-sample loop in
 agree.
 
 :func:`plan` maps a controller object onto the flat arrays the loop takes, or returns
-None when the controller is not one the compiled loop knows (any user controller, the
-switching ensemble, nested compositions): ``simulate`` then runs the per-sample loop.
+None when the controller is not one the compiled loop knows (any user controller,
+nested compositions): ``simulate`` then runs the per-sample loop.
 
 Supported: PD, PID, LQR + integral (:class:`LQI`), PD + fuzzy CMAC (both learning
 laws, every robust mode, the chapter's inputs or a configured selection), PD + Albus
-CMAC, PD + the tiled fuzzy CMAC (:mod:`cranectl.control._learning_kernels`), the sliding-mode controller, each alone, with the anti-swing PID (4.7), (4.9),
+CMAC, PD + the tiled fuzzy CMAC and PD + the switching ensemble of compensators
+(:mod:`cranectl.control._learning_kernels`), the sliding-mode controller, each alone, with the anti-swing PID (4.7), (4.9),
 or with the swing damper in either composition; an input shaper and the drive
 feedforward in front of / around a position law (the campaign baselines);
 and any of these inside the actuation stage of a built config
@@ -42,7 +43,7 @@ from ._kernels import sensor_law
 _jit = njit(cache=True)
 
 POS_PD, POS_PID, POS_LQI, POS_FCMAC, POS_SMC, POS_ALBUS = 0, 1, 2, 3, 4, 5
-POS_TILED = 6
+POS_TILED, POS_SWITCH = 6, 7
 OUT_NONE, OUT_ANTISWING, OUT_DAMPER_REF, OUT_DAMPER_FORCE, OUT_BARE = 0, 1, 2, 3, 4
 
 #: Status codes of :func:`closed_loop`.
@@ -96,6 +97,8 @@ def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, r
         st = K.pdalbus_law(L, sel, pp, ps, x, lq, lqd, learning, up, plog, phis, work)
     elif pos == POS_TILED:  # learns in place
         st = KL.pdtiled_law(sel, pp, ps, x, lq, lqd, learning, up, plog, phis)
+    elif pos == POS_SWITCH:  # learns in place
+        st = KL.pdswitching_law(sel, pp, ps, x, lq, lqd, learning, up, plog)
     else:
         st = K.pdfcmac_law(L, sel, pp, ps, pw, x, lq, lqd, learning, record, up, plog,
                            phis, work)
@@ -215,6 +218,7 @@ class Plan:
 def _position(c):
     """(kind, L, sel, params, state, names, setter) of a position law, or None."""
     from ..control.config import ConfiguredFCMAC
+    from ..control.ensemble import PDSwitching
     from ..control.lqr import LQI
     from ..control.pd_fcmac import PDFCMAC
     from ..control.pid import PD, PID
@@ -244,13 +248,27 @@ def _position(c):
         L, sel, p = c._fused
         return (POS_ALBUS if c._albus else POS_FCMAC), L, sel, p, c.kernel_state(), \
             c.log_names(), put
-    if t is PDFCMAC and getattr(c, "_tiled", None) is not None:  # three tiled fuzzy CMACs
+    if t is PDFCMAC and getattr(c, "_tiled", None) is not None and not c.record:  # tiled
         law = c._tiled
 
         def put(s, phis, law=law):
             law.set_state(s.copy(), phis)
 
         return POS_TILED, law.L, law.sel, law.p, law.state(), law.names, put
+    if t is PDSwitching and c._law is not None:  # the switching ensemble
+        law = c._law
+
+        def put(s, phis, law=law):
+            law.set_state(s.copy())
+
+        def history(TT, rows, c=c, law=law):  # the switches, as the per-sample run lists them
+            c.ensemble.switches = law.switches(TT, rows)
+            if rows.shape[0]:
+                c.ensemble.last_driver = int(rows[-1, 6])
+                c.ensemble.last_switched = bool(rows[-1, 7])
+
+        put.history = history
+        return POS_SWITCH, none, law.sel, law.p, law.state(), law.names, put
     return None
 
 
@@ -315,8 +333,10 @@ def plan(ctrl) -> Plan | None:
     wp = ff.kernel_params if ff is not None else np.zeros(0)
     p0 = len(snames)
 
-    def write_back(ps_end, os_end, as_end, phis, row, n_calls, tables):
+    def write_back(ps_end, os_end, as_end, phis, row, n_calls, tables, rows=None):
         put(ps_end, phis)
+        if rows is not None and hasattr(put, "history"):  # what the law keeps of the run
+            put.history(tables[0], rows)
         if outer == OUT_ANTISWING:
             outer_obj.integral = os_end.copy()
         elif outer in (OUT_DAMPER_REF, OUT_DAMPER_FORCE):

@@ -260,7 +260,7 @@ def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub,
     if sensor is not None:  # the per-sample loop reads the sensor once a controller sample
         sensor.advance(n_calls)
     pl.write_back(pl.ps, pl.os, pl.as_, phis, LOG[n_rows - 1] if n_rows >= 1 else None,
-                  n_calls, (TT, RQ, RQD, RQDD))
+                  n_calls, (TT, RQ, RQD, RQDD), LOG[:n_rows, pl.kinds[8]:])
     if progress is not None:
         progress(1.0)
     names = pl.names if n_rows else ()  # channels exist once the controller has run
