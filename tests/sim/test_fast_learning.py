@@ -335,3 +335,116 @@ def test_an_ensemble_of_other_networks_keeps_the_per_sample_loop():
     assert c._law is None and compiled_engine_for(MODEL, c) is None
     res = simulate(MODEL, c, PointToPoint(), 0.05)
     assert res.ok and res.meta["engine"] == "python"
+
+
+# ---------------------------------------------------------------- adaptive feed-forward
+
+
+@pytest.mark.parametrize("name", ["industrial-base-aff", "industrial-tuned-aff"])
+def test_built_configs_with_the_adaptive_feedforward_run_compiled_bit_for_bit(name):
+    """The packaged configs with ``[adaptive_ff]`` (PD + FCMAC, the swing damper shifting
+    the reference the feed-forward sees) on their crane: a transfer, compiled and
+    per-sample, every channel, the estimates and every learned parameter."""
+    import warnings
+
+    from cranectl.control.config import build_controller, load_config, packaged_config_path
+
+    cfg = load_config(packaged_config_path(name))
+    m = CraneModel("industrial")
+
+    def make():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return build_controller(cfg, ts=0.01)
+
+    ref = PointToPoint(start=(-5.0, -3.0, 8.0), goal=(5.0, 3.0, 5.0), duration=12.0, t0=1.0)
+    c1, c2 = make(), make()
+    assert compiled_engine_for(m, c2) is not None
+    a = simulate(m, c1, ref, 15.0, h=0.002, engine="python")
+    b = simulate(m, c2, ref, 15.0, h=0.002, engine="compiled")
+    assert a.ok, a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+    assert np.abs(c1.state_dict()["position.aff.theta"]).max() > 0  # it adapted
+    assert c1.inner.position.log == c2.inner.position.log  # the feed-forward's own log
+
+
+def _aff_around(inner, tau=1.0):
+    from cranectl.control.adaptive_ff import AdaptiveFeedforward, adaptation_gains
+
+    gamma, s = adaptation_gains((80.0,) * 3, (tau,) * 3, (0.3,) * 3, t_acc=1.0)
+    return AdaptiveFeedforward(inner, (200.0,) * 3, (80.0,) * 3, gamma, 30.0 / s, v_eps=0.02,
+                               ts=0.01)
+
+
+@pytest.mark.parametrize("outer", ["antiswing", "force damper", "none"])
+def test_the_adaptive_feedforward_around_registry_laws_through_the_sensor(outer):
+    from cranectl.control import AntiSwingPID, Composite, DampedComposite, SwingDamper
+    from cranectl.control.pd_fcmac import PDFCMAC
+    from cranectl.sim.sensors import NoisySensor
+
+    def make():
+        pos = _aff_around(PDFCMAC(kp=(200.0,) * 3, kd=(80.0,) * 3, ts=0.01))
+        if outer == "antiswing":
+            return Composite(pos, AntiSwingPID(ts=0.01))
+        if outer == "force damper":
+            return DampedComposite(pos, SwingDamper(composition="force", ts=0.01))
+        return pos
+
+    ref = PointToPoint(start=(0.0, 0.0, 0.6), goal=(0.4, 0.3, 0.5), duration=3.0, t0=0.5)
+    noise = _noise(700, seed=12)
+    a, b, c1, c2 = _pair(make, 6.0, ref=ref, sensor=lambda: NoisySensor(noise))
+    assert a.ok, a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+
+
+def test_the_adaptive_feedforward_frozen_while_the_inner_law_learns():
+    from cranectl.control.pid import PD
+    from cranectl.control.pd_fcmac import PDFCMAC
+
+    def make():
+        c = _aff_around(PDFCMAC(ts=0.01))
+        c._learning = False  # the estimates only; the compensator still learns
+        return c
+
+    ref = PointToPoint(start=(0.0, 0.0, 0.6), goal=(0.4, 0.3, 0.5), duration=3.0, t0=0.5)
+    a, b, c1, c2 = _pair(make, 4.0, ref=ref)
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+    assert np.all(c1.theta == 0) and np.ptp(a["ctrl.norm_W_x"]) > 0
+    # a diverging run (rate gains far too high, unsaturated) stops alike
+    a, b, c1, c2 = _pair(lambda: _aff_around(PD(kp=(10.0,) * 3, kd=(2000.0, 2000.0, 10.0),
+                                                    ts=0.01), tau=0.2), 20.0, ref=ref,
+                         saturate=False, x0=[0.0, 0.5, 0.05, 0, 0.6, 0, 0, 0, 0, 0])
+    assert a.status.startswith("diverged"), a.status
+    _bitwise(a, b)
+    _states_equal(c1, c2)
+
+
+def test_the_adaptive_feedforward_kernel_is_its_derived_law():
+    """The kernel against the law of the module docstring in NumPy (force ``theta . Y_d``,
+    then ``theta <- clip(theta - ts Gamma Y_d r, -theta_max, theta_max)``), over random
+    samples, with the box acting."""
+    from cranectl.control.pid import PD
+    from cranectl.reference import RefSample
+
+    c = _aff_around(PD(kp=(200.0,) * 3, kd=(80.0,) * 3, ts=0.01), tau=0.05)
+    rng = np.random.default_rng(4)
+    theta = np.zeros((3, 4))
+    hit = 0
+    for _ in range(400):
+        x = rng.normal(0.0, 0.3, 10)
+        ref = RefSample(rng.normal(0.0, 0.3, 5), rng.normal(0.0, 0.3, 5), rng.normal(0.0, 1, 5))
+        u_pd = PD(kp=(200.0,) * 3, kd=(80.0,) * 3, ts=0.01)(0.0, x, ref)
+        u = c(0.0, x, ref)
+        idx = [0, 1, 4]
+        v = ref.qd[idx]
+        Y = np.stack([ref.qdd[idx], v, np.tanh(v / 0.02), np.ones(3)], axis=1)
+        np.testing.assert_allclose(u, u_pd + (theta * Y).sum(axis=1), rtol=1e-12, atol=1e-9)
+        r = (x[5:][idx] - ref.qd[idx]) + (200.0 / 80.0) * (x[idx] - ref.q[idx])
+        raw = theta - 0.01 * c.gamma * Y * r[:, None]
+        hit += int(np.any(np.abs(raw) > c.theta_max))
+        theta = np.clip(raw, -c.theta_max, c.theta_max)
+        np.testing.assert_allclose(c.theta, theta, rtol=1e-12, atol=1e-12)
+    assert hit > 10  # the box did act

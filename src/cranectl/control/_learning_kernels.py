@@ -1,6 +1,7 @@
 """Compiled laws of the compensators beyond the dense fuzzy CMAC: PD with the tiled fuzzy
 CMAC of Section 4.2 (:func:`pdtiled_law`) and PD with the switching ensemble of
-compensators (:func:`pdswitching_law`).
+compensators (:func:`pdswitching_law`); the adaptive feed-forward on the reference
+(:func:`aff_law`, which :class:`~cranectl.control.adaptive_ff.AdaptiveFeedforward` calls).
 
 Like :mod:`cranectl.control._kernels`, each law is written once, here, over flat arrays;
 the Controller class calls it once per sample from Python
@@ -598,4 +599,50 @@ class SwitchingLaw:
         return u
 
 
-__all__ = ["SwitchingLaw", "TiledLaw", "pdswitching_law", "pdtiled_law"]
+# ------------------------------------------------------------------ adaptive feed-forward
+
+#: Entries of :func:`aff_law`'s parameters: Lambda (3), Gamma (3 x 4), theta_max (3 x 4),
+#: v_eps, ts.
+AFF_PARAMS = 29
+#: Its state: theta_hat (3 x 4, row-major: axes x terms m, fv, fc, b).
+AFF_STATE = 12
+
+
+@_k
+def aff_law(p, s, x, rq, rqd, rqdd, learning, u, log):
+    """The adaptive feed-forward on the reference (:mod:`cranectl.control.adaptive_ff`):
+    ``u += theta_hat . Y_d`` per axis (x_w, y_w, R) with ``Y_d = [a_d, v_d, tanh(v_d /
+    v_eps), 1]``, then (``learning``) ``theta_hat <- clip(theta_hat - ts Gamma Y_d r,
+    -theta_max, theta_max)``, ``r = e_dot + Lambda e``. ``p`` (:data:`AFF_PARAMS`), ``s =
+    theta_hat`` (:data:`AFF_STATE`, advanced in place); ``log`` per axis ``[ff, theta_hat
+    (4)]`` (the estimates after the step)."""
+    Y = np.empty(4)
+    v_eps, ts = p[27], p[28]
+    for a in range(3):
+        i = 4 if a == 2 else a
+        v = rqd[i]
+        Y[0] = rqdd[i]
+        Y[1] = v
+        Y[2] = math.tanh(v / v_eps)
+        Y[3] = 1.0
+        ff = 0.0
+        for j in range(4):
+            ff += s[4 * a + j] * Y[j]
+        u[a] = u[a] + ff
+        log[5 * a] = ff
+        if learning:
+            r = (x[5 + i] - rqd[i]) + p[a] * (x[i] - rq[i])
+            for j in range(4):
+                th = s[4 * a + j] - ts * p[3 + 4 * a + j] * Y[j] * r
+                lim = p[15 + 4 * a + j]
+                if th < -lim:
+                    th = -lim
+                if th > lim:
+                    th = lim
+                s[4 * a + j] = th
+        for j in range(4):
+            log[5 * a + 1 + j] = s[4 * a + j]
+
+
+__all__ = ["AFF_PARAMS", "AFF_STATE", "SwitchingLaw", "TiledLaw", "aff_law", "pdswitching_law",
+           "pdtiled_law"]

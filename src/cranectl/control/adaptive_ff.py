@@ -56,7 +56,7 @@ import math
 
 import numpy as np
 
-from ._base import check_state_dict, tracking_errors
+from ._base import check_state_dict
 
 AXES = ("x", "y", "R")
 TERMS = ("m", "fv", "fc", "b")
@@ -99,9 +99,19 @@ class AdaptiveFeedforward:
             raise ValueError(f"AdaptiveFeedforward: v_eps must be > 0 m/s, got {v_eps!r}")
         self.v_eps = float(v_eps)
         self.ts = float(ts)
+        #: the channels the kernel logs, in order
+        self.LOG = tuple(n for a in AXES for n in [f"aff_{a}"] + [f"aff_{t}_{a}" for t in TERMS])
         self.name = getattr(inner, "name", type(inner).__name__) + "+aff"
         self._learning = True
         self.reset()
+
+    @property
+    def kernel_params(self) -> np.ndarray:
+        """The law's parameters as its kernel (:func:`_learning_kernels.aff_law`) takes
+        them, from the current ``Lam``, ``gamma``, ``theta_max``, ``v_eps`` and ``ts``."""
+        return np.concatenate([np.asarray(self.Lam, float), np.asarray(self.gamma, float).ravel(),
+                               np.asarray(self.theta_max, float).ravel(),
+                               [float(self.v_eps), float(self.ts)]])
 
     @property
     def learning(self) -> bool:
@@ -143,23 +153,20 @@ class AdaptiveFeedforward:
         return np.stack([a, v, np.tanh(v / self.v_eps), np.ones(3)], axis=1)
 
     def __call__(self, t, x, ref):
+        from ._learning_kernels import aff_law
+
         u = np.array(self.inner(t, x, ref), dtype=float)
         if u.shape != (3,):
             raise ValueError(f"AdaptiveFeedforward: the inner law returned forces of shape "
                              f"{u.shape}, not (3,)")
-        Y = self.regressor(ref)
-        ff = np.sum(self.theta * Y, axis=1)
-        u = u + ff
-        e, ed = tracking_errors(np.asarray(x, float), ref)
-        r = ed + self.Lam * e
-        if self.learning:
-            th = self.theta - self.ts * self.gamma * Y * r[:, None]
-            self.theta = np.clip(th, -self.theta_max, self.theta_max)
+        s = self.theta.ravel().copy()
+        lg = np.empty(len(self.LOG))
+        aff_law(self.kernel_params, s, np.asarray(x, dtype=float), np.asarray(ref.q, float),
+                np.asarray(ref.qd, float), np.asarray(ref.qdd, float), bool(self.learning), u,
+                lg)
+        self.theta = s.reshape(3, 4)
         log = dict(getattr(self.inner, "log", {}))
-        for i, a in enumerate(AXES):
-            log[f"aff_{a}"] = float(ff[i])
-            for j, n in enumerate(TERMS):
-                log[f"aff_{n}_{a}"] = float(self.theta[i, j])
+        log.update(zip(self.LOG, lg.tolist()))
         self.log = log
         return u
 

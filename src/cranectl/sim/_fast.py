@@ -20,11 +20,12 @@ laws, every robust mode, the chapter's inputs or a configured selection), PD + A
 CMAC, PD + the tiled fuzzy CMAC and PD + the switching ensemble of compensators
 (:mod:`cranectl.control._learning_kernels`), the sliding-mode controller, each alone, with the anti-swing PID (4.7), (4.9),
 or with the swing damper in either composition; an input shaper and the drive
-feedforward in front of / around a position law (the campaign baselines);
-and any of these inside the actuation stage of a built config
-(:class:`cranectl.control.config.Actuation`: feed-forward, force-rate limits,
-asymmetric per-axis force limits), i.e. what ``build_controller`` makes of a config
-with dense fuzzy CMAC networks.
+feedforward in front of / around a position law (the campaign baselines); the adaptive
+feed-forward on the reference around a position law; and any of these inside the
+actuation stage of a built config (:class:`cranectl.control.config.Actuation`:
+feed-forward, force-rate limits, asymmetric per-axis force limits), i.e. what
+``build_controller`` makes of a config (dense or tiled networks, the switching
+ensemble, ``[adaptive_ff]``).
 """
 
 from __future__ import annotations
@@ -64,7 +65,9 @@ def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, r
     ``kinds[0]`` (parameters ``pp``, state ``ps``, work ``pw``) and the outer law
     ``kinds[1]`` (``op``, ``os_``); or, with ``kinds[7]``, an input shaper (``op``,
     ``os_``) in front of the position law; with ``kinds[5]`` the drive feedforward
-    (``wp``) added to the position law's force; then, when ``kinds[3]`` is set, the
+    (``wp``) added to the position law's force, or with ``kinds[9]`` the adaptive
+    feed-forward (``wp``: parameters and estimates; channels from ``kinds[10]``, learning
+    ``kinds[11]``); then, when ``kinds[3]`` is set, the
     actuation stage (feed-forward, rate and force limits; ``ap``, ``as_``). Forces to
     ``u``; channels to ``log``: the shaper's first, the position law's ``kinds[2]`` from
     ``kinds[8]``, the outer law's after them, the feedforward's from ``kinds[6]``, the
@@ -104,6 +107,10 @@ def controller_step(kinds, L, sel, pp, ps, pw, op, os_, ap, as_, wp, learning, r
                            phis, work)
         for i in range(ps.size):
             ps[i] = pw[i]
+    if kinds[9] != 0:  # the adaptive feed-forward on the position law's reference
+        KL.aff_law(wp[0:KL.AFF_PARAMS], wp[KL.AFF_PARAMS:KL.AFF_PARAMS + KL.AFF_STATE], x, lq,
+                   lqd, qdd2 if outer == OUT_DAMPER_REF else lqdd, kinds[11] != 0, up,
+                   log[kinds[10]:])
     if kinds[5] != 0:
         K.feedforward_law(wp, lqd, lqdd, up, log[kinds[6]:])
     if outer == OUT_ANTISWING or outer == OUT_DAMPER_FORCE:
@@ -196,7 +203,8 @@ class Plan:
     """A controller as the compiled loop takes it."""
 
     #: [position law, outer law, position log size, actuation, its log start, feedforward,
-    #: its log start, shaper, position log start] (see :func:`controller_step`)
+    #: its log start, shaper, position log start, adaptive feed-forward, its log start, its
+    #: learning] (see :func:`controller_step`)
     kinds: np.ndarray
     L: np.ndarray  # rules per FCMAC subsystem (int64, 3)
     sel: np.ndarray  # the FCMAC subsystems' inputs (_kernels.selection_array)
@@ -206,7 +214,9 @@ class Plan:
     os: np.ndarray
     ap: np.ndarray  # actuation parameters (_kernels.actuation_law), empty without
     as_: np.ndarray  # actuation state
-    wp: np.ndarray  # drive feedforward parameters, empty without
+    #: drive feedforward parameters, or the adaptive feed-forward's parameters then its
+    #: estimates (advanced in place); empty without
+    wp: np.ndarray
     learning: bool
     record: bool
     names: tuple[str, ...]
@@ -282,6 +292,7 @@ def _set_log(obj, log):
 
 def plan(ctrl) -> Plan | None:
     """The compiled loop's form of ``ctrl``, or None when it has none."""
+    from ..control.adaptive_ff import AdaptiveFeedforward
     from ..control.antiswing import AntiSwingPID, Composite, DampedComposite
     from ..control.config import Actuation
     from ..control.shaping import DriveFeedforward, InputShaper
@@ -316,10 +327,17 @@ def plan(ctrl) -> Plan | None:
             op, os_ = shaper.kernel_params, np.zeros(1)
         if type(pos) is DriveFeedforward:
             ff, pos = pos, pos.inner
+    aff = None
+    if type(pos) is AdaptiveFeedforward and ff is None:  # around the position law
+        aff, pos = pos, pos.inner
     p = _position(pos)
     if p is None:
         return None
     kind, L, sel, pp, ps, pnames, put = p
+    pnames = tuple(pnames)
+    anames = aff.LOG if aff is not None else ()
+    lnames = pnames  # the position law's own channels
+    pnames = pnames + anames
     snames = InputShaper.LOG if shaper is not None else ()
     fnames = DriveFeedforward.LOG if ff is not None else ()
     inner_names = snames + tuple(pnames) + tuple(onames) + fnames
@@ -331,6 +349,8 @@ def plan(ctrl) -> Plan | None:
     else:
         ap, as_ = np.zeros(0), np.zeros(0)
     wp = ff.kernel_params if ff is not None else np.zeros(0)
+    if aff is not None:  # its parameters, then its estimates (advanced in place)
+        wp = np.concatenate([aff.kernel_params, aff.theta.ravel()])
     p0 = len(snames)
 
     def write_back(ps_end, os_end, as_end, phis, row, n_calls, tables, rows=None):
@@ -346,6 +366,8 @@ def plan(ctrl) -> Plan | None:
             shaper._set_history(*(a[j0:n_calls].copy() for a in tables))
         if act is not None:
             act._u_prev, act._started = as_end[:3].copy(), as_end[3:].copy()
+        if aff is not None:
+            aff.theta = wp[KL.AFF_PARAMS:KL.AFF_PARAMS + KL.AFF_STATE].reshape(3, 4).copy()
         if row is not None:
             if act is not None:
                 act.log = dict(zip(names, row.tolist()))
@@ -353,14 +375,17 @@ def plan(ctrl) -> Plan | None:
                 ff.log = dict(zip(pnames + fnames, np.concatenate(
                     [row[p0:p0 + len(pnames)], row[len(inner_names) - 3:len(inner_names)]])
                     .tolist()))
+            if aff is not None:
+                aff.log = dict(zip(pnames, row[p0:p0 + len(pnames)].tolist()))
             if pos is not ctrl:
-                _set_log(pos, dict(zip(pnames, row[p0:p0 + len(pnames)].tolist())))
+                _set_log(pos, dict(zip(lnames, row[p0:p0 + len(lnames)].tolist())))
             _set_log(ctrl, dict(zip(inner_names, row[:len(inner_names)].tolist())))
 
     record = bool(getattr(pos, "record", False))
     kinds = np.array([kind, outer, len(pnames), int(act is not None), len(inner_names),
                       int(ff is not None), len(inner_names) - len(fnames), int(shaper is not None),
-                      p0], dtype=np.int64)
+                      p0, int(aff is not None), p0 + len(lnames),
+                      int(aff is not None and aff.learning)], dtype=np.int64)
     return Plan(kinds, L, sel, pp, ps.copy(), op, os_.copy(), ap, as_.copy(), wp,
                 bool(getattr(pos, "learning", False)), record, names, write_back)
 
