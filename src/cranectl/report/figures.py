@@ -20,9 +20,27 @@ def _plt():
 
 
 def save_figure(fig, path, dpi=120):
+    """Write ``fig`` cropped to its tight bounding box (``savefig(bbox_inches="tight")``)
+    and close it. The box is measured here, on a renderer at ``dpi``, and handed to
+    ``savefig``: savefig's own "tight" would first draw the whole figure without
+    rendering to find it (needed there for a constrained layout, which these figures do
+    not use; a test checks the bytes are savefig's)."""
+    from matplotlib import rcParams
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+
     path = Path(path)
     fmt = path.suffix.lstrip(".") or "png"
-    atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight"),
+    bbox = "tight"
+    if isinstance(fig.get_layout_engine(), (type(None), PlaceHolderLayoutEngine)):
+        dpi0 = fig.dpi
+        fig.set_dpi(dpi)
+        try:
+            bbox = fig.get_tightbbox(fig.canvas.get_renderer()).padded(
+                rcParams["savefig.pad_inches"])
+        finally:
+            fig.set_dpi(dpi0)
+        fig.set_layout_engine(None)  # the placeholder tight_layout leaves would draw again
+    atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches=bbox),
                  mode="wb")
     _plt().close(fig)
     return path
