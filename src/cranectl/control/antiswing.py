@@ -70,6 +70,14 @@ class AntiSwingPID:
     def log(self, value: dict[str, float]) -> None:
         self._log = value
 
+    def __copy__(self):
+        # an unread log is made now: the buffer it would be made from is not the copy's
+        self.log  # noqa: B018
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._log = dict(self._log)
+        return new
+
     def __call__(self, t, x, ref):
         f, lg = np.empty(3), np.empty(2)
         integral = self.integral.copy()
@@ -122,6 +130,16 @@ class Composite:
     @log.setter
     def log(self, value: dict[str, float]) -> None:
         self._log = value
+
+    def __copy__(self):
+        # the copy shares the parts, as before, but not the channels buffer its unread
+        # log would be made from
+        self.log  # noqa: B018
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._log = dict(self._log)
+        new._pack = None
+        return new
 
     def _parts(self):
         return [("position", self.position)] + (
@@ -208,6 +226,10 @@ class Composite:
     def __call__(self, t, x, ref):
         one = self._one_call
         if one is not None and one[0] is self.position and one[1] is self.antiswing:
+            x = np.asarray(x, dtype=float)
+            if x.shape != (10,):
+                raise ValueError(f"Composite {self.name}: the state must have shape (10,), "
+                                 f"got {x.shape}")
             if one[2] < 0:
                 return self._call_one(x, ref)
             return self._call_law(one[2], x, ref)

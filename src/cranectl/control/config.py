@@ -450,7 +450,10 @@ class SelectInputs:
         return np.concatenate((x, e))[self._idx]
 
     def __getattr__(self, name):  # params, last_phi, norms, config, seed, reset, ...
-        return getattr(self.net, name)
+        net = self.__dict__.get("net")  # absent while copy or pickle rebuilds the object
+        if net is None:
+            raise AttributeError(name)
+        return getattr(net, name)
 
 
 class ConfiguredFCMAC:
@@ -463,7 +466,10 @@ class ConfiguredFCMAC:
         self.selectors = list(selectors)
 
     def __getattr__(self, name):
-        return getattr(self.inner, name)
+        inner = self.__dict__.get("inner")  # absent while copy or pickle rebuilds the object
+        if inner is None:
+            raise AttributeError(name)
+        return getattr(inner, name)
 
     @property
     def learning(self):

@@ -151,7 +151,8 @@ class _FlatState:
         c = row[o + nr:o + nr + nr * ni].reshape(nr, ni).copy()
         sg = row[o + nr + nr * ni:o + nr + 2 * nr * ni].reshape(nr, ni).copy()
         phi = self.phis(par)[q:q + nr].copy()
-        phi.flags.writeable = False
+        for a in (W, c, sg, phi):  # snapshots: an edit in place would be lost, so refuse it
+            a.flags.writeable = False
         return FCMACParams(W, c, sg), phi
 
 
@@ -232,6 +233,18 @@ class PDFCMAC:
     @log.setter
     def log(self, value: dict[str, float]) -> None:
         self._log = value
+
+    def __copy__(self):
+        # a shallow copy shares the networks, as before; it gets its own log (made now,
+        # while the buffers are the original's) and builds its own flat state at its first
+        # call, which the original then notices (the networks are no longer bound to its
+        # buffers) and rebuilds from the networks in turn
+        self.log  # noqa: B018
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._log = dict(self._log)
+        new._flat = None
+        return new
 
     def _fused_plan(self):
         """``(L, sel, p)`` of :func:`_kernels.pdfcmac_law` when the three networks are
@@ -333,7 +346,11 @@ class PDFCMAC:
         (:meth:`FCMAC._bind`), and the log dict is made when read."""
         f = self._ready()
         u = np.empty(3)
-        if _calls.pdfcmac_call(f.I, f.F, f.S, np.asarray(x, dtype=float), ref.q, ref.qd, u):
+        x = np.asarray(x, dtype=float)
+        if x.shape != (10,):
+            raise ValueError(f"PDFCMAC {self.name}: the state must have shape (10,), "
+                             f"got {x.shape}")
+        if _calls.pdfcmac_call(f.I, f.F, f.S, x, ref.q, ref.qd, u):
             self._refuse(x)
         f.version += 1
         self._log = None

@@ -127,6 +127,14 @@ class PID:
     def log(self, value: dict[str, float]) -> None:
         self._log = value
 
+    def __copy__(self):
+        # an unread log is made now: the buffer it would be made from is not the copy's
+        self.log  # noqa: B018
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._log = dict(self._log)
+        return new
+
     def __call__(self, t, x, ref):
         # integrating e moves u by -ki*e: the kernel blocks it where u is beyond the limit
         # and the step would push it further out
