@@ -90,3 +90,61 @@ def test_a_built_config_copies_mid_run_and_goes_on_alike(name, how):
         t = 0.01 * k
         np.testing.assert_array_equal(d(t, x, REF(t)), c(t, x, REF(t)))
         assert d.log == c.log
+
+
+def _copy_nets(nets):
+    return [copy.deepcopy(n) for n in nets]
+
+
+@pytest.mark.parametrize("kind", ["fcmac", "tiled"])
+def test_a_network_put_in_anothers_place_is_the_one_that_runs(kind):
+    """After ``ctrl.nets[0] = new`` the controller runs (and trains) ``new``: the same
+    steps as a controller built with the new networks from the start."""
+    old = make_networks(kind=kind, seed=1)
+    new = make_networks(kind=kind, seed=5)
+    c = PDFCMAC(networks=old)
+    c(0.0, X0, REF(0.0))
+    fresh = PDFCMAC(networks=_copy_nets(new))
+    c.nets[0] = new[0]
+    c.nets[1] = new[1]
+    c.nets[2] = new[2]
+    for k in range(1, 4):
+        t, x = 0.01 * k, X0 * (1 + 0.1 * k)
+        np.testing.assert_array_equal(c(t, x, REF(t)), fresh(t, x, REF(t)))
+        assert c.log == fresh.log
+    for k, v in fresh.state_dict().items():
+        np.testing.assert_array_equal(c.state_dict()[k], v)
+
+
+def test_a_network_of_another_kind_put_in_place_leaves_the_one_call_path():
+    c = Composite(PDFCMAC(networks=make_networks(seed=1)), AntiSwingPID())
+    c(0.0, X0, REF(0.0))
+    new = make_networks(kind="tiled", seed=5)
+    fresh = Composite(PDFCMAC(networks=_copy_nets(new)), AntiSwingPID())
+    fresh.antiswing.integral = c.antiswing.integral.copy()
+    c.position.nets[:] = new
+    for k in range(1, 4):
+        t, x = 0.01 * k, X0 * (1 + 0.1 * k)
+        np.testing.assert_array_equal(c(t, x, REF(t)), fresh(t, x, REF(t)))
+        assert c.log == fresh.log
+
+
+def test_a_candidate_put_in_anothers_place_is_the_one_that_runs():
+    from cranectl.control.ensemble import PDSwitching, candidate_networks
+
+    c = PDSwitching(candidates=candidate_networks(seed=0))
+    c(0.0, X0, REF(0.0))
+    cands = candidate_networks(seed=0)
+    name = c.ensemble.names[0]
+    new = candidate_networks(seed=7)[name][0]
+    cands[name][0] = copy.deepcopy(new)
+    fresh = PDSwitching(candidates=cands)
+    fresh(0.0, X0, REF(0.0))
+    c.ensemble.candidates[name][0] = new
+    fresh.ensemble.candidates[name][0] = copy.deepcopy(new)
+    for k in range(1, 6):
+        t, x = 0.01 * k, X0 * (1 + 0.1 * k)
+        np.testing.assert_array_equal(c(t, x, REF(t)), fresh(t, x, REF(t)))
+        assert c.log == fresh.log
+    for k, v in fresh.state_dict().items():
+        np.testing.assert_array_equal(c.state_dict()[k], v)

@@ -231,7 +231,11 @@ class Composite:
                 raise ValueError(f"Composite {self.name}: the state must have shape (10,), "
                                  f"got {x.shape}")
             if one[2] < 0:
-                return self._call_one(x, ref)
+                self.position._check_nets()
+                if self.position._fused is not None and not self.position._albus:
+                    return self._call_one(x, ref)
+                self._one_call = None  # its networks were replaced by another kind
+                return self(t, x, ref)
             return self._call_law(one[2], x, ref)
         u = np.asarray(self.position(t, x, ref), dtype=float)
         log = dict(self.position.log)

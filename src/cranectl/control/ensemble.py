@@ -156,6 +156,21 @@ class PDSwitching:
         self.log: dict[str, float] = {}
         #: the compiled law (dense, tiled and Albus candidates on a selection), or None
         self._law = SwitchingLaw.plan(self)
+        self._planned = self._candidate_nets()
+
+    def _candidate_nets(self) -> tuple:
+        ens = self.ensemble
+        return (ens, *(net for n in ens.names for net in ens.candidates[n]))
+
+    def _check_nets(self) -> None:
+        """Plan the compiled law again when a candidate network (or the ensemble) was
+        put in another's place since the plan was made."""
+        now = self._candidate_nets()
+        if len(now) != len(self._planned) or any(a is not b for a, b in zip(now, self._planned)):
+            from ._learning_kernels import SwitchingLaw
+
+            self._law = SwitchingLaw.plan(self)
+            self._planned = now
 
     def reset(self) -> None:
         self.ensemble.reset()
@@ -173,6 +188,7 @@ class PDSwitching:
         self.ensemble.load_state_dict(d)
 
     def __call__(self, t, x, ref):
+        self._check_nets()
         if self._law is not None:  # the compiled law, with the networks' parameters
             return self._law(self, t, x, ref)
         e, ed = tracking_errors(x, ref)

@@ -193,11 +193,25 @@ class PDFCMAC:
         self.record = record
         self.name = name
         self._albus = False
-        self._fused = self._fused_plan()
+        self._plan()
+
+    def _plan(self) -> None:
+        """Choose the compiled law for the networks ``nets`` holds now."""
         from ._learning_kernels import TiledLaw
 
+        self._fused = self._fused_plan()
         #: the compiled law of three tiled fuzzy CMACs (record off), or None
         self._tiled = TiledLaw.plan(self) if self._fused is None else None
+        self._flat = None
+        #: the networks the plan was made for: a network put in their place (or a new
+        #: list) is noticed at the next call, which plans again
+        self._planned = tuple(self.nets)
+
+    def _check_nets(self) -> None:
+        n, p = self.nets, self._planned
+        if len(n) != 3 or n[0] is not p[0] or n[1] is not p[1] or n[2] is not p[2]:
+            self.log  # noqa: B018  (the latest channels, before the buffers go)
+            self._plan()
 
     @property
     def learning(self) -> bool:
@@ -281,7 +295,8 @@ class PDFCMAC:
 
     @property
     def fused(self) -> bool:
-        """True when the law runs as one compiled kernel (three fuzzy CMACs)."""
+        """True when the law runs as one compiled kernel (three fuzzy or Albus CMACs)."""
+        self._check_nets()
         return self._fused is not None
 
     def log_names(self) -> tuple[str, ...]:
@@ -433,6 +448,7 @@ class PDFCMAC:
         return ed + self.Lam * e, e
 
     def __call__(self, t, x, ref):
+        self._check_nets()
         if self._fused is not None:  # three fuzzy or Albus CMACs: the compiled law
             return self._call_albus(x, ref) if self._albus else self._call_fused(x, ref)
         if self._tiled is not None and not self.record:  # three tiled fuzzy CMACs: compiled

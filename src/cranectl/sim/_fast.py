@@ -250,6 +250,8 @@ def _position(c):
             c.integral.copy(), c.LOG, put
     if t is HierarchicalSMC:
         return POS_SMC, none, nosel, c.kernel_params, np.zeros(0), c.LOG, lambda s, phis: None
+    if t is PDFCMAC:
+        c._check_nets()  # a network put in another's place since the last call
     if t is PDFCMAC and c.fused:
 
         def put(s, phis, c=c):
@@ -265,6 +267,8 @@ def _position(c):
             law.set_state(s.copy(), phis)
 
         return POS_TILED, law.L, law.sel, law.p, law.state(), law.names, put
+    if t is PDSwitching:
+        c._check_nets()
     if t is PDSwitching and c._law is not None:  # the switching ensemble
         law = c._law
 
