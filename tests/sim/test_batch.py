@@ -211,3 +211,63 @@ def test_ctrl_c_during_forked_tasks_stops_them_and_their_writing(tmp_path):
     assert len(pids) == 2
     alive = survivors(pids)
     assert not alive, f"workers {alive} outlived the interrupt"
+
+
+def test_no_more_workers_than_jobs():
+    """Asking for more workers than there are jobs starts one per job, not the number
+    asked (which could exhaust the machine): with 3 jobs and 12 asked, the pool has at
+    most 3 processes."""
+    import multiprocessing as mp
+
+    from cranectl.sim.batch import can_fork, pool_map
+
+    if not can_fork():
+        pytest.skip("processes here do not start by fork")
+    got = list(pool_map(_children_now, [(os.getpid(),)] * 3, 12))
+    n_pool = max(n for _, n in got)
+    assert 1 <= n_pool <= 3, n_pool
+    assert not mp.active_children()
+
+
+def _children_now(ppid):
+    """How many processes the parent ``ppid`` has now (from /proc), after a pause that
+    lets the pool start all it is going to."""
+    time.sleep(0.5)
+    try:
+        kids = [d for d in os.listdir("/proc") if d.isdigit()
+                and open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()[1] == str(ppid)]
+    except OSError:
+        pytest.skip("no /proc")
+    return len(kids)
+
+
+def test_sigterm_to_the_group_stops_the_workers_without_tracebacks():
+    """SIGTERM to the whole process group (as a job scheduler sends it): the CLI's
+    interrupt handling stops the parent; the workers just stop, and print nothing."""
+    script = textwrap.dedent("""
+        import contextlib, os, signal, sys, threading, time
+        from cranectl.cli import INTERRUPTS
+        from cranectl.sim.batch import map_forked
+
+        def long():
+            time.sleep(30)
+            return 1
+
+        def short():
+            return 2
+
+        with INTERRUPTS:
+            try:
+                with contextlib.closing(map_forked([long, long, short], 2)) as done:
+                    threading.Timer(1.5, lambda: os.killpg(0, signal.SIGTERM)).start()
+                    for i, r in done:
+                        print("done", i, flush=True)
+            except KeyboardInterrupt:
+                print("parent: interrupted", file=sys.stderr)
+    """)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       timeout=60, start_new_session=True,
+                       env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert "parent: interrupted" in p.stderr
+    assert "Traceback" not in p.stderr, p.stderr
+    assert "Process ForkProcess" not in p.stderr, p.stderr

@@ -170,6 +170,9 @@ def _worker_init(ppid: int) -> None:
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(ppid,), daemon=True).start()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    # the parent's SIGTERM handler (an interrupt) is not the worker's: a worker told to
+    # stop just stops, without a traceback from wherever it was waiting
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _context():
@@ -185,6 +188,8 @@ def pool_map(fn: Callable, jobs: Sequence[tuple], workers: int):
     (an exception, Ctrl-C, or closing the generator) the workers are killed at once,
     not after the jobs they hold. Use it inside ``contextlib.closing``."""
     ex = None
+    jobs = list(jobs)
+    workers = max(1, min(int(workers), len(jobs)))  # no process without a job to do
     try:  # around the feeding too: a signal held back is raised as the mask is restored
         with signals_held():
             ex = ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
