@@ -66,16 +66,19 @@ def _driver(out, cfg, workers):
 
 
 def test_killed_and_resumed_equals_uninterrupted_and_runs_no_cell_twice(tmp_path):
-    spec = dict(SMALL, samples=8)
+    # enough cells that the kill lands mid-campaign: a compiled cell takes ~10 ms, so a
+    # small campaign can finish between the journal's check and the kill
+    spec = dict(SMALL, samples=60)
     cfg = CampaignConfig(**{**spec, "controllers": tuple(spec["controllers"]),
                             "manoeuvres": tuple(spec["manoeuvres"])})
-    total = len(cfg.cells())  # 16
+    total = len(cfg.cells())  # 120
+    first = 6  # kill once this many cells are in the journal
     out = tmp_path / "killed"
     p = _driver(out, {**spec}, 2)
     journal = out / JOURNAL
     t0 = time.time()
     while time.time() - t0 < 120:
-        if journal.exists() and len(journal.read_text().splitlines()) >= total // 3:
+        if journal.exists() and len(journal.read_text().splitlines()) >= first:
             break
         if p.poll() is not None:
             break
@@ -88,7 +91,7 @@ def test_killed_and_resumed_equals_uninterrupted_and_runs_no_cell_twice(tmp_path
     with open(journal, "a") as fh:
         fh.write('{"sample": 7, "manoeu')
     done_before = len(read_journal(out))
-    assert total // 3 <= done_before < total
+    assert first <= done_before < total
     info = run_campaign(cfg, out, workers=1, progress=False, plots=False)
     assert info["found_done"] == done_before
     assert info["run_now"] == total - done_before  # only what was not finished
