@@ -34,6 +34,44 @@ from ..reference import RefSample
 ACT = (IX, IY, IR)  # actuated coordinates
 
 
+
+class LazyLog:
+    """A controller's ``log`` dict made when it is first read: ``_log`` holds the dict,
+    or None while the latest call's channels are still in the buffer :meth:`_make_log`
+    reads (by default ``LOG`` from ``_log_src = (buffer, offset)``, where a composite's
+    compiled call left them). A shallow copy makes the log first and keeps its own dict;
+    :meth:`_detach` drops from the copy what it must not share with the original."""
+
+    LOG: tuple[str, ...] = ()
+
+    @property
+    def log(self) -> dict[str, float]:
+        """The channels of the latest call."""
+        d = self._log
+        if d is None:
+            d = self._log = self._make_log()
+        return d
+
+    @log.setter
+    def log(self, value: dict[str, float]) -> None:
+        self._log = value
+
+    def _make_log(self) -> dict[str, float]:
+        buf, o = self._log_src
+        return dict(zip(self.LOG, buf[o:o + len(self.LOG)].tolist()))
+
+    def _detach(self, new) -> None:
+        """Drop from ``new``, a shallow copy of this controller, the buffers it must not
+        share (none by default)."""
+
+    def __copy__(self):
+        self.log  # noqa: B018  (made now, from the buffer that is not the copy's)
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._log = dict(self._log)
+        self._detach(new)
+        return new
+
 @runtime_checkable
 class Controller(Protocol):
     name: str

@@ -18,13 +18,14 @@ import numpy as np
 from .._layout import IR
 from . import _calls
 from . import _kernels as K
-from ._base import check_gains, check_positive, check_state_dict, prefixed, unprefixed
+from ._base import (LazyLog, check_gains, check_positive, check_state_dict, prefixed,
+                    unprefixed)
 
 #: The chapter's anti-swing gains (section 4.6), on (alpha, beta): N/rad, N s/rad, N/(rad s).
 CHAPTER_ANTISWING = dict(kp=(2.5, 15.0), kd=(18.0, 10.0), ki=(0.01, 0.6))
 
 
-class AntiSwingPID:
+class AntiSwingPID(LazyLog):
     """The anti-swing law (4.9); returns forces [A_2, B_2, 0] on (F_x, F_y, F_R)."""
 
     name = "antiswing"
@@ -56,28 +57,6 @@ class AntiSwingPID:
 
     LOG = ("A2", "B2")
 
-    @property
-    def log(self) -> dict[str, float]:
-        """``A2``, ``B2`` of the latest call (after a composite's compiled call, made
-        from its buffer when first read)."""
-        d = self._log
-        if d is None:
-            buf, o = self._log_src
-            d = self._log = dict(zip(self.LOG, buf[o:o + 2].tolist()))
-        return d
-
-    @log.setter
-    def log(self, value: dict[str, float]) -> None:
-        self._log = value
-
-    def __copy__(self):
-        # an unread log is made now: the buffer it would be made from is not the copy's
-        self.log  # noqa: B018
-        new = object.__new__(type(self))
-        new.__dict__.update(self.__dict__)
-        new._log = dict(self._log)
-        return new
-
     def __call__(self, t, x, ref):
         f, lg = np.empty(3), np.empty(2)
         integral = self.integral.copy()
@@ -87,7 +66,7 @@ class AntiSwingPID:
         return f
 
 
-class Composite:
+class Composite(LazyLog):
     """Eq. (4.7): F_x = A_1 + A_2, F_y = B_1 + B_2, F_R from the position law alone.
 
     The parts must share one sample time (``ts``); ``learning`` sets both parts' switch,
@@ -117,29 +96,14 @@ class Composite:
         #: (channels buffer, names, the position's flat state, log sources)
         self._pack = None
 
-    @property
-    def log(self) -> dict[str, float]:
+    def _make_log(self) -> dict[str, float]:
         """The position law's channels, ``A1``, ``B1`` (its forces on x and y), then the
-        anti-swing law's; after the compiled call made from its buffer when first read."""
-        d = self._log
-        if d is None:
-            A, names = self._pack[0], self._pack[1]
-            d = self._log = dict(zip(names, A[:len(names)].tolist()))
-        return d
+        anti-swing law's, from the compiled call's buffer."""
+        A, names = self._pack[0], self._pack[1]
+        return dict(zip(names, A[:len(names)].tolist()))
 
-    @log.setter
-    def log(self, value: dict[str, float]) -> None:
-        self._log = value
-
-    def __copy__(self):
-        # the copy shares the parts, as before, but not the channels buffer its unread
-        # log would be made from
-        self.log  # noqa: B018
-        new = object.__new__(type(self))
-        new.__dict__.update(self.__dict__)
-        new._log = dict(self._log)
-        new._pack = None
-        return new
+    def _detach(self, new) -> None:
+        new._pack = None  # the copy shares the parts, not the channels buffer
 
     def _parts(self):
         return [("position", self.position)] + (

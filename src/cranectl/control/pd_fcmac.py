@@ -29,7 +29,7 @@ from ..fcmac._kernels import ALBUS_MAX_TILINGS
 from ..fcmac._kernels import ROBUST_CODES as K_ROBUST
 from . import _calls
 from . import _kernels as K
-from ._base import check_gains, check_positive, check_state_dict, tracking_errors
+from ._base import LazyLog, check_gains, check_positive, check_state_dict, tracking_errors
 from .pid import CHAPTER_KD, CHAPTER_KP
 
 
@@ -157,7 +157,7 @@ class _FlatState:
 
 
 
-class PDFCMAC:
+class PDFCMAC(LazyLog):
     """PD with FCMAC compensation (4.14). ``networks`` are three objects with
     ``__call__(x) -> y (1,)``, ``learn(x, r, dt)``, ``reset()`` and ``norms()``.
     ``inputs``: what each network sees, three tuples of positions in ``[x (10), e (3)]``
@@ -234,31 +234,16 @@ class PDFCMAC:
             self.log  # noqa: B018  (the latest channels, before the buffers change)
             self._flat = None
 
-    @property
-    def log(self) -> dict[str, float]:
-        """The channels of the latest call (:meth:`log_names`); the compiled call leaves
-        them in its buffer and the dict is made when it is first read."""
-        d = self._log
-        if d is None:
-            f = self._flat
-            d = self._log = dict(zip(f.names, f.log_values(f.I[_calls.I_PARITY]).tolist()))
-        return d
+    def _make_log(self) -> dict[str, float]:
+        """The channels (:meth:`log_names`) the compiled call left in its buffer."""
+        f = self._flat
+        return dict(zip(f.names, f.log_values(f.I[_calls.I_PARITY]).tolist()))
 
-    @log.setter
-    def log(self, value: dict[str, float]) -> None:
-        self._log = value
-
-    def __copy__(self):
-        # a shallow copy shares the networks, as before; it gets its own log (made now,
-        # while the buffers are the original's) and builds its own flat state at its first
-        # call, which the original then notices (the networks are no longer bound to its
-        # buffers) and rebuilds from the networks in turn
-        self.log  # noqa: B018
-        new = object.__new__(type(self))
-        new.__dict__.update(self.__dict__)
-        new._log = dict(self._log)
+    def _detach(self, new) -> None:
+        # a shallow copy shares the networks, as before; it builds its own flat state at
+        # its first call, which the original then notices (the networks are no longer
+        # bound to its buffers) and rebuilds from the networks in turn
         new._flat = None
-        return new
 
     def _fused_plan(self):
         """``(L, sel, p)`` of :func:`_kernels.pdfcmac_law` when the three networks are

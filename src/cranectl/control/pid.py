@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels as K
-from ._base import check_gains, check_positive, check_state_dict
+from ._base import LazyLog, check_gains, check_positive, check_state_dict
 
 #: The chapter's gains (section 4.6) on (x_w, y_w, R), read as newtons.
 CHAPTER_KP = (5.0, 5.0, 1.0)  # N/m
@@ -74,7 +74,7 @@ class PD:
         return u
 
 
-class PID:
+class PID(LazyLog):
     """``u = -K_p e - K_d e_dot - K_i int e`` on (x_w, y_w, R), with anti-windup.
 
     Anti-windup by conditional integration (clamping): when ``u_max`` is given and the
@@ -112,28 +112,6 @@ class PID:
         self.integral = np.array(d["integral"], dtype=float)
 
     LOG = ("int_x", "int_y", "int_R")
-
-    @property
-    def log(self) -> dict[str, float]:
-        """The integrals after the latest call (after a composite's compiled call, made
-        from its buffer when first read)."""
-        d = self._log
-        if d is None:
-            buf, o = self._log_src
-            d = self._log = dict(zip(self.LOG, buf[o:o + 3].tolist()))
-        return d
-
-    @log.setter
-    def log(self, value: dict[str, float]) -> None:
-        self._log = value
-
-    def __copy__(self):
-        # an unread log is made now: the buffer it would be made from is not the copy's
-        self.log  # noqa: B018
-        new = object.__new__(type(self))
-        new.__dict__.update(self.__dict__)
-        new._log = dict(self._log)
-        return new
 
     def __call__(self, t, x, ref):
         # integrating e moves u by -ki*e: the kernel blocks it where u is beyond the limit
