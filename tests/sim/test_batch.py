@@ -271,3 +271,34 @@ def test_sigterm_to_the_group_stops_the_workers_without_tracebacks():
     assert "parent: interrupted" in p.stderr
     assert "Traceback" not in p.stderr, p.stderr
     assert "Process ForkProcess" not in p.stderr, p.stderr
+
+
+def test_a_batch_stopped_while_workers_send_results_lets_the_process_exit():
+    """Workers killed while sending large results leave half a message in the pool's
+    result pipe; the process must still end (its pool's manager thread must not block
+    on that message for good, which hangs the interpreter at exit)."""
+    script = textwrap.dedent("""
+        import contextlib
+        import numpy as np
+        from cranectl.sim.batch import pool_map
+
+        def big(k):
+            return np.ones(4_000_000) * k  # 32 MB: a worker is sending it for a while
+
+        for rep in range(3):
+            try:
+                with contextlib.closing(pool_map(big, [(k,) for k in range(6)], 2)) as done:
+                    for _ in done:
+                        raise RuntimeError("stop")
+            except RuntimeError:
+                pass
+        print("done", flush=True)
+    """)
+    try:
+        p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                           timeout=90, start_new_session=True,
+                           env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    except subprocess.TimeoutExpired:
+        pytest.fail("the process did not exit after its stopped batches")
+    assert p.returncode == 0, p.stderr
+    assert "done" in p.stdout

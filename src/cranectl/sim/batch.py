@@ -205,6 +205,14 @@ def pool_map(fn: Callable, jobs: Sequence[tuple], workers: int):
                     proc.kill()
                 for proc in procs:  # gone before the caller cleans up what they wrote into
                     proc.join(5.0)
+                # A worker killed while sending a result leaves half a message in the
+                # result pipe, and the pool's manager thread blocks reading the rest,
+                # for good: the interpreter then hangs at exit joining it. With the
+                # workers gone, closing this process's own write end lets it read EOF,
+                # see the pool broken, and end.
+                writer = getattr(getattr(ex, "_result_queue", None), "_writer", None)
+                if writer is not None:
+                    writer.close()
                 ex.shutdown(wait=False, cancel_futures=True)
         raise
     with signals_held():
