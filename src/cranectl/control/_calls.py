@@ -36,6 +36,14 @@ def _k(f):
     return _jit(f) if _jit is not None else f
 
 
+_jit_inline = njit(cache=True, inline="always")
+
+
+def _k_inline(f):
+    """A kernel inlined into its compiled callers."""
+    return _jit_inline(f) if _jit_inline is not None else f
+
+
 @_k
 def pdfcmac_call(I, F, S, x, rq, rqd, u):
     """One sample of PD + fuzzy CMAC (:func:`_kernels.pdfcmac_law`) on the packed buffers
@@ -62,6 +70,19 @@ def pdfcmac_call(I, F, S, x, rq, rqd, u):
     return bad
 
 
+@_k_inline
+def _add_antiswing(pa, sa, x, u, A, nl):
+    """The composition (4.7) after the position law's force ``u``: ``A[nl:nl + 2]`` get
+    A1, B1 (its forces on x and y), ``A[nl + 2:nl + 4]`` the anti-swing law's A2, B2
+    (scratch ``A[nl + 4:nl + 7]``), and its force is added to ``u``."""
+    A[nl] = u[0]
+    A[nl + 1] = u[1]
+    f = A[nl + 4:nl + 7]
+    K.antiswing_law(pa, sa, x, f, A[nl + 2:nl + 4])
+    for a in range(3):
+        u[a] = u[a] + f[a]
+
+
 @_k
 def pdfcmac_antiswing_call(I, F, S, pa, sa, A, x, rq, rqd, u):
     """One sample of the composition (4.7) of PD + fuzzy CMAC with the anti-swing PID
@@ -77,12 +98,7 @@ def pdfcmac_antiswing_call(I, F, S, pa, sa, A, x, rq, rqd, u):
     o = I[I_NP] + I[I_PARITY] * nl  # the half the step just wrote
     for i in range(nl):
         A[i] = F[o + i]
-    A[nl] = u[0]
-    A[nl + 1] = u[1]
-    f = A[nl + 4:nl + 7]
-    K.antiswing_law(pa, sa, x, f, A[nl + 2:nl + 4])
-    for a in range(3):
-        u[a] = u[a] + f[a]
+    _add_antiswing(pa, sa, x, u, A, nl)
     return 0
 
 
@@ -102,9 +118,4 @@ def law_antiswing_call(kind, pp, ps, pa, sa, A, x, rq, rqd, u):
     else:
         nl = 3
         K.pid_law(pp, ps, x, rq, rqd, u, A[0:3])
-    A[nl] = u[0]
-    A[nl + 1] = u[1]
-    f = A[nl + 4:nl + 7]
-    K.antiswing_law(pa, sa, x, f, A[nl + 2:nl + 4])
-    for a in range(3):
-        u[a] = u[a] + f[a]
+    _add_antiswing(pa, sa, x, u, A, nl)
