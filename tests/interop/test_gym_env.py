@@ -109,8 +109,8 @@ def test_bad_actions_and_arguments_are_refused():
         env.step(np.array([np.nan, 0.0, 0.0]))
     with pytest.raises(ValueError, match="'spin'"):
         G.CraneEnv(task="spin")
-    with pytest.raises(ValueError, match="noisy"):
-        G.CraneVectorEnv(4, conditions="noisy")
+    with pytest.raises(ValueError, match="nosiy"):
+        G.CraneVectorEnv(4, conditions="nosiy")
 
 
 def test_pwm_wrapper_scales_to_the_force_limits():
@@ -120,16 +120,18 @@ def test_pwm_wrapper_scales_to_the_force_limits():
                                   np.array([40.0, -20.0, 40.0]))
 
 
-@pytest.mark.parametrize("task", ["p2p", "hoist"])
-def test_vector_env_steps_as_the_single_envs(task):
+@pytest.mark.parametrize("task,cond,steps", [("p2p", "ideal", 30), ("hoist", "ideal", 30),
+                                             ("hoist", "industrial", 120),
+                                             ("p2p", "noisy-delay", 120), ("p2p", "lab", 60)])
+def test_vector_env_steps_as_the_single_envs(task, cond, steps):
     n = 5
-    venv = G.CraneVectorEnv(n, task=task)
-    envs = [G.CraneEnv(task=task) for _ in range(n)]
+    venv = G.CraneVectorEnv(n, task=task, conditions=cond)
+    envs = [G.CraneEnv(task=task, conditions=cond) for _ in range(n)]
     obs, _ = venv.reset(seed=10)
     for i, e in enumerate(envs):
         np.testing.assert_array_equal(obs[i], e.reset(seed=10 + i)[0])
     rng = np.random.default_rng(0)
-    for _ in range(30):
+    for _ in range(steps):
         U = rng.uniform(-20, 20, (n, 3))
         U[:, 2] -= 12.0
         obs, rew, term, trunc, _ = venv.step(U)
@@ -252,3 +254,33 @@ def test_bad_environment_arguments_are_refused_naming_them(kw, bad):
     with pytest.raises(ValueError, match=bad):
         G.CraneEnv(**kw)
     G.CraneEnv(settle=0.0)  # no settling time is allowed
+
+
+def test_vector_env_under_conditions_resets_as_the_single_envs():
+    """The next-step autoreset under a sensor, a drive and wind: each crane's new episode
+    (its noise, gusts and drive state) is the single environment's next one."""
+    kw = dict(task="p2p", duration=0.1, settle=0.0, conditions="industrial")
+    venv = G.CraneVectorEnv(2, **kw)
+    envs = [G.CraneEnv(**kw) for _ in range(2)]
+    venv.reset(seed=3)
+    for i, e in enumerate(envs):
+        e.reset(seed=3 + i)
+    U = np.zeros((2, 3))
+    U[:, 2] = -12.0
+    for _ in range(envs[0].steps):
+        obs, *_ = venv.step(U)
+        for e in envs:
+            e.step(U[0])
+    obs, rew, *_ = venv.step(U)  # the autoreset
+    for i, e in enumerate(envs):
+        np.testing.assert_array_equal(obs[i], e.reset()[0])
+    assert not np.array_equal(obs[:, :5], venv.X[:, :5])  # measured, not the true state
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        U = rng.uniform(-20, 20, (2, 3))
+        U[:, 2] -= 12.0
+        obs, rew, *_ = venv.step(U)
+        for i, e in enumerate(envs):
+            o, r, *_ = e.step(U[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert rew[i] == r

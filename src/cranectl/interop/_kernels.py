@@ -20,6 +20,7 @@ import numpy as np
 
 from .._compile import njit
 from ..plant._kernels import KERNELS
+from ..sim._kernels import drive_law, measure_law
 
 _jit = njit(cache=True)
 _rk4 = KERNELS.rk4_ext_into
@@ -94,4 +95,34 @@ def vector_step(X, U, P, FR, h, n_sub, RQ, RQD, RQDD, K, bounds, umax, wts, OBS,
         K[i] = k
 
 
-__all__ = ["crane_step", "observe", "vector_step"]
+@_k
+def vector_step_cond(X, U, P, FR, h, n_sub, RQ, RQD, RQDD, K, bounds, umax, wts, OBS, REW,
+                     TERM, drive, DP, DS, FP, sense, SP, SS, NOISE, NT, use_noise):
+    """:func:`vector_step` under realistic conditions, as :class:`CraneEnv.step` runs them
+    for one crane: when ``drive``, the saturated force goes through
+    :func:`cranectl.sim._kernels.drive_law` (parameters ``DP``, crane ``i``'s state
+    ``DS[i]``); the payload force of the step is ``FP[i, K[i]]`` (the wind's table); when
+    ``sense``, the observation's state is measured by
+    :func:`cranectl.sim._kernels.measure_law` (parameters ``SP``, state ``SS[i]``, the
+    noise row ``NOISE[i, min(K[i], NT[i] - 1)]`` of the new sample) unless the step
+    ended on a limit."""
+    u = np.empty(3)
+    y = np.empty(10)
+    for i in range(X.shape[0]):
+        for a in range(3):
+            u[a] = min(max(U[i, a], -umax[i, a]), umax[i, a])
+        if drive:
+            drive_law(DP, DS[i], u)
+        k = K[i] + 1
+        r, bad = crane_step(X[i], u, FP[i, K[i]], P[i], FR[i], h, n_sub, RQ[i, k], RQD[i, k],
+                            RQDD[i, k], bounds[i], umax[i], wts[i], OBS[i])
+        if sense and not bad:
+            measure_law(SP, SS[i], NOISE[i, min(k, NT[i] - 1)], use_noise, X[i], y)
+            for j in range(10):
+                OBS[i, j] = y[j]
+        REW[i] = r
+        TERM[i] = bad
+        K[i] = k
+
+
+__all__ = ["crane_step", "observe", "vector_step", "vector_step_cond"]

@@ -296,20 +296,19 @@ class SensedObservation(gym.ObservationWrapper):
 
 
 class CraneVectorEnv(gym.vector.VectorEnv):
-    """``num_envs`` cranes of :class:`CraneEnv` (ideal conditions), stepped in one compiled
-    call (:func:`cranectl.interop._kernels.vector_step`). Crane ``i`` draws its episode as
-    ``CraneEnv`` does from seed ``seed + i``; a crane whose episode ended is reset at the
-    next step (Gymnasium's next-step autoreset) and that step's action is ignored."""
+    """``num_envs`` cranes of :class:`CraneEnv`, stepped in one compiled call
+    (:func:`cranectl.interop._kernels.vector_step`; under realistic ``conditions``, the
+    sensor, the drive and the wind of ``CraneEnv``,
+    :func:`~cranectl.interop._kernels.vector_step_cond`). Crane ``i`` draws its episode
+    (crane, manoeuvre, and its noise and gusts) as ``CraneEnv`` does from seed
+    ``seed + i``; a crane whose episode ended is reset at the next step (Gymnasium's
+    next-step autoreset) and that step's action is ignored."""
 
     metadata = {"render_modes": [], "autoreset_mode": None}
 
     def __init__(self, num_envs: int = 64, **kwargs):
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
-        cond = _conditions(kwargs.get("conditions", "ideal"))
-        if cond.sensing is not None or cond.drive is not None or cond.wind is not None:
-            raise ValueError(f"the vector environment runs ideal conditions only, got "
-                             f"{cond.name!r}; use CraneEnv for realistic ones")
         self.metadata = dict(self.metadata,
                              autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP)
         self.num_envs = num_envs
@@ -334,6 +333,22 @@ class CraneVectorEnv(gym.vector.VectorEnv):
         self.TERM = np.zeros(n, dtype=np.bool_)
         self._done = np.zeros(n, dtype=np.bool_)
         self.RQ = self.RQD = self.RQDD = None
+        # the conditions (the same for every crane; each episode draws its own noise and
+        # gusts): the drive's and the sensor's kernel states, the wind and noise tables
+        cond = e.cond
+        self._drive = cond.drive is not None and not cond.drive.is_off
+        self._sense = cond.sensing is not None
+        self._cond = self._drive or self._sense or (cond.wind is not None
+                                                    and not cond.wind.is_off)
+        from ..sim import _kernels as SK
+
+        self.DP = cond.drive.kernel_params(e.ts) if self._drive else np.zeros(3)
+        self.DS = np.zeros((n, cond.drive.initial_state().size if self._drive else 1))
+        self.SP = np.zeros(SK.MEASURE_PARAMS)
+        self.SS = np.zeros((n, SK.MEASURE_STATE))
+        self.NT = np.ones(n, dtype=np.int64)
+        self._noisy = bool(self._sense and cond.sensing.noisy)
+        self.FP = self.NOISE = None
 
     def _reset_one(self, i, seed=None):
         e = self.envs[i]
@@ -350,13 +365,37 @@ class CraneVectorEnv(gym.vector.VectorEnv):
         self.X[i] = e._x
         self.P[i], self.FR[i] = e._p, e._fr
         self.K[i], self.steps[i] = 0, e.steps
-        IK.observe(self.X[i], self.RQ[i, 0], self.RQD[i, 0], self.RQDD[i, 0], self.OBS[i])
+        if self._cond:
+            self._reset_conditions(i, e)
+        self.OBS[i] = e._obs  # the first observation, through the sensor if any
+
+    def _reset_conditions(self, i, e):
+        """Crane ``i``'s drive and sensor states and its wind and noise tables, from the
+        episode ``e`` has just drawn (its sensor has made the first measurement)."""
+        width = self.FP.shape[1]
+        if e.steps + 2 > width:
+            pad = e.steps + 2 - width
+            self.FP = np.concatenate([self.FP, np.zeros((self.num_envs, pad, 3))], axis=1)
+            self.NOISE = np.concatenate([self.NOISE, np.zeros((self.num_envs, pad, 5))],
+                                        axis=1)
+        self.FP[i] = 0.0
+        if e._wind is not None:
+            self.FP[i, :len(e._wind)] = e._wind
+        if self._drive:
+            self.DS[i] = e._ds
+        if self._sense:
+            s = e._sensor
+            self.SP[:] = s.kernel_params()
+            self.SS[i] = s.kernel_state()
+            self.NOISE[i, :len(s.noise)] = s.noise
+            self.NT[i] = len(s.noise)
 
     def reset(self, *, seed=None, options=None):
         n = self.num_envs
         seeds = [None] * n if seed is None else \
             [seed + i for i in range(n)] if isinstance(seed, int) else list(seed)
         self.RQ, self.RQD, self.RQDD = (np.zeros((n, 2, 5)) for _ in range(3))
+        self.FP, self.NOISE = np.zeros((n, 2, 3)), np.zeros((n, 2, 5))
         for i in range(n):
             self._reset_one(i, seeds[i])
         self._done[:] = False
@@ -366,9 +405,17 @@ class CraneVectorEnv(gym.vector.VectorEnv):
         U = np.asarray(actions, dtype=float).reshape(self.num_envs, 3)
         if not np.all(np.isfinite(U)):
             raise ValueError("actions must be finite forces [N]")
-        IK.vector_step(self.X, U, self.P, self.FR, self.envs[0].h, self.envs[0].n_sub,
-                       self.RQ, self.RQD, self.RQDD, self.K, self.bounds, self.umax, self.wts,
-                       self.OBS, self.REW, self.TERM)
+        e = self.envs[0]
+        if self._cond:
+            IK.vector_step_cond(self.X, U, self.P, self.FR, e.h, e.n_sub, self.RQ, self.RQD,
+                                self.RQDD, self.K, self.bounds, self.umax, self.wts, self.OBS,
+                                self.REW, self.TERM, self._drive, self.DP, self.DS, self.FP,
+                                self._sense, self.SP, self.SS, self.NOISE, self.NT,
+                                self._noisy)
+        else:
+            IK.vector_step(self.X, U, self.P, self.FR, e.h, e.n_sub, self.RQ, self.RQD,
+                           self.RQDD, self.K, self.bounds, self.umax, self.wts, self.OBS,
+                           self.REW, self.TERM)
         rew = self.REW.copy()
         term = self.TERM.copy()
         trunc = (self.K >= self.steps) & ~term
