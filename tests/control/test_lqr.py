@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cranectl.control.lqr import LQI, lqi_gains
+from cranectl.control.lqr import LQI, augmented, lqi_gains, lqi_model
 from cranectl.experiments.chapter import ChapterSetup, lqi_baseline
 from cranectl.metrics import summary
 from cranectl.plant import CraneModel, Friction, preset
@@ -63,6 +63,30 @@ def test_lqi_design_stabilises_the_sampled_linear_loop():
     P = solve_discrete_are(Ad, Bd, Q, Rw)
     K_opt = np.linalg.solve(Rw + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
     np.testing.assert_allclose(K, K_opt, rtol=1e-5, atol=1e-8 * np.abs(K_opt).max())
+
+
+@pytest.mark.parametrize("R,ts", [(0.6, 0.01), (1.2, 0.005), (0.3, 0.05)])
+def test_the_sampled_design_model_is_the_exact_zero_order_hold(R, ts):
+    """python-control's ZOH of the augmented crane: its poles are exp(s ts) of the
+    continuous ones, its A_d is expm(A ts), and its B_d that of the block exponential
+    (the exact hold, as the design discretised it before), to rounding."""
+    from scipy.linalg import expm
+
+    p = preset("chapter")
+    m = CraneModel(p.viscous_only())
+    x0 = np.zeros(10)
+    x0[4] = R
+    A, B = m.linearize(x0, m.hanging_force())
+    Ad, Bd = lqi_model(A, B, ts)
+    Aa, Ba = augmented(A, B)
+    assert Ad.shape == (13, 13) and Bd.shape == (13, 3)
+    z = np.sort_complex(np.linalg.eigvals(Ad))
+    want = np.sort_complex(np.exp(np.linalg.eigvals(Aa) * ts))
+    np.testing.assert_allclose(z, want, rtol=0, atol=1e-6)  # repeated poles at 1: ~sqrt(eps)
+    np.testing.assert_allclose(Ad, expm(Aa * ts), rtol=0, atol=1e-12)
+    E = expm(np.block([[Aa, Ba], [np.zeros((3, 16))]]) * ts)
+    np.testing.assert_allclose(Bd, E[:13, 13:], rtol=0, atol=1e-12 * np.abs(Bd).max())
+    assert Ad[10, 10] == Ad[11, 11] == Ad[12, 12] == 1.0  # the integrals hold their value
 
 
 def test_lqi_tracks_the_circle_on_the_nonlinear_crane():

@@ -4,8 +4,8 @@ control engineer would try before an adaptive compensator.
 The design takes a linear model (A, B) handed to it (from
 :meth:`cranectl.plant.CraneModel.linearize` on the experiment side: this module, like
 every controller, does not import the plant), augments it with the integrals of the
-position errors of (x_w, y_w, R), discretises it with a zero-order hold at the sample
-time and solves the discrete LQR with python-control::
+position errors of (x_w, y_w, R), discretises it with python-control's zero-order hold at the
+sample time and solves the discrete LQR with python-control::
 
     u = u_0 - K_x (x - x_d) - K_i int (q_act - q_act,d) dt
 
@@ -29,12 +29,9 @@ def _control():
     return control
 
 
-def lqi_gains(A, B, ts: float, q_diag, r_diag, qi_diag) -> np.ndarray:
-    """Discrete LQR gains [K_x | K_i] (3 x 13) for the plant augmented with the integrals
-    of the actuated position errors; weights are the diagonals of Q (10), R (3), Q_i (3)."""
-    from scipy.linalg import expm
-
-    ctl = _control()
+def augmented(A, B) -> tuple[np.ndarray, np.ndarray]:
+    """The continuous plant (A, B) augmented with the integrals of the actuated position
+    errors (x_w, y_w, R): 13 states, the last three those integrals."""
     A = np.asarray(A, float)
     B = np.asarray(B, float)
     na = NX + 3
@@ -44,12 +41,25 @@ def lqi_gains(A, B, ts: float, q_diag, r_diag, qi_diag) -> np.ndarray:
         Aa[NX + k, i] = 1.0
     Ba = np.zeros((na, 3))
     Ba[:NX] = B
-    # exact ZOH discretisation of the augmented system
-    M = np.zeros((na + 3, na + 3))
-    M[:na, :na] = Aa * ts
-    M[:na, na:] = Ba * ts
-    E = expm(M)
-    Ad, Bd = E[:na, :na], E[:na, na:]
+    return Aa, Ba
+
+
+def lqi_model(A, B, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A_d, B_d): the :func:`augmented` plant sampled at ``ts`` with a zero-order hold
+    (python-control's ``c2d(..., 'zoh')``, exact for a held input)."""
+    ctl = _control()
+    Aa, Ba = augmented(A, B)
+    na = Aa.shape[0]
+    sysd = ctl.c2d(ctl.ss(Aa, Ba, np.eye(na), np.zeros((na, 3))), ts, "zoh")
+    return np.asarray(sysd.A), np.asarray(sysd.B)
+
+
+def lqi_gains(A, B, ts: float, q_diag, r_diag, qi_diag) -> np.ndarray:
+    """Discrete LQR gains [K_x | K_i] (3 x 13) for the plant augmented with the integrals
+    of the actuated position errors (:func:`lqi_model`); weights are the diagonals of Q
+    (10), R (3), Q_i (3)."""
+    ctl = _control()
+    Ad, Bd = lqi_model(A, B, check_positive("lqi_gains", "ts", ts))
     Q = np.diag(np.concatenate([np.asarray(q_diag, float), np.asarray(qi_diag, float)]))
     R = np.diag(np.asarray(r_diag, float))
     K, _, _ = ctl.dlqr(Ad, Bd, Q, R)
