@@ -252,12 +252,22 @@ _SEED_HELP = ("; with --config it replaces the config's compensator seed (withou
               "the config's own is used)")
 
 
+#: The forms of a policy by name (:func:`cranectl.interop.policy.load_policy`).
+POLICY_HELP = ("a policy obs -> forces: policy:FILE.npz (a network saved by "
+               "cranectl.interop.policy.MLPPolicy), policy:MODULE:FACTORY or "
+               "policy:FILE.py:FACTORY (FACTORY() returns the policy)")
+
+
 def _controller_from_args(a, params, gains):
     """The controller of ``--config FILE`` (its warnings printed as one line each) or of
     ``--controller NAME`` with the given gains, at the sample time ``--ts``."""
     from .control import registry
     from .plant import CraneModel
 
+    if a.config is None and a.controller.startswith("policy:"):  # a policy by name
+        from .interop.policy import policy_controller
+
+        return policy_controller(a.controller, ts=a.ts, R=a.R_d)
     if a.config is None:
         check_name(a.controller, registry.names(), "controller", "--controller")
     if a.config is not None:
@@ -577,7 +587,8 @@ def _add_realtime_commands(sub, names, ctrl_help) -> None:
                                    f"under the safety supervisor. Controllers: {ctrl_help}.")
     r.add_argument("--rig", default="sim", help="sim, or tcp://HOST:PORT of `cranectl rig serve`")
     r.add_argument("--controller", default="pid+antiswing",
-                   help=f"one of: {', '.join(names)} (default %(default)s)")
+                   help=f"one of: {', '.join(names)} (default %(default)s); or "
+                        f"{POLICY_HELP}")
     r.add_argument("--config", default=None, metavar="FILE|NAME",
                    help="build the controller from a TOML controller configuration, a file or "
                         "a packaged config's name (e.g. chapter-tuned; overrides --controller "
@@ -831,7 +842,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description=f"Closed-loop simulation. Controllers: {ctrl_help}.")
     add_plant_option(s)
     s.add_argument("--controller", default="pid+antiswing",
-                   help=f"one of: {', '.join(names)} (default %(default)s)")
+                   help=f"one of: {', '.join(names)} (default %(default)s); or "
+                        f"{POLICY_HELP}")
     s.add_argument("--trajectory", default="circle", help=f"one of: {', '.join(TRAJECTORIES)}")
     s.add_argument("--duration", type=float, default=60.0, help="seconds (default %(default)s)")
     s.add_argument("--ts", type=float, default=0.01, help="controller sample time [s]")

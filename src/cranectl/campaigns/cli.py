@@ -68,7 +68,7 @@ def _config(entry: str, preset: str) -> tuple[str, str]:
     return label, text
 
 
-def resolve_controllers(text: str, preset: str, from_file: bool = False):
+def resolve_controllers(text: str, preset: str, from_file: bool = False, ts: float = 0.01):
     """The campaign's controller labels and its ``(label, TOML)`` configs from the
     ``--controllers`` text. ``all``: every registry controller and the preset's packaged
     tuned config, if it has one. ``from_file``: ``preset`` is the name of a crane file's
@@ -95,6 +95,14 @@ def resolve_controllers(text: str, preset: str, from_file: bool = False):
     for e in entries:
         if e in registry.REGISTRY:
             labels.append(e)
+        elif e.startswith("policy:"):  # a policy by name, tried once here
+            from ..interop.policy import policy_controller
+
+            try:
+                policy_controller(e, ts=ts)
+            except ValueError as err:
+                raise UserError(f"--controllers: {err}") from None
+            labels.append(e)
         else:
             label, toml = _config(e, preset)
             if label in registry.REGISTRY:
@@ -115,7 +123,7 @@ def cmd_campaign(a) -> int:
 
     params = plant_from_args(a)
     from_file = a.plant not in PRESETS
-    controllers, configs = resolve_controllers(a.controllers, params.name, from_file)
+    controllers, configs = resolve_controllers(a.controllers, params.name, from_file, a.ts)
     from ..cli import check_config_fits
     from ..control.config import loads
 
@@ -173,7 +181,9 @@ def add_parser(sub, presets) -> None:
                         "packaged tuned config; a packaged config's name; a FILE.toml), or "
                         "'all' (every registry controller and 'tuned'; mpc runs on the first "
                         "10 samples unless --limit says otherwise); default "
-                        f"{DEFAULT_CONTROLLERS} ('tuned' where the preset has one)")
+                        f"{DEFAULT_CONTROLLERS} ('tuned' where the preset has one). A policy "
+                        "obs -> forces: policy:FILE.npz, policy:MODULE:FACTORY or "
+                        "policy:FILE.py:FACTORY (see cranectl simulate --help)")
     m.add_argument("--reference", default=None,
                    help="controller the paired differences are taken against (default: the first)")
     m.add_argument("--samples", type=int, default=20, help="number of samples (default %(default)s)")

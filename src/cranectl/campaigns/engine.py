@@ -131,7 +131,7 @@ class CampaignConfig:
             except ConfigError as e:
                 raise ValueError(f"config {label!r}: {e}") from None
         for c in self.controllers:
-            if c not in registry.REGISTRY and c not in labels:
+            if c not in registry.REGISTRY and c not in labels and not self.is_policy(c):
                 raise ValueError(f"unknown controller {c!r}; choose from "
                                  f"{', '.join(registry.names() + labels)}")
         unused = [label for label in labels if label not in self.controllers]
@@ -173,11 +173,18 @@ class CampaignConfig:
         cranectl controllers built by :func:`cranectl.control.config.build_controller`)."""
         return controller in dict(self.configs)
 
+    @staticmethod
+    def is_policy(controller: str) -> bool:
+        """True when ``controller`` names a policy (``policy:...``, built by
+        :func:`cranectl.interop.policy.policy_controller`)."""
+        return controller.startswith("policy:")
+
     def model_based(self, controller: str) -> bool:
         """True for a controller built on the nominal crane model (a baseline)."""
         from ..control import registry
 
-        return not self.is_config(controller) and registry.REGISTRY[controller].needs_model
+        return not self.is_config(controller) and not self.is_policy(controller) \
+            and registry.REGISTRY[controller].needs_model
 
     def samples_of(self, controller: str) -> int:
         return min(self.samples, dict(self.limits).get(controller, self.samples))
@@ -231,6 +238,12 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
         from ..control.config import loads
 
         controller, options = loads(dict(cfg.configs)[c]), {}
+    elif cfg.is_policy(c):  # a policy: its own gains, no model
+        from functools import partial
+
+        from ..interop.policy import policy_controller
+
+        controller, options = partial(policy_controller, c, R=s.R0), {}
     else:
         controller = c
         options = {k: tuple(float(x) for x in v) for k, v in chapter_gains(cfg.gains).items()}

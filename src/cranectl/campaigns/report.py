@@ -106,7 +106,8 @@ def quantile_table(rows, cfg, manoeuvre: str) -> list[str]:
                 p50, p90 = quantiles([r[m] for r in rs])
                 cells.append(f"{_fmt(p50)} / {_fmt(p90)}")
         kind = ("model-based" if cfg.model_based(c)
-                else "config, model-free" if cfg.is_config(c) else "model-free")
+                else "config, model-free" if cfg.is_config(c)
+                else "policy, model-free" if cfg.is_policy(c) else "model-free")
         lines.append(f"| {c} | {kind} | {len(rs)} | " + " | ".join(cells) + " |")
     return lines
 
