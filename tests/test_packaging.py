@@ -24,7 +24,8 @@ def test_dev_extra_names_the_other_extras_instead_of_copying_them():
     refs = [r for r in extras["dev"] if r.startswith("cranectl[")]
     assert len(refs) == 1
     named = set(refs[0][len("cranectl["):-1].split(","))
-    assert named == set(extras) - {"dev", "docs"}  # everything the tests use
+    # everything the tests use; rl (torch) only for examples/learn_rl.py, whose tests skip
+    assert named == set(extras) - {"dev", "docs", "rl"}
     copied = {r for name in named for r in extras[name]} & set(extras["dev"])
     assert not copied, copied
 
