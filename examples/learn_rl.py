@@ -254,8 +254,12 @@ def _section(summary: str, heading: str) -> list[str]:
 
 
 def medians(rows, label, manoeuvre, metric) -> float:
+    """The median of ``metric`` as the campaign's tables take it (an empirical quantile:
+    a value that occurred)."""
+    from cranectl.campaigns.stats import quantiles
+
     v = [r[metric] for r in rows if r["controller"] == label and r["manoeuvre"] == manoeuvre]
-    return float(np.median(v)) if v else math.nan
+    return quantiles(v, (50,))[0] if v else math.nan
 
 
 def verdict(rows, label: str, reference: str, manoeuvres) -> list[str]:
@@ -276,8 +280,12 @@ def verdict(rows, label: str, reference: str, manoeuvres) -> list[str]:
         ref = {r["sample"]: r["ise"] for r in rows if r["controller"] == reference
                and r["manoeuvre"] == m}
         wins = sum(1 for r in better if r["sample"] in ref and r["ise"] < ref[r["sample"]])
+        names = list(dict.fromkeys(r["controller"] for r in rows))
+        ise = sorted(medians(rows, c, m, "ise") for c in names)
+        rank = ise.index(medians(rows, label, m, "ise")) + 1
         out.append(f"- **{m}**: " + "; ".join(parts) + f"; a lower ISE than {reference} in "
-                   f"{wins} of {len(better)} samples; diverged in {div:g} of {n}.")
+                   f"{wins} of {len(better)} samples; diverged in {div:g} of {n}; its median "
+                   f"ISE ranks {rank} of the {len(names)} controllers (1: the smallest).")
     return out
 
 
@@ -290,7 +298,9 @@ def write_page(path: Path, info: dict, summary: str, rows, label: str, reference
 
     mans = [m for m in MANOEUVRES if any(r["manoeuvre"] == m for r in rows)]
     L = ["# A learned policy (PPO) beside the tuned FCMAC controller", "",
-         f"- **Written by**: `{command}` (`examples/learn_rl.py`).",
+         f"- **Written by**: `{command}` (`examples/learn_rl.py`)"
+         + (f"; the page rendered again from that run's files by `--from-run "
+            f"{info['from_run']}`." if info.get("from_run") else "."),
          f"- **Machine**: {info['machine']}.",
          f"- **When**: {info['when']}.", "",
          "## Training", "",
@@ -352,6 +362,19 @@ def write_page(path: Path, info: dict, summary: str, rows, label: str, reference
     return path
 
 
+def page_from_run(run: Path, page: Path) -> Path:
+    """:func:`write_page` from the files of a finished run in ``run``."""
+    from cranectl.campaigns.engine import load_config, results
+
+    info = json.loads((run / "training.json").read_text())
+    info["from_run"] = str(run)
+    cfg = load_config(run / "campaign")
+    label = next(c for c in cfg.controllers if c.startswith("policy:"))
+    return write_page(page, info, (run / "campaign" / "summary.md").read_text(),
+                      results(run / "campaign"), label, cfg.reference,
+                      info.get("command", "python examples/learn_rl.py"))
+
+
 def machine() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     cpu = platform.processor() or platform.machine()
@@ -368,7 +391,7 @@ def machine() -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True, help="a new directory for the model, the "
+    ap.add_argument("--out", default=None, help="a new directory for the model, the "
                     "policy and the campaign")
     ap.add_argument("--timesteps", type=int, default=600_000,
                     help="training steps (default %(default)s: about 3 minutes)")
@@ -380,7 +403,21 @@ def main(argv=None) -> int:
                     help="scale the campaign's manoeuvres (< 1: faster, a quick look)")
     ap.add_argument("--page", default=None, metavar="FILE.md",
                     help="write the measurement page (needs --campaign)")
+    ap.add_argument("--from-run", default=None, metavar="DIR",
+                    help="write --page from the files of an earlier run in DIR (its "
+                         "training.json and campaign/; no training, no torch)")
     a = ap.parse_args(argv)
+    if a.from_run is not None:
+        if a.page is None or not a.page.endswith(".md"):
+            ap.error("--from-run DIR needs --page FILE.md")
+        try:
+            page_from_run(Path(a.from_run), Path(a.page))
+        except (OSError, ValueError, KeyError, StopIteration) as e:
+            ap.exit(2, f"--from-run {a.from_run}: not a finished run with a campaign ({e})\n")
+        print(f"wrote {a.page}")
+        return 0
+    if a.out is None:
+        ap.error("--out DIR is needed (a new directory)")
     out = Path(a.out)
     if a.timesteps < 1 or a.campaign < 0 or a.workers < 1 or a.seed < 0 \
             or not (math.isfinite(a.time_scale) and a.time_scale > 0):
@@ -398,9 +435,10 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     load = machine()
     out.mkdir(parents=True)
+    cmd = "python examples/learn_rl.py " + " ".join(sys.argv[1:] if argv is None else argv)
     info = train(a.timesteps, a.seed, out)
     info.update(sb3=sb3.__version__, torch=torch.__version__, machine=load,
-                when=time.strftime("%Y-%m-%d", time.gmtime()))
+                when=time.strftime("%Y-%m-%d", time.gmtime()), command=cmd)
     print(f"\ntrained {info['timesteps']} steps in {info['train_s']:.1f} s; "
           f"policy: {out / 'ppo_policy.npz'}\n")
     info["held_out"] = held_out_rows(out / "ppo_policy.npz")
@@ -417,8 +455,6 @@ def main(argv=None) -> int:
         if a.page:
             from cranectl.campaigns.engine import results
 
-            cmd = "python examples/learn_rl.py " + " ".join(
-                sys.argv[1:] if argv is None else argv)
             write_page(Path(a.page), info, summary, results(out / "campaign"), label,
                        CAMPAIGN_CONTROLLERS[0], cmd)
             print(f"wrote {a.page}")

@@ -96,10 +96,28 @@ def test_a_saved_policy_runs_in_the_campaign_and_on_the_page(tmp_path, monkeypat
     assert "| policy:pd.npz | policy, model-free | 2 |" in text  # the campaign's table
     paired = text[text.index("### Paired differences"):]
     assert "| policy:pd.npz | ise [m^2 s] | 2 |" in paired and "| pd |" not in paired
-    ise = np.median([r["ise"] for r in rows if r["controller"] == label])
-    ref = np.median([r["ise"] for r in rows if r["controller"] == "chapter-tuned"])
+    from cranectl.campaigns.stats import quantiles
+
+    ise = quantiles([r["ise"] for r in rows if r["controller"] == label], (50,))[0]
+    ref = quantiles([r["ise"] for r in rows if r["controller"] == "chapter-tuned"], (50,))[0]
     assert f"median ise {ise:.4g} m^2 s against {ref:.4g}" in text
+    assert f"| {label} | policy, model-free | 2 | {ise:.4g} / " in text  # as the table
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c", "page.md", "pd.npz"]
+    # the page again from the run's files: the same but the line that says so
+    (tmp_path / "run").mkdir()
+    (tmp_path / "c").rename(tmp_path / "run" / "campaign")
+    import json
+
+    (tmp_path / "run" / "training.json").write_text(json.dumps(
+        {**info, "command": "python examples/learn_rl.py ..."}))
+    assert ex.main(["--from-run", "run", "--page", "again.md"]) == 0
+    again = (tmp_path / "again.md").read_text().splitlines()
+    first = text.splitlines()
+    diff = [(x, y) for x, y in zip(first, again) if x != y]
+    assert len(first) == len(again) and len(diff) == 1 and "--from-run run" in diff[0][1]
+    with pytest.raises(SystemExit) as e:
+        ex.main(["--from-run", "pd.npz", "--page", "x.md"])
+    assert e.value.code == 2 and not (tmp_path / "x.md").exists()
 
 
 def test_the_verdict_counts_the_samples_the_policy_wins():
