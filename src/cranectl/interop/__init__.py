@@ -11,7 +11,9 @@ environment.
   that steps many cranes in one compiled call. Needs the ``gym`` extra
   (``pip install 'cranectl[gym]'``).
 - :mod:`cranectl.interop.policy`: any policy (obs -> action) as a cranectl controller,
-  and any cranectl controller as a policy.
+  and any cranectl controller as a policy; a policy by name (``policy:FILE.npz``,
+  ``policy:MODULE:FACTORY``) for the command line, and :class:`MLPPolicy`, a small
+  network that numpy runs.
 
 Nothing here imports Gymnasium until an environment is asked for.
 """
