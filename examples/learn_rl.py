@@ -3,9 +3,13 @@ it in a campaign beside the tuned FCMAC controller, the drive-friendly config an
 baselines.
 
     pip install 'cranectl[rl]'                 # stable-baselines3 and torch (see below)
-    python examples/learn_rl.py --out rl-out   # training: about 3 minutes on 2 cores
+    python examples/learn_rl.py --out rl-out   # training: 3-6 minutes on 2 cores (below)
     python examples/learn_rl.py --out rl-out --campaign 10 \\
         --page docs/measurements/learned.md    # and the campaign, and its page
+
+Measured (``docs/measurements/learned.md``): the default 600 000 steps took 312 s on
+2 cores shared at a load of 9-11, the first 300 000 of them 81 s at a load of about 2;
+the held-out episodes and the campaign of 10 samples about a minute more.
 
 Needs the ``rl`` extra. PyPI's ``torch`` for Linux brings the CUDA libraries (several
 GB); the CPU-only wheel (about 190 MB) is enough here:
@@ -394,7 +398,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="a new directory for the model, the "
                     "policy and the campaign")
     ap.add_argument("--timesteps", type=int, default=600_000,
-                    help="training steps (default %(default)s: about 3 minutes)")
+                    help="training steps (default %(default)s: 312 s measured on 2 busy cores)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--campaign", type=int, default=0, metavar="N",
                     help="then a campaign of N samples (0: none)")
