@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .._layout import DEFAULT_TS
 from ..cli import UserError, _seed, _workers
 from .design import MANOEUVRES
 
@@ -68,7 +69,8 @@ def _config(entry: str, preset: str) -> tuple[str, str]:
     return label, text
 
 
-def resolve_controllers(text: str, preset: str, from_file: bool = False, ts: float = 0.01):
+def resolve_controllers(text: str, preset: str, from_file: bool = False,
+                        ts: float = DEFAULT_TS):
     """The campaign's controller labels and its ``(label, TOML)`` configs from the
     ``--controllers`` text. ``all``: every registry controller and the preset's packaged
     tuned config, if it has one. ``from_file``: ``preset`` is the name of a crane file's
