@@ -145,11 +145,13 @@ def loop_responses(cfg, params, R_d: float = 0.6, ts: float = DEFAULT_TS,
 
 
 def margins(cfg, params, R_d: float = 0.6, ts: float = DEFAULT_TS,
-            conditions=None) -> list[Margins]:
-    """The gain, phase and delay margins of each axis (see the module docstring)."""
+            conditions=None, n: int = 4000) -> list[Margins]:
+    """The gain, phase and delay margins of each axis (see the module docstring), read
+    from the loop's response at ``n`` frequencies (1000 give the same margins to about
+    1e-6 on the packaged configs, at a fifth of the cost)."""
     import control
 
-    w, L = loop_responses(cfg, params, R_d, ts, conditions)
+    w, L = loop_responses(cfg, params, R_d, ts, conditions, n=n)
     out = []
     for i, axis in enumerate(AXES):
         sys = control.frd(L[:, i], w, dt=ts)

@@ -89,6 +89,14 @@ def add_parser(sub, presets) -> None:
     t.add_argument("--sat-ref", type=float, default=0.01, metavar="FRACTION",
                    help="scale of the fraction of samples at a force limit in the cost; inf: "
                         "not scored (default %(default)s)")
+    t.add_argument("--margins", type=_margins, default=(6.0, 30.0, 3.0), metavar="DB,DEG,SAMPLES",
+                   help="targets for every candidate's gain, phase and delay margins (its "
+                        "loop linearised at the middle of the training lines, under the "
+                        "conditions without their delay; the delay target is at least one "
+                        "sample over the conditions' delay); a miss costs in proportion; "
+                        "none: not scored (default 6,30,3)")
+    t.add_argument("--margin-weight", type=float, default=10.0,
+                   help="cost of missing one margin entirely (default %(default)s)")
     t.add_argument("--h", type=float, default=2e-3, help="integration step [s]")
     t.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     t.add_argument("--out", default="cranectl-out/tune",
@@ -114,6 +122,22 @@ def _e_ref(text: str) -> tuple[float, float, float]:
     if len(v) not in (1, 3) or not all(math.isfinite(e) and e > 0 for e in v):
         raise argparse.ArgumentTypeError(f"must be one or three numbers > 0 [mm], got {text!r}")
     return tuple(v * 3) if len(v) == 1 else tuple(v)
+
+
+def _margins(text: str):
+    """``--margins``: ``none``, or three finite numbers > 0 (dB, deg, samples)."""
+    import argparse
+
+    if text.strip().lower() == "none":
+        return None
+    try:
+        v = [float(p) for p in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not all(math.isfinite(e) and e > 0 for e in v):
+        raise argparse.ArgumentTypeError(f"must be three numbers > 0 (gain dB, phase deg, "
+                                         f"delay samples) or none, got {text!r}")
+    return tuple(v)
 
 
 def _pair(text: str) -> tuple[float, float]:
@@ -169,6 +193,9 @@ def _command(a) -> str:
         parts += ["--sensor", a.sensor]
     parts += ["--conditions", a.conditions, "--tv-ref", f"{a.tv_ref:g}", "--sat-ref",
               f"{a.sat_ref:g}"]
+    parts += ["--margins", "none" if a.margins is None else ",".join(f"{v:g}" for v in a.margins)]
+    if a.margins is not None and a.margin_weight != 10.0:
+        parts += ["--margin-weight", f"{a.margin_weight:g}"]
     if a.full:
         parts.append("--full")
     if a.gravity_prior:
@@ -200,6 +227,8 @@ def run(a) -> int:
         v = getattr(a, n)
         if not (math.isfinite(v) and v > 0):
             raise UserError(f"--{n.replace('_', '-')} must be > 0, got {v!r}")
+    if not (math.isfinite(a.margin_weight) and a.margin_weight >= 0):
+        raise UserError(f"--margin-weight must be a finite number >= 0, got {a.margin_weight!r}")
     for n in ("tv_ref", "sat_ref"):
         v = getattr(a, n)
         if not (v > 0) or math.isnan(v):
@@ -273,7 +302,8 @@ def run(a) -> int:
                     weights=CostWeights(e_ref=tuple(1e-3 * e for e in a.e_ref), peak_ref=a.peak_ref,
                                         residual_ref=a.residual_ref,
                                         miss_weight=a.miss_weight, tv_ref=a.tv_ref,
-                                        sat_ref=a.sat_ref))
+                                        sat_ref=a.sat_ref, margins=a.margins,
+                                        margin_weight=a.margin_weight))
     from .._io import OutputError, claim_output_dir
     from .tuner import CHECKPOINT, TUNE_FILES
 

@@ -24,6 +24,16 @@ axis's millimetres with another axis's miss. ``miss_weight = 0`` is the plain su
 The robust cost of a candidate over the training scenarios is
 ``mean(J) + worst_weight * max(J)``: the mean keeps the typical case good, the worst
 term stops a candidate from buying it with one bad scenario.
+
+Stability margins (when :attr:`CostWeights.margins` is set to targets ``(g, p, d)``: gain
+[dB], phase [deg], delay [samples]): each candidate's small-signal loop
+(:func:`cranectl.margins.margins`, at the middle of the training lines, under the
+training conditions with their command delay taken out of the loop) adds
+``margin_weight * sum_axes sum_k min(2, max(0, 1 - m_k / target_k))`` to its robust cost,
+with the delay target raised to one sample over the conditions' delay: a candidate that
+meets every margin pays nothing, one that misses pays for each miss in proportion to it
+(a negative margin, an unstable loop, pays the cap of 2 per margin). The delay is taken out
+because the delay margin is what must cover it.
 """
 
 from __future__ import annotations
@@ -55,6 +65,21 @@ class CostWeights:
     miss_weight: float = 0.0  # weight of the squared excess over each reference (see above)
     tv_ref: float = math.inf  # N/s, the command's total variation's scale (inf: not scored)
     sat_ref: float = math.inf  # fraction of samples at a force limit's scale (inf: not scored)
+    #: targets (gain margin [dB], phase margin [deg], delay margin [samples]) of every
+    #: candidate's small-signal loop (see the module docstring); None: not scored
+    margins: tuple[float, float, float] | None = None
+    margin_weight: float = 10.0  # cost of missing one margin entirely
+
+    def __post_init__(self):
+        if self.margins is not None:
+            m = tuple(float(v) for v in self.margins)
+            if len(m) != 3 or not all(math.isfinite(v) and v > 0 for v in m):
+                raise ValueError(f"CostWeights.margins must be three finite numbers > 0 (gain "
+                                 f"dB, phase deg, delay samples), got {self.margins!r}")
+            object.__setattr__(self, "margins", m)
+        if not (math.isfinite(self.margin_weight) and self.margin_weight >= 0):
+            raise ValueError(f"CostWeights.margin_weight must be a finite number >= 0, got "
+                             f"{self.margin_weight!r}")
 
 
 @dataclass(frozen=True)
@@ -219,6 +244,52 @@ def evaluate(cfg, sc: Scenario, spec: TuneSpec) -> dict:
     from ..sim.batch import run_spec as run_one
 
     return score(run_one(run_spec(cfg, sc, spec)))
+
+
+def margin_setup(spec: TuneSpec):
+    """``(R_d, conditions, targets)`` of the margins term: the middle of the training
+    lines, the training conditions without their command delay, and the targets with the
+    delay target at least one sample over that delay (module docstring)."""
+    from dataclasses import replace
+
+    from ..sim.conditions import conditions
+
+    cond = conditions(spec.conditions)
+    if spec.conditions is None and spec.sensor == "encoders":
+        cond = conditions("lab")
+    delay = 0
+    if cond.drive is not None and cond.drive.delay:
+        delay = cond.drive.delay
+        cond = replace(cond, drive=replace(cond.drive, delay=0),
+                       name=f"{cond.name} without its delay")
+    g, p, d = spec.weights.margins or (6.0, 30.0, 3.0)
+    R = float(np.median([sc.R_d for sc in spec.train]))
+    return R, cond, (g, p, max(d, delay + 1.0))
+
+
+def margin_penalty(cfg, spec: TuneSpec) -> float:
+    """The margins term of a candidate ``cfg`` (as evaluated: with its prior), 0 when
+    the spec scores no margins (module docstring)."""
+    if spec.weights.margins is None:
+        return 0.0
+    from ..margins import margins
+
+    R, cond, targets = margin_setup(spec)
+    ms = margins(cfg, spec.params, R, spec.ts, cond, n=1000)
+    short = 0.0
+    for m in ms:
+        for v, t in zip((m.gain_db, m.phase_deg, m.delay_samples), targets):
+            v = float(v)
+            short += 2.0 if math.isnan(v) else min(2.0, max(0.0, 1.0 - v / t))
+    return spec.weights.margin_weight * short
+
+
+def _candidate_cost(spec: TuneSpec, u, rows) -> float:
+    """The robust cost of the candidate at ``u`` with its rows, plus its margins term."""
+    c = robust_cost(rows, spec.weights)
+    if spec.weights.margins is not None:
+        c += margin_penalty(_with_prior(spec.space.apply(spec.base, u), spec), spec)
+    return c
 
 
 def robust_cost(rows, weights: CostWeights) -> float:
@@ -398,7 +469,7 @@ def tune(spec: TuneSpec, out_dir, workers: int | None = None, progress: bool = T
                  "best_u": [float(v) for v in x0], "best_cost": math.inf, "generation": 0,
                  "asked": [], "np_random": _rng_state()}
         base_rows = _map(spec, [(spec, x0, sc) for sc in spec.train], workers, None)
-        state["base_cost"] = robust_cost(base_rows, spec.weights)
+        state["base_cost"] = _candidate_cost(spec, x0, base_rows)
         state["best_cost"] = state["base_cost"]
     es = state["es"]
     n_train = len(spec.train)
@@ -418,7 +489,7 @@ def tune(spec: TuneSpec, out_dir, workers: int | None = None, progress: bool = T
             X = [np.clip(np.asarray(x, float), 0.0, 1.0) for x in es.ask()]
             jobs = [(spec, x, sc) for x in X for sc in spec.train]
             rows = _map(spec, jobs, workers, bar)
-            costs = [robust_cost(rows[i * n_train:(i + 1) * n_train], spec.weights)
+            costs = [_candidate_cost(spec, X[i], rows[i * n_train:(i + 1) * n_train])
                      for i in range(len(X))]
             es.tell([list(x) for x in X], costs)
             i_best = int(np.argmin(costs))
@@ -489,6 +560,15 @@ def write_report(spec: TuneSpec, result: dict, out: Path, workers: int = 1,
     buf.write("Tuned parameters:\n\n| parameter | value |\n|---|---|\n")
     for k, v in spec.space.values(result["best_u"]).items():
         buf.write(f"| {k} | {v:.4g} |\n")
+    from ..margins import margins as _margins, table as _mtable
+
+    R, mcond, (g, p, d) = margin_setup(spec)
+    ms = _margins(cfg, spec.params, R, spec.ts, mcond)
+    scored = "scored" if spec.weights.margins is not None else "not scored"
+    ok = all(m.gain_db >= g and m.phase_deg >= p and m.delay_samples >= d for m in ms)
+    buf.write(f"\nMargins of the tuned config ({scored}; line {R:g} m, {mcond.name}; "
+              f"targets {g:g} dB, {p:g} deg, {d:g} samples: "
+              f"{'met' if ok else 'NOT met'}):\n\n```\n{_mtable(ms)}\n```\n")
     buf.write("\n![cost history](cost_history.png)\n\n")
     buf.write("| set | scenario | status | RMS e x_w [mm] | RMS e y_w [mm] | RMS e R [mm] | "
               "peak swing [deg] | residual [deg] | TV [N/s] | at limit [%] | cost |\n"
