@@ -365,9 +365,15 @@ def cmd_margins(a) -> int:
         cond = _conditions(a.conditions)
     except ValueError as e:
         raise UserError(f"--conditions: {e}") from None
+    lo, hi = params.limits.R
+    if a.R_d is None:  # the middle of the crane's line range
+        a.R_d = 0.5 * (lo + hi)
     for name, v in (("--R-d", a.R_d), ("--ts", a.ts)):
         if not (math.isfinite(v) and v > 0):
             raise UserError(f"{name} must be a finite number > 0, got {v!r}")
+    if not lo <= a.R_d <= hi:
+        raise UserError(f"--R-d {a.R_d:g} m is outside crane {params.name!r}'s line range "
+                        f"[{lo:g}, {hi:g}] m")
     cfg = config_from_arg(a.config)
     ms = margins(cfg, params, a.R_d, a.ts, cond)
     print(f"{cfg.name} on {params.name}, line {a.R_d:g} m, ts {a.ts:g} s, conditions "
@@ -900,8 +906,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a controller config: a TOML file or a packaged config's name "
                          "(e.g. chapter-drive)")
     add_plant_option(mg)
-    mg.add_argument("--R-d", dest="R_d", type=float, default=0.6,
-                    help="line length of the operating point [m] (default %(default)s)")
+    mg.add_argument("--R-d", dest="R_d", type=float, default=None,
+                    help="line length of the operating point [m] (default: the middle of "
+                         "the crane's line range)")
     mg.add_argument("--ts", type=float, default=0.01,
                     help="controller sample time [s] (default %(default)s)")
     mg.add_argument("--conditions", default="lab",

@@ -83,7 +83,12 @@ def test_cli_prints_the_margins_and_refuses_bad_values(tmp_path):
                         str(CONFIGS / "chapter-drive.toml")], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert "delay margin [samples]" in p.stdout and "x_w" in p.stdout
-    for bad in (["--R-d", "-1"], ["--conditions", "windy"]):
+    assert "line 0.775 m" in p.stdout  # the middle of the chapter crane's 0.05-1.5 m
+    ind = subprocess.run([sys.executable, "-m", "cranectl", "margins", "--config",
+                          str(CONFIGS / "industrial-drive.toml"), "--plant", "industrial"],
+                         capture_output=True, text=True)
+    assert ind.returncode == 0 and "line 7 m" in ind.stdout, ind.stderr
+    for bad in (["--R-d", "-1"], ["--conditions", "windy"], ["--R-d", "1.6"]):
         q = subprocess.run([sys.executable, "-m", "cranectl", "margins", "--config",
                             str(CONFIGS / "chapter-drive.toml"), *bad],
                            capture_output=True, text=True)
