@@ -195,10 +195,11 @@ def main(argv=None) -> int:
                 jobs.append((name, f"{man} noisy +20ms", p, ref, T, R, k, delayed, ts))
     windy = Conditions("noisy+wind", Sensing(noise_position=5e-4, noise_angle=2e-3),
                        wind=Wind(lean_deg=1.0))
-    for k in range(3 if a.quick else 5):
+    for k in range(3 if a.quick else 5):  # noise seeds: 0-2 the design set, 100 on held out
         ref, T = references(0.6)["p2p"]
         for name in names:
-            jobs.append((name, "p2p wind 1 deg", nominal, ref, T, 0.6, k, windy, ts))
+            jobs.append((name, "p2p wind 1 deg", nominal, ref, T, 0.6,
+                         k if a.quick else 100 + k, windy, ts))
     ind = preset("industrial")
     _NOMINAL[ind.name] = ind
     from cranectl.reference import PointToPoint
@@ -206,10 +207,11 @@ def main(argv=None) -> int:
     ind_ref = PointToPoint(start=(-9.0, -5.4, 7.0), goal=(9.0, 5.4, 5.0), duration=40.0, t0=1.0)
     ind_names = [n for n in ("drive-ind", "tuned-ind", "lqr+i", "pid+ff")
                  if n in ind_only or n.replace("-ind", "") in names]
-    for k in range(3):
+    for k in range(3):  # wind and noise seeds: 0-2 designed industrial-drive, 100-102 held out
+        seed = k if a.quick else 100 + k
         for name in ind_names:
-            jobs.append((name, "industrial wind", ind, ind_ref, ind_ref.t_stop + 20.0, 7.0, k,
-                         PRESETS["industrial"], ts))
+            jobs.append((name, "industrial wind", ind, ind_ref, ind_ref.t_stop + 20.0, 7.0,
+                         seed, PRESETS["industrial"], ts))
     t0 = time.perf_counter()
     from contextlib import closing
     from functools import partial
@@ -238,7 +240,8 @@ def main(argv=None) -> int:
                 "(designed on the exact state: behind the industrial sensor it sits at its "
                 "limits), `pid+ff` with the lab PID gains (weak there). Its runs: 18 m x 10.8 m diagonal in 40 s "
                 "while hoisting from 7 m to 5 m, 20 s hold, the `industrial` conditions, seeds "
-                "0-2.", "",
+                + ("0-2 (the design set)." if a.quick else "100-102 (held out: "
+                   "industrial-drive was designed on seeds 0-2)."), "",
                 "The industrial final error is taken at the end of the hold, under the gusts: "
                 "the damper moves the bridge to damp the swing they drive.", "",
                 "```", text, "```", ""]

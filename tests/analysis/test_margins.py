@@ -22,9 +22,13 @@ EXACT_ENCODERS = Sensing(position_step=0.0, angle_step=0.0)  # estimated rates, 
 
 
 def _linear_config():
-    """chapter-drive's linear part: PD + the lean-estimating damper (no learning)."""
+    """chapter-drive's linear part, with the stiffer x gains of its first design (K_p
+    1000, K_d 30: x then has the least margin, a few samples): PD + the lean-estimating
+    damper (no learning)."""
     cfg = load_config(CONFIGS / "chapter-drive.toml")
-    return replace(cfg, position=replace(cfg.position, kind="pd", feedforward=(0, 0, -12.753)),
+    return replace(cfg, position=replace(cfg.position, kind="pd", feedforward=(0, 0, -12.753),
+                                         kp=(1000.0, 500.0, 800.0), kd=(30.0, 25.0, 30.0)),
+                   antiswing=replace(cfg.antiswing, entry_time=0.0),
                    adaptive_ff=AdaptiveFFConfig())
 
 

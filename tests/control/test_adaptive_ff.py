@@ -3,6 +3,7 @@ whose parameters are known (they converge to them and the error falls), the proj
 box, and its place in a config."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -123,3 +124,47 @@ def test_the_tuner_tunes_the_adaptation_times_only_where_the_base_has_them():
     u[sp.names.index("adaptive_ff.tau.2")] = 1.0
     cfg = sp.apply(half_on, u)
     assert cfg.adaptive_ff.tau[1] == math.inf and cfg.adaptive_ff.tau[2] == pytest.approx(30.0)
+
+
+def test_a_prior_starts_the_estimates_and_the_learning_corrects_it():
+    """theta0 is where the estimates start (and restart on reset); with it at the plant's
+    truth the start has no transient to learn; a wrong prior is learned away."""
+    M, fv, fc, b = 2.0, 3.0, 4.0, 1.5
+    true = np.zeros((3, 4))
+    true[0] = [M, fv, fc, b]
+    gamma, _ = adaptation_gains((KD,) * 3, (0.5,) * 3, (0.5,) * 3, t_acc=1.0)
+    make = lambda th: AdaptiveFeedforward(PD((KP,) * 3, (KD,) * 3, ts=TS), (KP,) * 3,  # noqa: E731
+                                          (KD,) * 3, gamma, np.full((3, 4), 1e6),
+                                          v_eps=0.05, ts=TS, theta0=th)
+    c = make(true)
+    np.testing.assert_array_equal(c.theta, true)
+    first = lambda e: float(np.sqrt(np.mean(e[:200] ** 2)))  # noqa: E731  the first 2 s
+    e_prior = _run(c, 10.0, M, fv, fc, b)
+    e_none = _run(_aff(), 10.0, M, fv, fc, b)
+    assert first(e_prior) < 0.5 * first(e_none)  # (the reference starts at 0.3 m/s: a step)
+    c.reset()
+    np.testing.assert_array_equal(c.theta, true)  # reset returns to the prior
+    wrong = true.copy()
+    wrong[0] *= 0.5
+    w = make(wrong)
+    _run(w, 60.0, M, fv, fc, b)
+    np.testing.assert_allclose(w.theta[0], true[0], rtol=0.15)  # learned away
+    with pytest.raises(ValueError, match="theta0"):
+        make(np.zeros((3, 3)))
+
+
+def test_the_prior_in_a_config_round_trips_and_one_beyond_the_drive_is_named():
+    cfg = ControllerConfig(position=PositionConfig(kind="pd")).replace(
+        adaptive_ff=AdaptiveFFConfig(tau=(2.0, 2.0, 2.0), m0=(8.6, 2.1, 1.3),
+                                     fv0=(100.0, 82.0, 75.0), fc0=(5.0, 7.5, 10.0)))
+    assert loads(dumps(cfg)) == cfg
+    ctrl = build_controller(cfg, ts=TS, warn=False)
+    aff = ctrl.inner.position
+    np.testing.assert_array_equal(aff.theta[:, 0], [8.6, 2.1, 1.3])
+    np.testing.assert_array_equal(aff.theta[:, 2], [5.0, 7.5, 10.0])
+    np.testing.assert_array_equal(aff.theta[:, 3], 0.0)
+    with pytest.raises(ConfigError, match=r"adaptive_ff\.m0\[1\] = 1e\+06"):
+        build_controller(cfg.replace(adaptive_ff=replace(cfg.adaptive_ff,
+                                                         m0=(8.6, 1e6, 1.3))), ts=TS)
+    with pytest.raises(ConfigError, match="fc0"):
+        AdaptiveFFConfig(fc0=(1.0, float("nan"), 0.0))

@@ -109,8 +109,11 @@ def test_the_packaged_drive_config_runs_alike_in_both_loops(model):
     runs = [simulate(model, build_controller(cfg, warn=False), Circle(R_d=0.6), 2.0,
                      conditions=PRESETS["noisy-delay"], seed=2, engine=e)
             for e in ("python", "compiled")]
-    for k in ("F_x_cmd", "F_y_cmd", "F_R_cmd", "ctrl.aff_x", "ctrl.shift_y"):
+    for k in ("F_x_cmd", "F_y_cmd", "F_R_cmd", "ctrl.aff_x", "ctrl.shift_y", "ctrl.aff_m_x"):
         np.testing.assert_array_equal(runs[0][k], runs[1][k])
+    # both loops start the estimates at the config's prior (the crane's moved mass on x)
+    assert cfg.adaptive_ff.m0[0] > 0
+    assert runs[1]["ctrl.aff_m_x"][0] == pytest.approx(cfg.adaptive_ff.m0[0], rel=0.01)
 
 
 def test_bad_values_are_refused():

@@ -25,7 +25,7 @@ def _drive_spec(conditions="noisy-delay", **weights):
     base = load_config(CONFIGS / "chapter-drive.toml")
     space = Space((Param("position.kp.0", 100.0, 1e5),))
     return TuneSpec(params=p, base=base, space=space,
-                    train=(Scenario(1.0, 0.4, 0), Scenario(1.0, 0.8, 0), Scenario(1.3, 0.6, 1)),
+                    train=(Scenario(1.0, 0.6, 0), Scenario(1.0, 1.0, 0), Scenario(1.3, 0.8, 1)),
                     held_out=(Scenario(1.0, 0.5, 2),), manoeuvre=Manoeuvre(kind="p2p"),
                     conditions=conditions,
                     weights=CostWeights(margins=(6.0, 30.0, 3.0), **weights))
@@ -33,8 +33,8 @@ def _drive_spec(conditions="noisy-delay", **weights):
 
 def test_the_margins_are_read_without_the_delay_which_the_delay_target_covers():
     spec = _drive_spec("noisy-delay")
-    R, cond, (g, p, d) = margin_setup(spec)
-    assert R == pytest.approx(0.6)  # the middle of the training lines
+    lines, cond, (g, p, d) = margin_setup(spec)
+    assert lines == pytest.approx((0.6, 0.8, 1.0))  # shortest, middle, longest training line
     assert cond.drive.delay == 0 and cond.sensing == spec_cond(spec).sensing
     assert (g, p, d) == (6.0, 30.0, 3.0)  # 2 samples of delay: 3 covers them with one over
     five = replace(spec, conditions=Conditions("d5", Sensing(), Drive(delay=5)))
@@ -45,6 +45,21 @@ def spec_cond(spec):
     from cranectl.sim.conditions import conditions
 
     return conditions(spec.conditions)
+
+
+def test_a_short_line_that_takes_the_margins_away_is_paid_for():
+    """chapter-drive with x's stiffer first gains (K_p 1000, K_d 30) meets the margins at
+    0.6-1 m; its x loop does not at 0.19 m, where the pendulum (7 rad/s) comes close to
+    the crossover: training down to that line costs. (chapter-drive's own gains meet
+    them there.)"""
+    spec = _drive_spec("noisy")
+    pos = spec.base.position
+    stiff = replace(spec.base, position=replace(pos, kp=(1000.0, *pos.kp[1:]),
+                                                kd=(30.0, *pos.kd[1:])))
+    short = replace(spec, train=spec.train + (Scenario(1.0, 0.19, 3),))
+    assert margin_penalty(stiff, spec) == 0.0
+    assert margin_penalty(stiff, short) > 0.0
+    assert margin_penalty(spec.base, short) == 0.0
 
 
 def test_a_config_that_meets_the_margins_pays_nothing_and_one_that_misses_pays_per_miss():
@@ -68,10 +83,11 @@ def test_a_config_that_meets_the_margins_pays_nothing_and_one_that_misses_pays_p
 def test_the_penalty_is_the_stated_sum_of_shortfalls():
     spec = _drive_spec()
     stiff = load_config(CONFIGS / "chapter-tuned.toml")
-    R, cond, targets = margin_setup(spec)
-    ms = margins(stiff, spec.params, R, spec.ts, cond, n=1000)
-    want = sum(min(2.0, max(0.0, 1.0 - v / t)) for m in ms
-               for v, t in zip((m.gain_db, m.phase_deg, m.delay_samples), targets))
+    lines, cond, targets = margin_setup(spec)
+    want = max(sum(min(2.0, max(0.0, 1.0 - v / t)) for m in
+                   margins(stiff, spec.params, R, spec.ts, cond, n=1000)
+                   for v, t in zip((m.gain_db, m.phase_deg, m.delay_samples), targets))
+               for R in lines)
     assert margin_penalty(stiff, spec) == pytest.approx(spec.weights.margin_weight * want)
     half = replace(spec, weights=replace(spec.weights, margin_weight=5.0))
     assert margin_penalty(stiff, half) == pytest.approx(5.0 * want)
@@ -116,3 +132,4 @@ def test_cli_takes_margins_and_writes_them_into_the_regenerate_line(tmp_path, ca
     assert "--margins 5,25,2" in head
     report = (out / "REPORT.md").read_text()
     assert "Margins of the tuned config (scored" in report and "targets 5 dB, 25 deg" in report
+    assert report.count("\nline ") == 3  # the shortest, middle and longest training line

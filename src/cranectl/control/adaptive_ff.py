@@ -7,8 +7,9 @@ On each actuated axis i (x_w, y_w, R) the regressor is built from the reference 
 (the reference's acceleration, velocity, the sign of its velocity, smoothed, and a
 constant), and the parameters ``theta_hat_i = [m_hat, fv_hat, fc_hat, b_hat]`` (a moved
 mass [kg], a viscous [N s/m] and a Coulomb [N] friction coefficient, a constant force [N]:
-the payload's weight on the line that a prior did not hold, a slope) start at zero and
-are learned on line.
+the payload's weight on the line that a prior did not hold, a slope) start at zero, or at
+a stated prior ``theta0`` (the crane's nominal masses and friction, what a model-based
+feed-forward would use as its truth), and are learned on line.
 No plant model is inside: nothing says what the mass or the friction is, only that the
 drive's force along the reference has this linear-in-parameters form.
 
@@ -83,7 +84,7 @@ class AdaptiveFeedforward:
     [m/s]. ``learning = False`` freezes the estimates (and the inner law's learning)."""
 
     def __init__(self, inner, kp, kd, gamma, theta_max, v_eps: float = 0.01,
-                 ts: float = DEFAULT_TS, regressor: str = "tracked"):
+                 ts: float = DEFAULT_TS, regressor: str = "tracked", theta0=None):
         self.inner = inner
         if regressor not in REGRESSORS:
             raise ValueError(f"AdaptiveFeedforward: regressor must be one of "
@@ -108,6 +109,17 @@ class AdaptiveFeedforward:
                                  f">= 0, got {v!r}")
         if not (math.isfinite(v_eps) and v_eps > 0):
             raise ValueError(f"AdaptiveFeedforward: v_eps must be > 0 m/s, got {v_eps!r}")
+        #: the estimates' start (a prior; zeros: none), inside the projection's box
+        self.theta0 = np.zeros((3, 4)) if theta0 is None else np.array(theta0, dtype=float)
+        if self.theta0.shape != (3, 4) or not np.all(np.isfinite(self.theta0)):
+            raise ValueError(f"AdaptiveFeedforward: theta0 must be a finite (3, 4) array, got "
+                             f"{theta0!r}")
+        out = np.abs(self.theta0) > self.theta_max * (1 + 1e-12)
+        if out.any():
+            i, j = map(int, np.argwhere(out)[0])
+            raise ValueError(f"AdaptiveFeedforward: the prior's {TERMS[j]} on {AXES[i]}, "
+                             f"{self.theta0[i, j]:g}, is outside the box |theta| <= "
+                             f"{self.theta_max[i, j]:g} the drive's force limit allows")
         self.v_eps = float(v_eps)
         self.ts = float(ts)
         check_parts_ts("AdaptiveFeedforward", self.ts, inner_law=inner)
@@ -168,7 +180,7 @@ class AdaptiveFeedforward:
     def reset(self) -> None:
         if hasattr(self.inner, "reset"):
             self.inner.reset()
-        self.theta = np.zeros((3, 4))
+        self.theta = self.theta0.copy()
         self.manoeuvre_ref = None
         self.log: dict[str, float] = {}
 

@@ -358,6 +358,14 @@ class AdaptiveFFConfig:
     #: the regressor's reference: "tracked" (the loop's, a damper's shift included) or
     #: "manoeuvre" (before the shift: no measured angle reaches the regressor)
     regressor: str = "tracked"
+    #: the estimates' prior, per axis (x, y, R): moved mass [kg], viscous [N s/m] and
+    #: Coulomb [N] friction, constant force [N]; zeros (the default): learned from nothing.
+    #: Set from the crane's nominal values (what a model-based feed-forward takes as its
+    #: truth), the adaptation then learns the departure from them.
+    m0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    fv0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    fc0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    b0: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         o = "adaptive_ff"
@@ -366,7 +374,14 @@ class AdaptiveFFConfig:
         _choice(o, "regressor", self.regressor, REGRESSORS)
         _set(self, tau=_vec(o, "tau", self.tau, 3, positive=True, allow_inf=True),
              t_acc=_num(o, "t_acc", self.t_acc, positive=True),
-             v_eps=_num(o, "v_eps", self.v_eps, positive=True))
+             v_eps=_num(o, "v_eps", self.v_eps, positive=True),
+             m0=_vec(o, "m0", self.m0, 3), fv0=_vec(o, "fv0", self.fv0, 3),
+             fc0=_vec(o, "fc0", self.fc0, 3), b0=_vec(o, "b0", self.b0, 3))
+
+    @property
+    def theta0(self):
+        """The prior as the law takes it: (3 axes, 4 terms m, fv, fc, b)."""
+        return np.array([self.m0, self.fv0, self.fc0, self.b0], dtype=float).T
 
     @property
     def active(self) -> bool:
@@ -715,8 +730,14 @@ def build_controller(cfg: ControllerConfig, ts: float = DEFAULT_TS, warn: bool =
         f = cfg.adaptive_ff
         gamma, s = adaptation_gains(p.kd, f.tau, cfg.limits.v_max, f.t_acc)
         u_lim = np.maximum(np.abs(cfg.limits.u_min), np.abs(cfg.limits.u_max))
-        pos = AdaptiveFeedforward(pos, p.kp, p.kd, gamma, u_lim[:, None] / s, v_eps=f.v_eps,
-                                  ts=ts, regressor=f.regressor)
+        box = u_lim[:, None] / s
+        th0 = f.theta0
+        for i, j in np.argwhere(np.abs(th0) > box * (1 + 1e-12))[:1]:
+            key = ("m0", "fv0", "fc0", "b0")[j]
+            raise ConfigError(f"adaptive_ff.{key}[{i}] = {th0[i, j]:g} is outside what the "
+                              f"drive's force limit allows, |{key}[{i}]| <= {box[i, j]:g}")
+        pos = AdaptiveFeedforward(pos, p.kp, p.kd, gamma, box, v_eps=f.v_eps, ts=ts,
+                                  regressor=f.regressor, theta0=th0)
     a = cfg.antiswing
     if a.kind == "chapter":
         ctrl = Composite(pos, AntiSwingPID(a.kp, a.kd, a.ki, ts=ts))

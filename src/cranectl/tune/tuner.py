@@ -27,9 +27,11 @@ term stops a candidate from buying it with one bad scenario.
 
 Stability margins (when :attr:`CostWeights.margins` is set to targets ``(g, p, d)``: gain
 [dB], phase [deg], delay [samples]): each candidate's small-signal loop
-(:func:`cranectl.margins.margins`, at the middle of the training lines, under the
-training conditions with their command delay taken out of the loop) adds
-``margin_weight * sum_axes sum_k min(2, max(0, 1 - m_k / target_k))`` to its robust cost,
+(:func:`cranectl.margins.margins`, at the shortest, the middle and the longest training
+line, under the training conditions with their command delay taken out of the loop) adds
+``margin_weight * max_lines sum_axes sum_k min(2, max(0, 1 - m_k / target_k))`` to its
+robust cost (a short line's pendulum comes close to the drives' crossover and takes
+phase there: a loop can meet its margins at the middle line and miss them at the shortest),
 with the delay target raised to one sample over the conditions' delay: a candidate that
 meets every margin pays nothing, one that misses pays for each miss in proportion to it
 (a negative margin, an unstable loop, pays the cap of 2 per margin). The delay is taken out
@@ -247,9 +249,10 @@ def evaluate(cfg, sc: Scenario, spec: TuneSpec) -> dict:
 
 
 def margin_setup(spec: TuneSpec):
-    """``(R_d, conditions, targets)`` of the margins term: the middle of the training
-    lines, the training conditions without their command delay, and the targets with the
-    delay target at least one sample over that delay (module docstring)."""
+    """``(lines, conditions, targets)`` of the margins term: the shortest, the middle and
+    the longest training line, the training conditions without their command delay, and
+    the targets with the delay target at least one sample over that delay (module
+    docstring)."""
     from dataclasses import replace
 
     from ..sim.conditions import conditions
@@ -263,8 +266,9 @@ def margin_setup(spec: TuneSpec):
         cond = replace(cond, drive=replace(cond.drive, delay=0),
                        name=f"{cond.name} without its delay")
     g, p, d = spec.weights.margins or (6.0, 30.0, 3.0)
-    R = float(np.median([sc.R_d for sc in spec.train]))
-    return R, cond, (g, p, max(d, delay + 1.0))
+    Rs = [sc.R_d for sc in spec.train]
+    lines = tuple(sorted({float(min(Rs)), float(np.median(Rs)), float(max(Rs))}))
+    return lines, cond, (g, p, max(d, delay + 1.0))
 
 
 def margin_penalty(cfg, spec: TuneSpec) -> float:
@@ -274,14 +278,16 @@ def margin_penalty(cfg, spec: TuneSpec) -> float:
         return 0.0
     from ..margins import margins
 
-    R, cond, targets = margin_setup(spec)
-    ms = margins(cfg, spec.params, R, spec.ts, cond, n=1000)
-    short = 0.0
-    for m in ms:
-        for v, t in zip((m.gain_db, m.phase_deg, m.delay_samples), targets):
-            v = float(v)
-            short += 2.0 if math.isnan(v) else min(2.0, max(0.0, 1.0 - v / t))
-    return spec.weights.margin_weight * short
+    lines, cond, targets = margin_setup(spec)
+    worst = 0.0
+    for R in lines:
+        short = 0.0
+        for m in margins(cfg, spec.params, R, spec.ts, cond, n=1000):
+            for v, t in zip((m.gain_db, m.phase_deg, m.delay_samples), targets):
+                v = float(v)
+                short += 2.0 if math.isnan(v) else min(2.0, max(0.0, 1.0 - v / t))
+        worst = max(worst, short)
+    return spec.weights.margin_weight * worst
 
 
 def _candidate_cost(spec: TuneSpec, u, rows) -> float:
@@ -562,13 +568,15 @@ def write_report(spec: TuneSpec, result: dict, out: Path, workers: int = 1,
         buf.write(f"| {k} | {v:.4g} |\n")
     from ..margins import margins as _margins, table as _mtable
 
-    R, mcond, (g, p, d) = margin_setup(spec)
-    ms = _margins(cfg, spec.params, R, spec.ts, mcond)
+    lines, mcond, (g, p, d) = margin_setup(spec)
     scored = "scored" if spec.weights.margins is not None else "not scored"
-    ok = all(m.gain_db >= g and m.phase_deg >= p and m.delay_samples >= d for m in ms)
-    buf.write(f"\nMargins of the tuned config ({scored}; line {R:g} m, {mcond.name}; "
-              f"targets {g:g} dB, {p:g} deg, {d:g} samples: "
-              f"{'met' if ok else 'NOT met'}):\n\n```\n{_mtable(ms)}\n```\n")
+    buf.write(f"\nMargins of the tuned config ({scored}; {mcond.name}; targets {g:g} dB, "
+              f"{p:g} deg, {d:g} samples):\n")
+    for R in lines:
+        ms = _margins(cfg, spec.params, R, spec.ts, mcond)
+        ok = all(m.gain_db >= g and m.phase_deg >= p and m.delay_samples >= d for m in ms)
+        buf.write(f"\nline {R:.3g} m: {'met' if ok else 'NOT met'}\n\n```\n{_mtable(ms)}"
+                  f"\n```\n")
     buf.write("\n![cost history](cost_history.png)\n\n")
     buf.write("| set | scenario | status | RMS e x_w [mm] | RMS e y_w [mm] | RMS e R [mm] | "
               "peak swing [deg] | residual [deg] | TV [N/s] | at limit [%] | cost |\n"
