@@ -184,3 +184,17 @@ def test_config_commands_name_a_bad_value_in_one_line(capsys, argv, word):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert word in err and err.count("\n") == 1
+
+
+def test_the_feedforward_prior_moves_with_the_crane_and_a_far_one_is_warned_about():
+    cfg, a, b = packaged_config("chapter-drive"), PRESETS["chapter"], PRESETS["industrial"]
+    assert cfg.adaptive_ff.m0 == pytest.approx(moved_masses(a))  # set at the chapter's
+    new = adapt_config(cfg, a, b)
+    assert new.adaptive_ff.m0 == pytest.approx(moved_masses(b))  # carried: the target's
+    assert new.adaptive_ff.fv0 == pytest.approx(tuple(b.friction.viscous))
+    assert new.adaptive_ff.fc0 == pytest.approx(tuple(b.friction.coulomb))
+    back = adapt_config(new, b, a)
+    assert back.adaptive_ff.m0 == pytest.approx(cfg.adaptive_ff.m0)
+    assert not any("adaptive_ff.m0" in str(m) for m in check_fit(new, b))
+    msgs = [str(m) for m in check_fit(cfg, b)]  # the chapter's prior on the industrial crane
+    assert any("adaptive_ff.m0[0] = 8.6 kg" in m for m in msgs), msgs

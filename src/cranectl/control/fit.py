@@ -121,6 +121,12 @@ def check_fit(cfg, params, ts: float = DEFAULT_TS) -> list[Misfit]:
         if a == "R" and net.w_init != 0 and abs(net.w_init - weight) > 0.5 * weight:
             warn(f"compensator.R.w_init = {net.w_init:g} N (the line network's prior) is far "
                  f"from this payload's weight M_c g = {weight:g} N")
+    aff = cfg.adaptive_ff
+    if aff.active:
+        for k, (m0, m) in enumerate(zip(aff.m0, moved_masses(params))):
+            if m0 != 0 and abs(m0 - m) > 0.5 * m:
+                warn(f"adaptive_ff.m0[{k}] = {m0:g} kg (the feed-forward's prior) is far from "
+                     f"the mass this crane's {AXES[k]} drive moves, {m:g} kg")
     pl = params.limits
     for key, mine, theirs in (("x", lim.x, pl.x), ("y", lim.y, pl.y), ("R", lim.R, pl.R),
                               ("v_max", lim.v_max, pl.v_max)):
@@ -179,6 +185,9 @@ def adapt_config(cfg, source, target):
       (the premise gains' scaling with the output's spread);
     - *priors from the payload's weight*: the line network's ``w_init x`` the ratio of
       the payloads' weights ``M_c g``, the X and Y networks' ``x f_k``;
+    - the adaptive feed-forward's prior (``adaptive_ff.m0, fv0, fc0, b0``): the masses
+      ``x r_k``, the friction ``x`` the ratio of the cranes' friction coefficients on
+      that axis (as they are where the source has none), the constant force ``x f_k``;
     - the damper's damping ratios and times as they are, its ``max_shift x`` the travel
       ratio; the name gets ``-on-<target>``.
     """
@@ -234,7 +243,11 @@ def adapt_config(cfg, source, target):
     anti = replace(s, kp=mul(s.kp, r[:2]), kd=mul(s.kd, r[:2]), ki=mul(s.ki, r[:2]),
                    max_shift=shift)
     aff = cfg.adaptive_ff
-    aff = replace(aff, v_eps=aff.v_eps * min(v))
+    sf, tf = source.friction, target.friction
+    fv_r = [t / s if s > 0 else 1.0 for t, s in zip(tf.viscous, sf.viscous)]
+    fc_r = [t / s if s > 0 else 1.0 for t, s in zip(tf.coulomb, sf.coulomb)]
+    aff = replace(aff, v_eps=aff.v_eps * min(v), m0=mul(aff.m0, r), fv0=mul(aff.fv0, fv_r),
+                  fc0=mul(aff.fc0, fc_r), b0=mul(aff.b0, f))
     return replace(cfg, name=f"{cfg.name}-on-{target.name}", position=pos, compensator=comp,
                    antiswing=anti, limits=limits, adaptive_ff=aff)
 
