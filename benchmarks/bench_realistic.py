@@ -38,10 +38,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The controllers compared: the label, how to build it (see :func:`build`).
-CONTROLLERS = ("drive", "drive-nocomp", "tuned", "lqr+i", "pid+ff", "drive-ind", "tuned-ind")
+CONTROLLERS = ("drive", "drive-frozen", "drive-nocomp", "tuned", "lqr+i", "pid+ff", "drive-ind",
+               "tuned-ind")
 DESCRIPTION = {
     "drive": "chapter-drive config: bandwidth-set PD + FCMAC on positions and errors + adaptive "
              "feed-forward on the manoeuvre + lean-rejecting swing damper",
+    "drive-frozen": "the same with its learning off: the feed-forward held at its prior (the "
+                    "crane's nominal masses and friction), the FCMAC at its start",
     "drive-nocomp": "the same with the FCMAC and the adaptive feed-forward off",
     "tuned": "chapter-tuned config (tuned on the exact state)",
     "lqr+i": "LQR + integral action on the nominal model",
@@ -89,6 +92,7 @@ def build(name: str, params, ts: float, R: float, seed: int):
         model = CraneModel(params_nominal(params))
         return registry.build(name, ts=ts, u_max=params.limits.u_max, model=model, R_d=R)
     cfg_name = {"drive": "chapter-drive", "drive-nocomp": "chapter-drive",
+                "drive-frozen": "chapter-drive",
                 "tuned": "chapter-tuned", "drive-ind": "industrial-drive",
                 "tuned-ind": "industrial-tuned-aff"}[name]
     cfg = load_config(ROOT / "src" / "cranectl" / "configs" / f"{cfg_name}.toml")
@@ -101,7 +105,10 @@ def build(name: str, params, ts: float, R: float, seed: int):
         ff = (0.0, 0.0, -cfg.compensator.R.w_init)
         cfg = replace(cfg, adaptive_ff=AdaptiveFFConfig(),
                       position=replace(cfg.position, kind="pd", feedforward=ff))
-    return build_controller(cfg, ts=ts, warn=False)
+    c = build_controller(cfg, ts=ts, warn=False)
+    if name == "drive-frozen":
+        c.learning = False  # every estimate and weight held where it starts
+    return c
 
 
 _NOMINAL = {}
@@ -122,7 +129,18 @@ def metrics(res, t_stop: float) -> dict:
     return {"tv": tv, "at_limit": at, "steps5": step_fraction(res, 5.0), "ise": m["ise"],
             "peak": m["peak_swing"], "residual": m["residual_swing"],
             "final": m["final_error"], "diverged": float(not res.ok),
+            "hold": _hold_error(res),
             "limit_cycle": float(_limit_cycle(C, sat, np.asarray(res.time)[:-1]))}
+
+
+def _hold_error(res) -> float:
+    """The largest |e| (x_w, y_w, R) over the run's last 10 s [m]."""
+    from cranectl.metrics import AXES, tracking_error
+
+    t = np.asarray(res.time)
+    e = np.column_stack([tracking_error(res, a) for a in AXES])
+    tail = t >= t[-1] - 10.0
+    return float(np.sqrt((e[tail] ** 2).sum(axis=1)).max()) if res.ok else math.inf
 
 
 def _limit_cycle(C, sat, t) -> bool:
@@ -297,6 +315,10 @@ def verdicts(rows, names) -> list[str]:
             i0 = _med(rows, c, "drive-nocomp", "ise")
             say(f"{man}: compensator off tracks >= 3x worse", i0 >= 3 * ise,
                 f"{i0:.3g} vs {ise:.3g} ({i0 / ise:.2g}x)")
+        if "drive-frozen" in names:  # the adaptation's own share, beyond the prior
+            i1 = _med(rows, c, "drive-frozen", "ise")
+            say(f"{man}: learning off (prior held) tracks >= 3x worse", i1 >= 3 * ise,
+                f"{i1:.3g} vs {ise:.3g} ({i1 / ise:.2g}x)")
     w = [r[2]["final"] for r in rows if r[0] == "p2p wind 1 deg" and r[1] == "drive"]
     if w:
         say("wind 1 deg: final position error <= 5 mm (worst)", max(w) <= 0.005,
@@ -306,7 +328,10 @@ def verdicts(rows, names) -> list[str]:
         i, il = _med(rows, c, "drive-ind", "ise"), _med(rows, c, "lqr+i", "ise")
         say("industrial: ISE <= lqr+i's (median)", i <= il, f"{i:.3g} vs {il:.3g} m^2 s")
         f = max(r[2]["final"] for r in rows if r[0] == c and r[1] == "drive-ind")
-        say("industrial: final position error <= 20 mm (worst)", f <= 0.02, f"{1e3 * f:.1f} mm")
+        h = max(r[2]["hold"] for r in rows if r[0] == c and r[1] == "drive-ind")
+        say("industrial: final position error <= 20 mm (worst)", f <= 0.02,
+            f"{1e3 * f:.1f} mm (the largest over the hold's last 10 s, where the damper moves "
+            f"the bridge against the gusts: {1e3 * h:.0f} mm)")
         v, vl = _med(rows, c, "drive-ind", "residual"), _med(rows, c, "lqr+i", "residual")
         say("industrial: residual swing <= lqr+i's (median)", v <= vl, f"{v:.3g} vs {vl:.3g} deg")
         dv = sum(r[2]["diverged"] for r in rows if r[0] == c and r[1] == "drive-ind")
