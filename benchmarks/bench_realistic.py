@@ -245,6 +245,10 @@ def main(argv=None) -> int:
            f"median / worst over {n} scenarios (wind: over seeds)", "",
            table(rows, keys, names + [n for n in ind_names if n not in names]), ""]
     out += verdicts(rows, names)
+    mlines, ok = packaged_margins()
+    out += ["", *mlines, "",
+            f"  [{'met' if ok else 'NOT met'}] every packaged tuned config: gain >= 6 dB, "
+            f"phase >= 30 deg, delay >= 3 samples at every line"]
     text = "\n".join(out)
     print(text)
     if a.out:
@@ -272,6 +276,50 @@ def main(argv=None) -> int:
 def _med(rows, case, name, key):
     v = [r[2][key] for r in rows if r[0] == case and r[1] == name]
     return float(np.median(v)) if v else math.nan
+
+
+def packaged_margins() -> tuple[list[str], bool]:
+    """Every packaged config's smallest gain, phase and delay margin over its axes at the
+    tuner's shortest, middle and longest training line of its crane, under the conditions
+    this benchmark runs it in with their command delay taken out (the tuner's margins
+    term, :func:`cranectl.tune.tuner.margin_setup`): ``noisy`` on the chapter crane,
+    ``industrial`` without its 20 ms on the industrial one, where the delay target is one
+    sample over that delay. Returns the table's lines and whether every ``*-tuned*``
+    config meets 6 dB, 30 deg and 3 samples."""
+    from dataclasses import replace as _replace
+
+    from cranectl.control.config import CONFIG_DIR, load_config
+    from cranectl.margins import margins
+    from cranectl.plant import preset
+    from cranectl.sim.conditions import PRESETS
+    from cranectl.tune import standard_sets
+
+    lines = ["packaged configs' margins (the smallest over the axes and the three lines: gain "
+             "dB, phase deg, delay samples; 'noisy' on chapter, 'industrial' without its delay "
+             "on industrial):", "",
+             f"{'config':<22}{'crane':<12}{'lines [m]':>16}{'gain':>8}{'phase':>8}{'delay':>8}"
+             "  meets"]
+    ok_tuned = True
+    for path in sorted(CONFIG_DIR.glob("*.toml")):
+        crane = "industrial" if path.stem.startswith("industrial") else "chapter"
+        params = preset(crane)
+        cond = PRESETS["noisy" if crane == "chapter" else "industrial"]
+        if cond.drive is not None and cond.drive.delay:
+            cond = _replace(cond, drive=_replace(cond.drive, delay=0))
+        cfg = load_config(path)
+        train, _ = standard_sets(params, full=True)
+        Rs = sorted({min(sc.R_d for sc in train), float(np.median([sc.R_d for sc in train])),
+                     max(sc.R_d for sc in train)})
+        ms = [m for R in Rs for m in margins(cfg, params, R, 0.01, cond, n=1000)]
+        g, ph, d = (min(getattr(m, k) for m in ms) for k in ("gain_db", "phase_deg",
+                                                              "delay_samples"))
+        meets = g >= 6 and ph >= 30 and d >= 3
+        if "-tuned" in path.stem:
+            ok_tuned &= meets
+        where = "/".join(f"{R:.3g}" for R in Rs)
+        lines.append(f"{path.stem:<22}{crane:<12}{where:>16}{g:>8.1f}{ph:>8.1f}{d:>8.2f}  "
+                     f"{'yes' if meets else 'no'}")
+    return lines, ok_tuned
 
 
 def verdicts(rows, names) -> list[str]:
