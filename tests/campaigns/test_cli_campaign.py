@@ -41,6 +41,7 @@ def test_small_campaign_writes_and_resumes(tmp_path):
     (("--time-scale", "-1"), "time_scale must be a finite positive number, got -1.0"),
     (("--format", "xls"), "--format must be one of auto, parquet, csv, got 'xls'"),
     (("--manoeuvres", "loop"), "unknown manoeuvre 'loop'"),
+    (("--conditions", "foggy"), "--conditions: unknown conditions 'foggy'"),
 ])
 def test_mistakes_end_in_one_line(tmp_path, capsys, args, match):
     from cranectl.cli import main

@@ -130,3 +130,28 @@ def test_another_campaign_in_the_same_folder_is_refused(tmp_path):
 def test_bad_configurations_are_named(bad, match):
     with pytest.raises(ValueError, match=match):
         CampaignConfig(**{**SMALL, **bad})
+
+
+def test_conditions_put_their_delay_sensing_and_wind_into_every_run(tmp_path):
+    """--conditions: the delayed drive shows in the runs (the same samples score
+    differently), the runs stay compiled and deterministic, the report says so, and a
+    bad name is refused."""
+    from cranectl.campaigns.engine import run_cell
+
+    plain = CampaignConfig(**SMALL)
+    cond = CampaignConfig(**{**SMALL, "conditions": "Industrial"})
+    assert cond.conditions == "industrial"  # normalised to the preset's name
+    key = (1, "p2p-stop", "pd")
+    a, b, b2 = run_cell(plain, key), run_cell(cond, key), run_cell(cond, key)
+    assert b["compiled"] == 1.0 and a["compiled"] == 1.0
+    assert b["ise"] != a["ise"] and b["command_tv"] > a["command_tv"]
+    assert {k: v for k, v in b.items() if k != "wall_s"} == \
+        {k: v for k, v in b2.items() if k != "wall_s"}
+    wind = CampaignConfig(**{**SMALL, "conditions": "noisy"})
+    c = run_cell(wind, key)
+    assert c["ise"] != a["ise"] and c["ise"] != b["ise"]
+    run_campaign(cond, tmp_path / "c", workers=1, progress=False)
+    text = (tmp_path / "c" / "summary.md").read_text()
+    assert "under the `industrial` conditions" in text
+    with pytest.raises(ValueError, match="unknown conditions 'foggy'"):
+        CampaignConfig(**{**SMALL, "conditions": "foggy"})

@@ -122,6 +122,13 @@ def cmd_campaign(a) -> int:
     for _, toml in configs:  # every config checked against the nominal crane before any run
         check_config_fits(loads(toml), params, a.ts)
     limits = _limits(a.limit)
+    if a.conditions:
+        from ..sim.conditions import conditions as _conditions
+
+        try:
+            _conditions(a.conditions)
+        except ValueError as e:
+            raise UserError(f"--conditions: {e}") from None
     if a.controllers == "all" and "mpc" in controllers and not any(n == "mpc" for n, _ in limits):
         limits += (("mpc", min(a.samples, 10)),)  # stated in the help and the summary
     cfg = CampaignConfig(controllers=controllers, reference=a.reference or controllers[0],
@@ -129,7 +136,7 @@ def cmd_campaign(a) -> int:
                                                                            "--manoeuvres"),
                          preset=params.name, plant=dumps_plant(params) if from_file else "",
                          ts=a.ts, time_scale=a.time_scale, limits=limits,
-                         gains=a.gains, configs=configs)
+                         gains=a.gains, configs=configs, conditions=a.conditions or "")
     from .report import FORMATS
 
     if a.format not in FORMATS:
@@ -189,6 +196,13 @@ def add_parser(sub, presets) -> None:
 
     add_plant_option(m)
     m.add_argument("--ts", type=float, default=0.01, help="controller sample time [s]")
+    from ..sim.conditions import PRESETS as _CONDITIONS
+
+    m.add_argument("--conditions", default=None, metavar="NAME",
+                   help=f"realistic conditions on top of every sample ({', '.join(_CONDITIONS)}): "
+                        "their sensing replaces the sampled sensor noise, their drive delay "
+                        "and lag are added, their wind adds to the sampled push and wind "
+                        "(default: none)")
     m.add_argument("--workers", type=_workers, default=None,
                    help="local worker processes (default: the cores)")
     m.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",

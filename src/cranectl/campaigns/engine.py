@@ -103,6 +103,11 @@ class CampaignConfig:
     limits: tuple[tuple[str, int], ...] = field(default_factory=tuple)
     gains: str = "lambda"  # reading of the chapter's position gains for the registry's PD/PID
     sensor: bool = True  # sensor noise and quantisation (False: exact measurements)
+    #: realistic conditions (a preset name of :data:`cranectl.sim.conditions.PRESETS`) on
+    #: top of the sampled crane: their sensing replaces the sampled sensor noise, their
+    #: drive (delay, lag, slew) is added, their wind adds to the sampled push and wind;
+    #: noise and gusts drawn from each sample's own stream. Empty: none.
+    conditions: str = ""
     configs: tuple[tuple[str, str], ...] = field(default_factory=tuple)  # (label, TOML text)
     #: a crane file's text (:func:`cranectl.plant.loads_plant`): the nominal crane instead
     #: of the preset's (empty: the preset)
@@ -112,6 +117,10 @@ class CampaignConfig:
         from ..control import registry
 
         self.nominal()  # a clear error for an unknown preset or a bad crane file
+        if self.conditions:
+            from ..sim.conditions import conditions as _conditions
+
+            object.__setattr__(self, "conditions", _conditions(self.conditions).name)
         from ..control import chapter_gains
 
         chapter_gains(self.gains)  # a clear error for an unknown reading
@@ -236,17 +245,31 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
         options = {k: tuple(float(x) for x in v) for k, v in chapter_gains(cfg.gains).items()}
         if registry.REGISTRY[c].needs_model:  # designed on the nominal crane, never the sample's
             options.update(model=CraneModel(nominal), R_d=s.R0)
-    spec = RunSpec(controller=controller, options=options, params=sample_params(nominal, s),
+    params = sample_params(nominal, s)
+    sensor, drive = (NoisySensor(noise) if cfg.sensor else None), None
+    if cfg.conditions:  # the named conditions on top of the sample (see CampaignConfig)
+        from ..sim.checks import plan_run
+        from ..sim.conditions import conditions as _conditions
+
+        n = plan_run(duration, cfg.ts, cfg.h).n_samples
+        c_sensor, drive, Fw = _conditions(cfg.conditions).for_run(params, n, cfg.ts,
+                                                                   seed=s.stream)
+        sensor = c_sensor if c_sensor is not None else sensor
+        if Fw is not None:
+            F = F.copy()
+            k = min(len(F), len(Fw))
+            F[:k] += Fw[:k]
+    spec = RunSpec(controller=controller, options=options, params=params,
                    reference=ref, R_d=s.R0, duration=duration, ts=cfg.ts, h=cfg.h, seed=0,
-                   sensor=NoisySensor(noise) if cfg.sensor else None, payload_force=F,
-                   meta={"sample": i, "manoeuvre": m})
+                   sensor=sensor, payload_force=F, meta={"sample": i, "manoeuvre": m})
     model, ctrl, ref = build_run(spec)
     from ..sim.loop import compiled_engine_for
 
     compiled = compiled_engine_for(model, ctrl, spec.sensor) is not None
     t0 = time.perf_counter()
     res = simulate(model, ctrl, ref, spec.duration, ts=spec.ts, h=spec.h, sensor=spec.sensor,
-                   payload_force=spec.payload_force, engine=spec.engine, meta=dict(spec.meta))
+                   payload_force=spec.payload_force, drive=drive, engine=spec.engine,
+                   meta=dict(spec.meta))
     wall = time.perf_counter() - t0
     st = getattr(ctrl, "solve_times", None)
     row = {"sample": i, "manoeuvre": m, "controller": c, **run_metrics(res, t_stop),

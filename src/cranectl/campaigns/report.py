@@ -168,6 +168,13 @@ def summary_markdown(rows, cfg, info: dict | None = None) -> str:
           "loop."]
     if not cfg.sensor:
         L.append("Sensor factor off: exact measurements (`sensor = False`).")
+    if getattr(cfg, "conditions", ""):
+        from ..sim.conditions import conditions as _conditions
+
+        c = _conditions(cfg.conditions)
+        L.append(f"Every run under the `{c.name}` conditions ({c.summary()}): their sensing "
+                 "in place of the sampled sensor noise, their drive and wind on top of the "
+                 "sample.")
     ms = {}
     for r in rows:
         v = r.get("ctrl_ms_per_sample")
