@@ -95,7 +95,7 @@ def add_parser(sub, presets) -> None:
                         "conditions without their delay; the delay target is at least one "
                         "sample over the conditions' delay); a miss costs in proportion; "
                         "none: not scored (default 6,30,3)")
-    t.add_argument("--margin-weight", type=float, default=10.0,
+    t.add_argument("--margin-weight", type=float, default=100.0,
                    help="cost of missing one margin entirely (default %(default)s)")
     t.add_argument("--h", type=float, default=2e-3, help="integration step [s]")
     t.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
@@ -194,7 +194,7 @@ def _command(a) -> str:
     parts += ["--conditions", a.conditions, "--tv-ref", f"{a.tv_ref:g}", "--sat-ref",
               f"{a.sat_ref:g}"]
     parts += ["--margins", "none" if a.margins is None else ",".join(f"{v:g}" for v in a.margins)]
-    if a.margins is not None and a.margin_weight != 10.0:
+    if a.margins is not None and a.margin_weight != 100.0:
         parts += ["--margin-weight", f"{a.margin_weight:g}"]
     if a.full:
         parts.append("--full")

@@ -70,7 +70,7 @@ class CostWeights:
     #: targets (gain margin [dB], phase margin [deg], delay margin [samples]) of every
     #: candidate's small-signal loop (see the module docstring); None: not scored
     margins: tuple[float, float, float] | None = None
-    margin_weight: float = 10.0  # cost of missing one margin entirely
+    margin_weight: float = 100.0  # cost of missing one margin entirely
 
     def __post_init__(self):
         if self.margins is not None:
