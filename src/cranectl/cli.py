@@ -314,10 +314,10 @@ def cmd_simulate(a) -> int:
         gains[name] = (_floats(text, 3, "--" + name) if text is not None
                        else tuple(float(v) for v in base[name]))
     ctrl = _controller_from_args(a, params, gains)
-    from .sim.conditions import conditions as _conditions
+    from .sim.conditions import conditions as _conditions, default_for
 
     try:
-        cond = _conditions(a.conditions)
+        cond = _conditions(default_for(params) if a.conditions == "auto" else a.conditions)
     except ValueError as e:
         raise UserError(f"--conditions: {e}") from None
     if plan.steps > LONG_RUN_STEPS and not a.quiet:
@@ -346,8 +346,9 @@ def cmd_simulate(a) -> int:
 
     prev = read_manifest(out)
     write_manifest(out, "simulate", list(SIMULATE_FILES) + (prev["files"] if prev else []))
-    print(f"{res.meta['controller']} on {params.name}, {a.trajectory}, "
-          f"{res.time[-1]:.2f} s simulated in {res.meta['wall_time_s']:.2f} s: {res.status}")
+    print(f"{res.meta['controller']} on {params.name}, {a.trajectory}, {cond.name} "
+          f"conditions, {res.time[-1]:.2f} s simulated in {res.meta['wall_time_s']:.2f} s: "
+          f"{res.status}")
     print("RMS tracking error [mm]: " + ", ".join(
         f"{ax} {1e3 * s[f'rms_e_{ax}']:.2f}" for ax in ("x_w", "y_w", "R")))
     print(f"peak swing [deg]: alpha {s['peak_alpha_deg']:.3f}, beta {s['peak_beta_deg']:.3f}")
@@ -858,10 +859,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "and the gains)")
     from .sim.conditions import PRESETS as _CONDITIONS
 
-    s.add_argument("--conditions", default="ideal",
+    s.add_argument("--conditions", default="auto",
                    help="what the controller measures and the drive does, and the wind: "
                         + "; ".join(f"{k} ({c.description})" for k, c in _CONDITIONS.items())
-                        + " (default %(default)s; noise and gusts drawn from --seed)")
+                        + " (default auto: lab on a crane whose line is under 2 m, "
+                          "industrial on a bigger one; noise and gusts drawn from --seed)")
     s.add_argument("--seed", type=_seed, default=None,
                    help="random seed, an integer >= 0 (default 0)" + _SEED_HELP)
     s.add_argument("--out", default="cranectl-out/simulate",

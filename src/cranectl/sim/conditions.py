@@ -316,6 +316,13 @@ PRESETS: dict[str, Conditions] = {
 }
 
 
+def default_for(params) -> str:
+    """The conditions a run on crane ``params`` gets when none are named: the lab rig's
+    sensors (``lab``) on a crane whose line is under 2 m (the lab rigs, the rule the
+    tuner's line ranges use), the stated industrial set (``industrial``) otherwise."""
+    return "lab" if params.limits.R[1] <= 2.0 else "industrial"
+
+
 def conditions(name_or_obj) -> Conditions:
     """A :class:`Conditions` from a preset name (or one given as it is)."""
     if isinstance(name_or_obj, Conditions):
@@ -333,4 +340,5 @@ def conditions(name_or_obj) -> Conditions:
     return PRESETS[key]
 
 
-__all__ = ["Conditions", "Drive", "PRESETS", "Sensing", "SensorRun", "Wind", "conditions"]
+__all__ = ["Conditions", "Drive", "PRESETS", "Sensing", "SensorRun", "Wind", "conditions",
+           "default_for"]
