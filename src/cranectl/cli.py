@@ -269,7 +269,7 @@ def _controller_from_args(a, params, gains):
         check_config_fits(cfg, params, a.ts)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            ctrl = registry.build("", ts=a.ts, config=cfg)
+            ctrl = registry.build("", ts=a.ts, config=cfg, model=CraneModel(params), R_d=a.R_d)
         for w in caught:
             print(f"cranectl: warning: {w.message}", file=sys.stderr)
         return ctrl

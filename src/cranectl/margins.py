@@ -120,6 +120,9 @@ def loop_responses(cfg, params, R_d: float = 0.6, ts: float = DEFAULT_TS,
     responses ``L[:, i]`` (module docstring)."""
     from .sim.conditions import conditions as _conditions
 
+    if getattr(cfg, "is_baseline", False):
+        raise ValueError(f"the margins are worked out for a composite config; {cfg.name!r} is "
+                         f"of kind {cfg.kind!r}")
     cond = _conditions(conditions)
     G = _lin_plant(params, R_d, ts)
     w = np.logspace(-2, math.log10(math.pi / ts), n)

@@ -169,15 +169,20 @@ class CampaignConfig:
         return loads_plant(self.plant, "campaign crane") if self.plant else preset(self.preset)
 
     def is_config(self, controller: str) -> bool:
-        """True when ``controller`` is one of the campaign's configurations (model-free
-        cranectl controllers built by :func:`cranectl.control.config.build_controller`)."""
+        """True when ``controller`` is one of the campaign's configurations (cranectl
+        controllers built by :func:`cranectl.control.config.build_controller`; a
+        baseline kind among them is designed on the nominal crane)."""
         return controller in dict(self.configs)
 
     def model_based(self, controller: str) -> bool:
         """True for a controller built on the nominal crane model (a baseline)."""
         from ..control import registry
 
-        return not self.is_config(controller) and registry.REGISTRY[controller].needs_model
+        if self.is_config(controller):
+            from ..control.config import loads
+
+            return loads(dict(self.configs)[controller]).is_baseline
+        return registry.REGISTRY[controller].needs_model
 
     def samples_of(self, controller: str) -> int:
         return min(self.samples, dict(self.limits).get(controller, self.samples))
@@ -231,6 +236,8 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
         from ..control.config import loads
 
         controller, options = loads(dict(cfg.configs)[c]), {}
+        if controller.is_baseline:  # a baseline's config: designed on the nominal crane too
+            options = {"model": CraneModel(nominal), "R_d": s.R0}
     else:
         controller = c
         options = {k: tuple(float(x) for x in v) for k, v in chapter_gains(cfg.gains).items()}

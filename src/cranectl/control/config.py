@@ -20,6 +20,17 @@ Sections: ``[position]``, ``[compensator]`` with ``[compensator.x]``, ``.y``, ``
 adaptive feed-forward on the reference, :mod:`cranectl.control.adaptive_ff`). Missing
 keys take the defaults below; unknown keys are errors.
 
+A config may instead describe one of the baselines (top-level ``kind``, default
+``"composite"``, the controller above): ``lqr+i`` (section ``[lqr]``: the tolerances of
+Bryson's rule), ``smc`` (``[smc]``: the sliding-mode gains), ``pid+ff`` (``[position]``
+with ``kind = "pid"``: the PID's gains) and the input shapers ``zv+pid+ff``,
+``zvd+pid+ff``, ``ei+pid+ff`` (``[shaper]`` and that ``[position]``), each with
+``[limits]``. These are designed on the crane they run on, the nominal model handed to
+:func:`build_controller` (``model=``, ``R_d=``): the linearisation, the masses, friction
+and payload weight of the feedforward and of the sliding-mode law come from it, as the
+registry builds them (:func:`cranectl.control.registry.baseline_config` writes the
+config the registry's entry is on a crane). A section the kind does not use is an error.
+
 :func:`check_effect` returns warnings for a compensator that can have no effect on the
 given crane (input ranges the crane never leaves or never enters, a learning gain that
 cannot build a force of the crane's scale); :func:`build_controller` emits them with
@@ -43,11 +54,22 @@ from . import _kernels as K
 from ._base import DEFAULT_TS, ConfigError, check_parts_ts
 from .antiswing import COMPOSITIONS, AntiSwingPID, Composite, DampedComposite, SwingDamper
 from .ensemble import SwitchingConfig
+from .smc import SMC_GAINS
 
 POSITION_KINDS = ("pd", "pid", "pd+fcmac", "pd+switching")
 #: Compensator network structures: the dense Gaussian FCMAC or the tiled one of Section 4.2.
 NETWORK_KINDS = ("fcmac", "tiled")
 ANTISWING_KINDS = ("none", "chapter", "damper")
+#: What a config describes: the composite controller, or a baseline designed on the crane.
+KINDS = ("composite", "lqr+i", "smc", "pid+ff", "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff")
+#: The kinds whose position law is the PID of ``[position]`` (with the drive's feedforward).
+PID_KINDS = ("pid+ff", "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff")
+#: The sections each kind reads (besides ``name`` and ``kind``).
+KIND_SECTIONS = {"composite": ("position", "compensator", "antiswing", "limits", "switching",
+                               "adaptive_ff"),
+                 "lqr+i": ("lqr", "limits"), "smc": ("smc", "limits"),
+                 **{k: ("position", "limits") for k in PID_KINDS[:1]},
+                 **{k: ("shaper", "position", "limits") for k in PID_KINDS[1:]}}
 
 #: The names a compensator network may take as inputs, and where each comes from:
 #: a state (x[i]) or a tracking error (e[k] = q - q_d on x_w, y_w, R).
@@ -373,9 +395,104 @@ class AdaptiveFFConfig:
         return any(math.isfinite(t) for t in self.tau)
 
 
+#: The LQR's state order: x_w, y_w, alpha, beta, R and their rates.
+LQR_STATE = ("x_w", "y_w", "alpha", "beta", "R", "x_w_dot", "y_w_dot", "alpha_dot",
+             "beta_dot", "R_dot")
+
+
+@dataclass(frozen=True)
+class LQRConfig:
+    """``kind = "lqr+i"``: LQR with integral action on the crane linearised at the
+    hanging payload, weights ``Q = diag(1 / state^2)``, ``R = diag(1 / force^2)``,
+    ``Q_i = diag(1 / integral^2)`` (Bryson's rule: each number the deviation tolerated).
+    A tolerance left out (an empty list) is Bryson's rule on the config's ``[limits]``
+    (:func:`cranectl.control.registry.lqi_tolerances`: positions 1/150 of the shorter
+    travel, speeds a third of the top speed, angles 0.02 rad, angle rates 0.1 rad/s,
+    forces a quarter of the limit, integrals the position's over 2 s)."""
+
+    state: tuple[float, ...] = ()  # m, rad, m/s, rad/s in LQR_STATE order (10)
+    force: tuple[float, ...] = ()  # N, on F_x, F_y, F_R (3)
+    integral: tuple[float, ...] = ()  # m s, on the integrals of e_x_w, e_y_w, e_R (3)
+
+    def __post_init__(self):
+        for n, k in (("state", len(LQR_STATE)), ("force", 3), ("integral", 3)):
+            v = getattr(self, n)
+            if isinstance(v, (tuple, list)) and len(v) == 0:
+                _set(self, **{n: ()})
+            else:
+                _set(self, **{n: _vec("lqr", n, v, k, positive=True)})
+
+    def resolved(self, limits: LimitsConfig) -> LQRConfig:
+        """The tolerances left out filled in by Bryson's rule on ``limits``."""
+        from ..campaigns.baselines import lqi_tolerances
+
+        sym = tuple(max(abs(a), abs(b)) for a, b in zip(limits.u_min, limits.u_max))
+        bry = lqi_tolerances(replace(limits, u_min=tuple(-u for u in sym), u_max=sym))
+        return LQRConfig(**{n: getattr(self, n) or bry[n] for n in ("state", "force",
+                                                                       "integral")})
+
+
+@dataclass(frozen=True)
+class SMCConfig:
+    """``kind = "smc"``: the hierarchical sliding-mode law of
+    :class:`~cranectl.control.smc.HierarchicalSMC` (the gains' meaning and how the
+    defaults were chosen: :data:`~cranectl.control.smc.SMC_GAINS`); its model terms
+    (moved masses, payload, friction, g) come from the crane it is built on."""
+
+    c1: float = SMC_GAINS["c1"]  # 1/s, position surface s1 = c1 e + e_dot
+    c2: float = SMC_GAINS["c2"]  # 1/s, swing surface s2 = c2 theta + theta_dot
+    a: float = SMC_GAINS["a"]  # rad/m, S = a s1 + s2 (any sign, not 0)
+    kappa: float = SMC_GAINS["kappa"]  # 1/s, reaching law's proportional rate
+    eta: float = SMC_GAINS["eta"]  # rad/s^2, switching gain
+    phi: float = SMC_GAINS["phi"]  # rad/s, boundary layer of tanh(S / phi)
+    c_R: float = SMC_GAINS["c_R"]  # 1/s, line surface s_R = c_R e_R + e_R_dot
+    kappa_R: float = SMC_GAINS["kappa_R"]  # 1/s
+    eta_R: float = SMC_GAINS["eta_R"]  # m/s^2
+    phi_R: float = SMC_GAINS["phi_R"]  # m/s
+    margin: float = 1.5  # 1, switching gain over the nominal Coulomb friction it rejects
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "a":
+                v = _num("smc", "a", v)
+                if v == 0:
+                    raise ConfigError("smc.a must not be 0 (S = a s1 + s2 would ignore the "
+                                      "position), got 0.0")
+            else:
+                v = _num("smc", f.name, v, nonneg=f.name == "margin",
+                         positive=f.name != "margin")
+            _set(self, **{f.name: v})
+
+    def gains(self) -> dict[str, float]:
+        return {k: getattr(self, k) for k in SMC_GAINS}
+
+
+@dataclass(frozen=True)
+class ShaperConfig:
+    """The input shapers' kinds (``zv+pid+ff``, ``zvd+pid+ff``, ``ei+pid+ff``): the
+    shaper on the horizontal reference, re-tuned every sample to sqrt(g / R) of the
+    measured line (:class:`~cranectl.control.shaping.InputShaper`)."""
+
+    V: float = 0.05  # 1, the EI shaper's tolerated residual at the swing frequency
+
+    def __post_init__(self):
+        v = _num("shaper", "V", self.V, nonneg=True)
+        if not v < 1:
+            raise ConfigError(f"shaper.V must be in [0, 1), got {v!r}")
+        _set(self, V=v)
+
+
+def _baseline_position() -> PositionConfig:
+    from ..campaigns.baselines import BASELINE_KD, BASELINE_KI, BASELINE_KP
+
+    return PositionConfig(kind="pid", kp=BASELINE_KP, kd=BASELINE_KD, ki=BASELINE_KI)
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Everything a composite controller is built from (see the module docstring)."""
+    """Everything a composite controller is built from (see the module docstring), or a
+    baseline (``kind`` other than ``"composite"``)."""
 
     name: str = "custom"
     position: PositionConfig = field(default_factory=PositionConfig)
@@ -384,6 +501,10 @@ class ControllerConfig:
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     switching: SwitchingConfig = field(default_factory=SwitchingConfig)
     adaptive_ff: AdaptiveFFConfig = field(default_factory=AdaptiveFFConfig)
+    kind: str = "composite"  # one of KINDS: composite, or a baseline
+    lqr: LQRConfig = field(default_factory=LQRConfig)  # kind lqr+i
+    smc: SMCConfig = field(default_factory=SMCConfig)  # kind smc
+    shaper: ShaperConfig = field(default_factory=ShaperConfig)  # the shapers' kinds
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -394,9 +515,24 @@ class ControllerConfig:
                               f"{self.name[:30]!r}")
         for f, cls in (("position", PositionConfig), ("compensator", CompensatorConfig),
                        ("antiswing", AntiSwingConfig), ("limits", LimitsConfig),
-                       ("switching", SwitchingConfig), ("adaptive_ff", AdaptiveFFConfig)):
+                       ("switching", SwitchingConfig), ("adaptive_ff", AdaptiveFFConfig),
+                       ("lqr", LQRConfig), ("smc", SMCConfig), ("shaper", ShaperConfig)):
             if not isinstance(getattr(self, f), cls):
                 raise ConfigError(f"{f} must be a {cls.__name__}, got {getattr(self, f)!r}")
+        _choice("config", "kind", self.kind, KINDS)
+        if self.kind in PID_KINDS:
+            if self.position == PositionConfig():  # not set: the baselines' lab gains
+                _set(self, position=_baseline_position())
+            if self.position.kind != "pid":
+                raise ConfigError(f"kind = {self.kind!r} needs position.kind = \"pid\" (its "
+                                  f"inner loop), got {self.position.kind!r}")
+        if self.kind == "lqr+i":  # the tolerances left out: Bryson's rule on [limits]
+            _set(self, lqr=self.lqr.resolved(self.limits))
+
+    @property
+    def is_baseline(self) -> bool:
+        """A baseline kind: designed on the crane it runs on (build it with a model)."""
+        return self.kind != "composite"
 
     def save(self, path, header: str = "") -> None:
         """Write as TOML, atomically; ``header`` lines go first, as comments."""
@@ -458,7 +594,7 @@ def check_effect(cfg: ControllerConfig, t_learn: float = 10.0) -> list[str]:
       of the travel) the output can change by at most ``k_w r t_learn``; below 1 % of
       the axis's force span the compensator stays at its initial output (PD alone).
     """
-    if cfg.position.kind not in ("pd+fcmac", "pd+switching"):
+    if cfg.is_baseline or cfg.position.kind not in ("pd+fcmac", "pd+switching"):
         return []
     out = []
     lim = cfg.limits
@@ -684,8 +820,42 @@ def _switching(p: PositionConfig, comp: CompensatorConfig, sw: SwitchingConfig, 
                        inputs=[tuple(int(i) for i in s._idx) for s in sels], **sw.options())
 
 
-def build_controller(cfg: ControllerConfig, ts: float = DEFAULT_TS, warn: bool = True, record=False):
-    """The controller ``cfg`` describes, for the sample time ``ts`` [s]."""
+def _build_baseline(cfg: ControllerConfig, ts: float, model, R_d):
+    """A baseline kind, designed on ``model`` (the nominal crane) at line ``R_d`` [m], as
+    the registry's entry of that name is, inside the config's limits."""
+    from ..campaigns import baselines as B
+
+    if model is None or R_d is None:
+        raise ConfigError(f"config {cfg.name!r} of kind {cfg.kind!r} is designed on the crane "
+                          f"it runs on: build it with model= (the nominal crane model) and "
+                          f"R_d= (the line length [m])")
+    p = model.params
+    lim = cfg.limits
+    u_lim = tuple(max(abs(a), abs(b)) for a, b in zip(lim.u_min, lim.u_max))
+    trim = (0.0, 0.0, 0.0)
+    if cfg.kind == "lqr+i":
+        tol = {n: getattr(cfg.lqr, n) for n in ("state", "force", "integral")}
+        inner = B.lqi_design(model, R_d, ts, tolerances=tol, u_max=u_lim)
+    elif cfg.kind == "smc":
+        inner = B.smc(p, ts, R_d, margin=cfg.smc.margin, **cfg.smc.gains())
+    else:
+        pos = cfg.position
+        gains = {"kp": pos.kp, "kd": pos.kd, "ki": pos.ki}
+        trim = pos.feedforward
+        if cfg.kind == "pid+ff":
+            inner = B.pid_ff(p, ts, gains=gains, u_max=u_lim)
+        else:
+            inner = B.shaped(cfg.kind.split("+")[0])(p, ts, R_d, V=cfg.shaper.V, gains=gains,
+                                                      u_max=u_lim)
+    out = Actuation(inner, lim, trim, ts=ts)
+    out.name = cfg.name
+    return out
+
+
+def build_controller(cfg: ControllerConfig, ts: float = DEFAULT_TS, warn: bool = True, record=False,
+                     model=None, R_d=None):
+    """The controller ``cfg`` describes, for the sample time ``ts`` [s]. A baseline kind
+    is designed on ``model`` (the nominal crane model) at the line length ``R_d`` [m]."""
     from .pd_fcmac import PDFCMAC
     from .pid import PD, PID
 
@@ -693,6 +863,8 @@ def build_controller(cfg: ControllerConfig, ts: float = DEFAULT_TS, warn: bool =
         raise TypeError(f"build_controller needs a ControllerConfig, got {type(cfg).__name__}")
     if not (isinstance(ts, (int, float)) and math.isfinite(ts) and ts > 0):
         raise ConfigError(f"ts must be a positive sample time in seconds, got {ts!r}")
+    if cfg.is_baseline:
+        return _build_baseline(cfg, ts, model, R_d)
     if warn:
         for w in check_effect(cfg):
             warnings.warn(w, stacklevel=2)
@@ -758,7 +930,10 @@ def dumps(cfg: ControllerConfig, header: str = "") -> str:
     the ``header`` lines as comments."""
     lines = [f"# {h}".rstrip() for h in header.splitlines()]
     lines += ["# cranectl controller configuration (SI units: m, s, N, rad)",
-              f"name = {_fmt(cfg.name)}", ""]
+              f"name = {_fmt(cfg.name)}"]
+    if cfg.is_baseline:  # written only for a baseline: composite configs read as before
+        lines.append(f"kind = {_fmt(cfg.kind)}")
+    lines.append("")
 
     def table(prefix, obj):
         scalars = [(f.name, getattr(obj, f.name)) for f in fields(obj)
@@ -771,6 +946,10 @@ def dumps(cfg: ControllerConfig, header: str = "") -> str:
             if is_dataclass(v):
                 table(f"{prefix}.{f.name}", v)
 
+    if cfg.is_baseline:
+        for sect in KIND_SECTIONS[cfg.kind]:
+            table(sect, getattr(cfg, sect))
+        return "\n".join(lines)
     for sect in ("position", "compensator", "antiswing", "limits", "switching"):
         table(sect, getattr(cfg, sect))
     if cfg.adaptive_ff.active:  # written only when on: configs without it read as before
@@ -804,8 +983,23 @@ def loads(text: str) -> ControllerConfig:
         raise ConfigError("not a controller configuration: its arrays or tables are nested "
                           "too deeply") from None
     top = _from(ControllerConfig, d, "top level")
+    kind = top.get("kind", "composite")
+    if kind not in KINDS:
+        raise ConfigError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    for sect in ("position", "compensator", "antiswing", "limits", "switching", "adaptive_ff",
+                 "lqr", "smc", "shaper"):
+        if sect in top and sect not in KIND_SECTIONS[kind]:
+            raise ConfigError(f"[{sect}] has no meaning for kind = {kind!r} (it reads "
+                              + ", ".join(f"[{x}]" for x in KIND_SECTIONS[kind]) + ")")
+    for sect, cls in (("lqr", LQRConfig), ("smc", SMCConfig), ("shaper", ShaperConfig)):
+        if sect in top:
+            top[sect] = cls(**_from(cls, d[sect], sect))
     if "position" in top:
-        top["position"] = PositionConfig(**_from(PositionConfig, d["position"], "position"))
+        pk = _from(PositionConfig, d["position"], "position")
+        if kind in PID_KINDS:  # what it leaves out: the baselines' PID, as without [position]
+            b = _baseline_position()
+            pk = {"kind": "pid", "kp": b.kp, "kd": b.kd, "ki": b.ki, **pk}
+        top["position"] = PositionConfig(**pk)
     if "compensator" in top:
         ck = _from(CompensatorConfig, d["compensator"], "compensator")
         for a in ("x", "y", "R"):

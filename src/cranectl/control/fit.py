@@ -101,7 +101,7 @@ def check_fit(cfg, params, ts: float = DEFAULT_TS) -> list[Misfit]:
     crane = _crane_ranges(params)
     for a in AXES:
         net = getattr(cfg.compensator, a)
-        if cfg.position.kind not in ("pd+fcmac", "pd+switching"):
+        if cfg.is_baseline or cfg.position.kind not in ("pd+fcmac", "pd+switching"):
             break
         for name, lo, hi in zip(net.inputs, net.lo, net.hi):
             if name not in crane:
@@ -138,6 +138,8 @@ def check_fit(cfg, params, ts: float = DEFAULT_TS) -> list[Misfit]:
              f"line, {pl.R[0]:g} m): under 20")
     p = cfg.position
     for k, (a, m) in enumerate(zip(AXES, moved_masses(params))):
+        if cfg.kind in ("lqr+i", "smc"):
+            break  # no position gains: designed on the crane it runs on
         w = math.sqrt(p.kp[k] / m) * ts
         if w > 2:
             warn(f"position.kp[{k}] = {p.kp[k]:g} N/m on the {m:g} kg the {a} drive moves: "
@@ -181,6 +183,22 @@ def adapt_config(cfg, source, target):
       the payloads' weights ``M_c g``, the X and Y networks' ``x f_k``;
     - the damper's damping ratios and times as they are, its ``max_shift x`` the travel
       ratio; the name gets ``-on-<target>``.
+
+    The baseline kinds (:data:`cranectl.control.config.KINDS`) take the same rule where
+    it applies (limits; the PID's gains of ``pid+ff`` and the shapers ``x r_k``, which is
+    how :func:`cranectl.campaigns.baselines.pid_ff_gains` sets them on any crane; the
+    shaper's V as it is) and, for their own sections:
+
+    - ``lqr+i``: each tolerance ``x`` Bryson's tolerance on the adapted limits over
+      Bryson's on the config's own (:func:`cranectl.control.registry.lqi_tolerances`):
+      weights by Bryson's rule become Bryson's rule on the target's limits, a tolerance
+      set by hand keeps its ratio to the rule's;
+    - ``smc``: its law is written in accelerations on the nominal model it is built on
+      (the target's masses, friction and g), so its rates ``c1, c2, kappa, c_R,
+      kappa_R`` and ``margin`` stay; ``a`` [rad/m] ``x 1 / L`` (``L`` the shorter of the
+      two travel ratios), the line's ``eta_R`` [m/s^2] and ``phi_R`` [m/s] ``x v_R``, the
+      swing's ``phi`` [rad/s] ``x w`` and ``eta`` [rad/s^2] ``x w^2`` (``w`` the ratio
+      of the swing frequencies above).
     """
     from .config import LimitsConfig
 
@@ -235,8 +253,24 @@ def adapt_config(cfg, source, target):
                    max_shift=shift)
     aff = cfg.adaptive_ff
     aff = replace(aff, v_eps=aff.v_eps * min(v))
+    extra = {}
+    if cfg.kind == "lqr+i":
+        from ..campaigns.baselines import lqi_tolerances
+
+        def bryson(lim):
+            sym = tuple(max(abs(a), abs(b)) for a, b in zip(lim.u_min, lim.u_max))
+            return lqi_tolerances(replace(lim, u_min=tuple(-u for u in sym), u_max=sym))
+
+        old, new = bryson(cfg.limits), bryson(limits)
+        extra["lqr"] = replace(cfg.lqr, **{n: tuple(t * b / a for t, a, b in zip(
+            getattr(cfg.lqr, n), old[n], new[n])) for n in ("state", "force", "integral")})
+    elif cfg.kind == "smc":
+        g = cfg.smc
+        extra["smc"] = replace(g, a=g.a / min(L[0], L[1]), eta_R=g.eta_R * v[2],
+                               phi_R=g.phi_R * v[2], phi=g.phi * w_swing,
+                               eta=g.eta * w_swing ** 2)
     return replace(cfg, name=f"{cfg.name}-on-{target.name}", position=pos, compensator=comp,
-                   antiswing=anti, limits=limits, adaptive_ff=aff)
+                   antiswing=anti, limits=limits, adaptive_ff=aff, **extra)
 
 
 __all__ = ["Misfit", "adapt_config", "check_fit", "errors", "fit_message", "moved_masses",

@@ -115,13 +115,9 @@ def lqi_tolerances(params) -> dict:
     :data:`LQI_TOLERANCES`, so its baseline is unchanged; on a heavier crane the force
     tolerance grows with the drives instead of staying at the lab rig's 10 N.
     """
-    lim = params.limits
-    pos = min(lim.x[1] - lim.x[0], lim.y[1] - lim.y[0]) / 150.0
-    v = tuple(s / 3.0 for s in lim.v_max)
-    out = {"state": (pos, pos, 0.02, 0.02, pos, v[0], v[1], 0.1, 0.1, v[2]),
-           "force": tuple(u / 4.0 for u in lim.u_max), "integral": (2.0 * pos,) * 3}
-    # to 12 digits: 0.3 / 3 is 0.1, as the constants were written, not 0.09999999999999999
-    return {k: tuple(float(f"{x:.12g}") for x in t) for k, t in out.items()}
+    from ..campaigns.baselines import lqi_tolerances as bryson
+
+    return bryson(params.limits)
 
 
 def lqi_design(model, R_d: float, ts: float, tolerances=None):
@@ -130,21 +126,9 @@ def lqi_design(model, R_d: float, ts: float, tolerances=None):
     linearisation at rest). It is the model-based alternative: it knows M_s, M_w, M_c, g
     and the viscous coefficients. Its weights: ``tolerances``, by default Bryson's rule on
     the crane's own limits (:func:`lqi_tolerances`)."""
-    import numpy as np
+    from ..campaigns.baselines import lqi_design as design
 
-    from .lqr import LQI, lqi_gains
-
-    p = model.params
-    if tolerances is None:
-        tolerances = lqi_tolerances(p)
-    lin = type(model)(p.viscous_only())
-    x0 = np.zeros(10)
-    x0[4] = R_d
-    u0 = lin.hanging_force()
-    A, B = lin.linearize(x0, u0)
-    K = lqi_gains(A, B, ts, 1 / np.square(tolerances["state"]),
-                  1 / np.square(tolerances["force"]), 1 / np.square(tolerances["integral"]))
-    return LQI(K, u0, ts=ts, u_max=p.limits.u_max)
+    return design(model, R_d, ts, tolerances)
 
 
 def _lqi(o):
@@ -204,6 +188,33 @@ for _name, _doc in (
     register(_name, _baseline(_name), _doc, needs_model=True)
 
 
+#: The registry's entries a config can describe (:data:`cranectl.control.config.KINDS`).
+CONFIG_BASELINES = ("lqr+i", "smc", "pid+ff", "zv+pid+ff", "zvd+pid+ff", "ei+pid+ff")
+
+
+def baseline_config(name: str, params):
+    """The config of kind ``name`` that builds what ``build(name, model=CraneModel(params),
+    R_d=...)`` builds on the crane ``params`` (a :class:`~cranectl.plant.CraneParams`):
+    the crane's limits (drive forces, travel, line range, top speeds); for ``lqr+i`` the
+    tolerances of Bryson's rule on them (:func:`lqi_tolerances`), for ``smc`` the gains
+    of :data:`~cranectl.control.smc.SMC_GAINS`, for ``pid+ff`` and the shapers the PID's
+    gains scaled to the crane (:func:`cranectl.campaigns.baselines.pid_ff_gains`) and
+    the EI shaper's V = 5 %. Written to a file (``save``), it is the start to edit."""
+    from ..campaigns.baselines import pid_ff_gains
+    from .config import ControllerConfig, LimitsConfig, LQRConfig, PositionConfig
+
+    if name not in CONFIG_BASELINES:
+        raise ValueError(f"no config kind for controller {name!r}; the baselines written as "
+                         f"configs are {', '.join(CONFIG_BASELINES)}")
+    limits = LimitsConfig.of_crane(params, v_max=params.limits.v_max)
+    extra = {}
+    if name == "lqr+i":
+        extra["lqr"] = LQRConfig(**lqi_tolerances(params))
+    elif name != "smc":
+        extra["position"] = PositionConfig(kind="pid", **pid_ff_gains(params))
+    return ControllerConfig(name=name, kind=name, limits=limits, **extra)
+
+
 def names() -> list[str]:
     return list(REGISTRY)
 
@@ -226,7 +237,9 @@ def build(name: str, ts: float = DEFAULT_TS, u_max=None, kp=CHAPTER_KP, kd=CHAPT
 
     With ``config`` (a :class:`~cranectl.control.config.ControllerConfig`, a TOML path or
     the name of a packaged config) the controller is built from it by
-    :func:`~cranectl.control.config.build_controller` and ``name`` is ignored.
+    :func:`~cranectl.control.config.build_controller` and ``name`` is ignored; a
+    baseline kind (``lqr+i``, ``smc``, ``pid+ff``, the shapers) is designed on ``model``
+    at ``R_d`` as its registry entry is.
     """
     if config is not None:
         from .config import ControllerConfig, build_controller, load_config, packaged_config
@@ -234,7 +247,7 @@ def build(name: str, ts: float = DEFAULT_TS, u_max=None, kp=CHAPTER_KP, kd=CHAPT
         if not isinstance(config, ControllerConfig):
             text = str(config)
             config = load_config(text) if text.endswith(".toml") else packaged_config(text)
-        return build_controller(config, ts=ts)
+        return build_controller(config, ts=ts, model=model, R_d=R_d)
     try:
         entry = REGISTRY[name]
     except KeyError:
@@ -248,5 +261,5 @@ def build(name: str, ts: float = DEFAULT_TS, u_max=None, kp=CHAPTER_KP, kd=CHAPT
     return entry.builder(opts)
 
 
-__all__ = ["LQI_TOLERANCES", "REGISTRY", "Entry", "build", "describe", "lqi_design",
-           "lqi_tolerances", "names", "register"]
+__all__ = ["CONFIG_BASELINES", "LQI_TOLERANCES", "REGISTRY", "Entry", "baseline_config",
+           "build", "describe", "lqi_design", "lqi_tolerances", "names", "register"]

@@ -137,7 +137,8 @@ def build_controller(spec: RunSpec, setup: ChapterSetup, params=None):
     if spec.config is not None:
         from ..control.config import build_controller as from_config
 
-        return from_config(spec.config, ts=setup.ts, warn=False, record=spec.record)
+        return from_config(spec.config, ts=setup.ts, warn=False, record=spec.record,
+                           model=CraneModel(p), R_d=setup.R_d)
     g = gains(spec.reading, setup)
     return registry.build(spec.controller, ts=setup.ts, u_max=p.limits.u_max, kp=g["kp"],
                           kd=g["kd"], ki=g["ki"], seed=setup.seed,

@@ -96,7 +96,9 @@ def build_run(spec: RunSpec):
         except ImportError:
             raise ValueError(f"RunSpec.controller must be a registry name or a factory, got "
                              f"{type(c).__name__}") from None
-        ctrl = build_controller(c, ts=spec.ts)
+        opts = dict(spec.options)  # a baseline kind: designed on the run's crane by default
+        ctrl = build_controller(c, ts=spec.ts, model=opts.get("model", model),
+                                R_d=opts.get("R_d", spec.R_d))
     if isinstance(spec.reference, str):
         try:
             ref = TRAJECTORIES[spec.reference](R_d=spec.R_d)

@@ -223,6 +223,9 @@ def run(a) -> int:
         raise UserError(f"--h: {e}") from None
     if a.base:
         base = load_config(a.base) if a.base.endswith(".toml") else packaged_config(a.base)
+        if base.is_baseline:
+            raise UserError(f"--base: the tuner tunes a composite config; {base.name!r} is of "
+                            f"kind {base.kind!r}")
         from ..cli import check_config_fits
 
         check_config_fits(base, params, TuneSpec.ts)  # a base for another crane: adapt it
