@@ -315,6 +315,158 @@ class Then:
         return self.first(t) if t < self.at else self.then(t - self.at)
 
 
+#: The largest reference file read [bytes], and the most samples it may hold.
+RECORDED_MAX_BYTES = 64 << 20
+RECORDED_MAX_SAMPLES = 1_000_000
+#: The columns a recorded reference gives: time [s] and positions x_w, y_w, R [m].
+RECORDED_COLUMNS = ("time", "x_w", "y_w", "R")
+
+
+class Recorded:
+    """A reference recorded as positions (x_w, y_w, R) [m] at ``times`` [s]: the path a
+    crane is to follow, e.g. an operator's move read from the crane's encoders.
+
+    The times are shifted so that the record starts at t = 0. Between samples the
+    reference is the cubic spline through the positions with zero slope at both ends (a
+    recorded move starts and ends at rest), its velocity and acceleration the spline's
+    first and second derivatives; before the record and after it, the first and the
+    last position at rest. ``dR`` [m] is added to the line throughout (the same move at
+    another line length). Nothing smooths the record: noise in it is in the
+    accelerations the controller is asked for."""
+
+    def __init__(self, times, positions, dR: float = 0.0, source: str = "recorded"):
+        from scipy.interpolate import CubicSpline
+
+        t = np.asarray(times, dtype=float)
+        q = np.asarray(positions, dtype=float)
+        if t.ndim != 1 or t.size < 2 or q.shape != (t.size, 3):
+            raise ValueError(f"{source}: a recorded reference needs at least 2 samples of "
+                             f"time and x_w, y_w, R, got times {t.shape} and positions "
+                             f"{q.shape}")
+        if not (np.isfinite(t).all() and np.isfinite(q).all()):
+            raise ValueError(f"{source}: a time or position is not a finite number")
+        steps = np.diff(t)
+        if not (steps > 0).all():
+            k = int(np.argmin(steps > 0)) + 1
+            raise ValueError(f"{source}: the times must increase; sample {k} "
+                             f"(t = {t[k]:g} s) is not after the one before")
+        _finite("Recorded.dR", dR)
+        self.times = t - t[0]
+        self.positions = q.copy()
+        self.positions[:, 2] += dR
+        if not (self.positions[:, 2] > 0).all():
+            raise ValueError(f"{source}: the line R must stay above 0 m, got "
+                             f"{self.positions[:, 2].min():g} m")
+        self.source = source
+        self._spline = CubicSpline(self.times, self.positions, axis=0, bc_type="clamped")
+
+    @property
+    def t_stop(self) -> float:
+        return float(self.times[-1])
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.positions[0].copy()
+
+    def shifted(self, dR: float) -> Recorded:
+        """The same record with ``dR`` [m] added to the line."""
+        return Recorded(self.times, self.positions, dR, self.source)
+
+    def at(self, times):
+        """(positions, velocities, accelerations) at ``times``: three (len, 5) arrays."""
+        T = np.asarray(times, dtype=float)
+        Q, QD, QDD = (np.zeros((T.size, 5)) for _ in range(3))
+        inside = (T >= 0) & (T <= self.times[-1])
+        cols = [0, 1, 4]  # x_w, y_w, R in the state's positions
+        Q[:, cols] = np.where((T < 0)[:, None], self.positions[0], self.positions[-1])
+        if inside.any():
+            Ti = T[inside]
+            Q[np.ix_(inside, cols)] = self._spline(Ti)
+            QD[np.ix_(inside, cols)] = self._spline(Ti, 1)
+            QDD[np.ix_(inside, cols)] = self._spline(Ti, 2)
+        return Q, QD, QDD
+
+    def __call__(self, t: float) -> RefSample:
+        q, qd, qdd = self.at(np.array([float(t)]))
+        return RefSample(q[0], qd[0], qdd[0])
+
+
+def load_recorded(path) -> Recorded:
+    """A recorded reference from a file: a CSV whose header row names the columns
+    ``time`` [s], ``x_w``, ``y_w``, ``R`` [m] (others are ignored, lines starting with
+    ``#`` skipped), or a NumPy ``.npz`` with those arrays. A cranectl result (``run.csv``,
+    ``run.npz`` of ``simulate`` or ``run``) is such a file: its measured positions.
+    Errors are one line naming the file and what is wrong (:class:`ValueError`)."""
+    import csv
+    import os
+    import stat
+    from pathlib import Path
+
+    path = Path(path)
+    shown = str(path)
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise ValueError(f"cannot read reference {shown!r}: {e.strerror or e}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"reference {shown!r} is not a regular file")
+    if st.st_size > RECORDED_MAX_BYTES:
+        raise ValueError(f"reference {shown!r} is larger than {RECORDED_MAX_BYTES >> 20} MB")
+    ext = path.suffix.lower()
+    cols: dict[str, np.ndarray] = {}
+    if ext == ".npz":
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                for c in RECORDED_COLUMNS:
+                    for key in (c, "ch:" + c):  # a cranectl result's channels: ch:<name>
+                        if key in z.files:
+                            cols[c] = np.asarray(z[key], dtype=float).reshape(-1)
+                            break
+        except (OSError, ValueError, EOFError) as e:
+            raise ValueError(f"{shown}: not a NumPy archive ({str(e).splitlines()[0][:80]})")                 from None
+    elif ext == ".csv":
+        try:
+            with open(path, newline="", encoding="utf-8") as fh:
+                rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+        except (OSError, UnicodeDecodeError, csv.Error) as e:
+            raise ValueError(f"cannot read reference {shown!r}: {e}") from None
+        if not rows:
+            raise ValueError(f"{shown}: empty; the first row names the columns "
+                             f"{', '.join(RECORDED_COLUMNS)}")
+        head = [h.strip() for h in rows[0]]
+        idx = {c: head.index(c) for c in RECORDED_COLUMNS if c in head}
+        if len(rows) - 1 > RECORDED_MAX_SAMPLES:
+            raise ValueError(f"{shown}: more than {RECORDED_MAX_SAMPLES} samples")
+        if len(idx) < len(RECORDED_COLUMNS):
+            missing = [c for c in RECORDED_COLUMNS if c not in idx]
+            raise ValueError(f"{shown}: no column {', '.join(map(repr, missing))} in the "
+                             f"header row; a recorded reference has "
+                             f"{', '.join(RECORDED_COLUMNS)} (s, m)")
+        data = np.empty((len(rows) - 1, len(RECORDED_COLUMNS)))
+        for i, r in enumerate(rows[1:]):
+            for j, c in enumerate(RECORDED_COLUMNS):
+                try:
+                    data[i, j] = float(r[idx[c]])
+                except (ValueError, IndexError):
+                    got = r[idx[c]] if idx[c] < len(r) else "nothing"
+                    raise ValueError(f"{shown}: row {i + 2}, column {c!r}: not a number "
+                                     f"({got!r:.40})") from None
+        cols = {c: data[:, j] for j, c in enumerate(RECORDED_COLUMNS)}
+    else:
+        raise ValueError(f"reference {shown!r}: a recorded reference is a .csv or .npz file")
+    missing = [c for c in RECORDED_COLUMNS if c not in cols]
+    if missing:
+        raise ValueError(f"{shown}: no column {', '.join(map(repr, missing))}; a recorded "
+                         f"reference has {', '.join(RECORDED_COLUMNS)} (s, m)")
+    n = {c: v.size for c, v in cols.items()}
+    if len(set(n.values())) != 1:
+        raise ValueError(f"{shown}: the columns have different lengths {n}")
+    if n["time"] > RECORDED_MAX_SAMPLES:
+        raise ValueError(f"{shown}: more than {RECORDED_MAX_SAMPLES} samples")
+    return Recorded(cols["time"], np.column_stack([cols["x_w"], cols["y_w"], cols["R"]]),
+                    source=shown)
+
+
 def tabulate(reference, times: np.ndarray):
     """The reference at ``times`` (1-D) as three (len(times), 5) arrays (positions,
     velocities, accelerations), computed by the kernels its ``__call__`` runs, so each row
@@ -332,6 +484,8 @@ def tabulate(reference, times: np.ndarray):
         for o, u, v in zip(out, a, b):
             o[first], o[~first] = u, v
         return out
+    if t is Recorded:
+        return reference.at(times)
     if t is Circle:
         kernel, args = _circle_at, (reference._par,)
     elif t is PointToPoint:

@@ -19,9 +19,14 @@ def add_parser(sub, presets) -> None:
     t.add_argument("--base", default=None, metavar="FILE",
                    help="TOML config (or the name of a packaged one) to start from "
                         "(default: one scaled to the crane's limits)")
-    t.add_argument("--manoeuvre", default="circle", choices=("circle", "p2p"),
+    t.add_argument("--manoeuvre", default=None, choices=("circle", "p2p"),
                    help="the training runs' reference: the chapter's circle (--laps) or a "
-                        "point-to-point transfer (--move-time, --hold); default %(default)s")
+                        "point-to-point transfer (--move-time, --hold); default circle")
+    t.add_argument("--reference", default=None, metavar="FILE",
+                   help="train on your own recorded reference instead: a CSV (header row "
+                        "time,x_w,y_w,R; s and m) or .npz with those arrays, e.g. a run.csv "
+                        "of cranectl run or simulate; its line is moved to each training "
+                        "line, then --hold s at rest")
     t.add_argument("--laps", type=float, default=1.0, help="circle laps before the stop")
     t.add_argument("--move-time", type=float, default=20.0, help="p2p move time [s]")
     t.add_argument("--hold", type=float, default=6.0, help="seconds at rest after the stop")
@@ -139,12 +144,14 @@ def _e_ref_text(e) -> str:
 
 def _command(a) -> str:
     """The command line that reproduces this tuning (every option that shapes it)."""
-    parts = ["cranectl", "tune", "--plant", a.plant, "--manoeuvre", a.manoeuvre]
+    parts = ["cranectl", "tune", "--plant", a.plant]
+    parts += (["--reference", a.reference] if a.manoeuvre == "reference"
+              else ["--manoeuvre", a.manoeuvre])
     if a.base:
         parts += ["--base", a.base]
     if a.manoeuvre == "circle":
         parts += ["--laps", f"{a.laps:g}"]
-    else:
+    elif a.manoeuvre == "p2p":
         parts += ["--move-time", f"{a.move_time:g}"]
         for opt, v, default in (("--axes", a.axes, "xy"), ("--distance", a.distance, 0.0),
                                 ("--hoist", a.hoist, 0.0), ("--start", a.start, 1.0)):
@@ -256,16 +263,39 @@ def run(a) -> int:
     if not (a.t_return_range[0] > 0 and a.t_return_range[0] < a.t_return_range[1]):
         raise UserError(f"--t-return-range must be 0 < LO < HI [s], got "
                         f"{_pair_text(a.t_return_range)}")
+    recorded = ()
+    if a.reference is not None:
+        if a.manoeuvre is not None:
+            raise UserError(f"--reference is the manoeuvre; leave out --manoeuvre "
+                            f"{a.manoeuvre}")
+        moved = [o for o, v, d in (("--axes", a.axes, "xy"), ("--distance", a.distance, 0.0),
+                                   ("--hoist", a.hoist, 0.0), ("--start", a.start, 1.0),
+                                   ("--move-time", a.move_time, 20.0), ("--laps", a.laps, 1.0))
+                 if v != d]
+        if moved:
+            raise UserError(f"{', '.join(moved)} shape the p2p and circle manoeuvres; the "
+                            f"recorded --reference is run as it is")
+        from ..reference import load_recorded
+
+        try:
+            rec = load_recorded(a.reference)
+        except ValueError as e:
+            raise UserError(f"--reference: {e}") from None
+        recorded = tuple(zip(rec.times.tolist(), *rec.positions.T.tolist()))
+        a.manoeuvre = "reference"
+    a.manoeuvre = a.manoeuvre or "circle"
     try:
         man = Manoeuvre(kind=a.manoeuvre, laps=a.laps, duration=a.move_time, hold=a.hold,
-                        axes=a.axes, distance=a.distance, hoist=a.hoist, t0=a.start)
+                        axes=a.axes, distance=a.distance, hoist=a.hoist, t0=a.start,
+                        recorded=recorded, source=a.reference or "")
     except ValueError as e:
         raise UserError(f"the manoeuvre: {e}") from None
     train, held = standard_sets(params, n_seeds=a.seeds, full=a.full,
                                 payloads=a.payload_range, lines=a.line_range)
     bad = man.check(params, [sc.R_d for sc in train + held])
     if bad:
-        raise UserError(f"--distance / --hoist: {bad} of crane {params.name!r}")
+        raise UserError(f"{'--reference' if recorded else '--distance / --hoist'}: {bad} of "
+                        f"crane {params.name!r}")
     space = default_space(base, factor=a.gain_range, zeta=a.zeta_range,
                           t_return=a.t_return_range)
     spec = TuneSpec(params=params, base=base, space=space, train=tuple(train),

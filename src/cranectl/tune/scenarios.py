@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from ..reference import Circle, PointToPoint
+import numpy as np
 
-MANOEUVRES = ("circle", "p2p")
+from ..reference import Circle, PointToPoint, Recorded
+
+MANOEUVRES = ("circle", "p2p", "reference")
 #: The axes a point-to-point move may run along.
 AXES = ("xy", "x", "y")
 
@@ -47,7 +49,11 @@ class Manoeuvre:
     diagonally; ``x`` or ``y``: that one, the other held at the middle of its travel),
     over ``distance`` m on each moved axis (0: ``move_fraction`` of its travel, centred),
     starting at ``t0`` s, and changes the line by ``hoist`` m during the move (negative:
-    hoisting up).
+    hoisting up). ``reference``: a recorded reference (:class:`~cranectl.reference.Recorded`,
+    read by :func:`~cranectl.reference.load_recorded`), ``recorded`` its rows (t, x_w,
+    y_w, R) and ``source`` where it came from, run at each scenario's line by moving
+    the record's line to start there (its hoisting kept), then ``hold`` s at rest;
+    tracking is scored over the record and the hold.
     """
 
     kind: str = "circle"
@@ -62,10 +68,19 @@ class Manoeuvre:
     distance: float = 0.0  # m, p2p: travel on each moved axis (0: move_fraction of it)
     hoist: float = 0.0  # m, p2p: change of the line during the move (negative: up)
     t0: float = 1.0  # s, p2p: start of the move
+    recorded: tuple = ()  # reference: rows (t [s], x_w, y_w, R [m])
+    source: str = ""  # reference: the file it was read from
 
     def __post_init__(self):
         if self.kind not in MANOEUVRES:
             raise ValueError(f"Manoeuvre.kind must be one of {MANOEUVRES}, got {self.kind!r}")
+        if self.kind == "reference":
+            rows = tuple(tuple(float(v) for v in r) for r in self.recorded)
+            if len(rows) < 2 or any(len(r) != 4 for r in rows):
+                raise ValueError("Manoeuvre.recorded must be at least 2 rows of t, x_w, y_w, "
+                                 "R for kind 'reference'")
+            object.__setattr__(self, "recorded", rows)
+            self._record()  # the record's own checks, here
         if self.axes not in AXES:
             raise ValueError(f"Manoeuvre.axes must be one of {', '.join(AXES)}, got "
                              f"{self.axes!r}")
@@ -83,7 +98,14 @@ class Manoeuvre:
             raise ValueError(f"Manoeuvre.hold ({self.hold!r} s) must exceed residual_after "
                              f"({self.residual_after!r} s)")
 
+    def _record(self, R_d: float | None = None) -> Recorded:
+        a = np.array(self.recorded, dtype=float)
+        dR = 0.0 if R_d is None else R_d - a[0, 3]
+        return Recorded(a[:, 0], a[:, 1:], dR, self.source or "recorded reference")
+
     def reference(self, params, R_d: float):
+        if self.kind == "reference":
+            return self._record(R_d)
         lim = params.limits
         cx, cy = (lim.x[0] + lim.x[1]) / 2, (lim.y[0] + lim.y[1]) / 2
         if self.kind == "circle":
@@ -110,6 +132,20 @@ class Manoeuvre:
     def check(self, params, lines) -> str | None:
         """Why this p2p manoeuvre cannot run on ``params`` from the line lengths ``lines``
         (None if it can): the move beyond the travel, or the hoist beyond the line range."""
+        if self.kind == "reference":
+            lim = params.limits
+            q = self._record().positions
+            for a, k, (lo, hi) in (("x_w", 0, lim.x), ("y_w", 1, lim.y)):
+                if q[:, k].min() < lo or q[:, k].max() > hi:
+                    return (f"the recorded reference's {a} spans [{q[:, k].min():g}, "
+                            f"{q[:, k].max():g}] m, beyond the travel [{lo:g}, {hi:g}] m")
+            for r in lines:
+                lo, hi = r + q[:, 2].min() - q[0, 2], r + q[:, 2].max() - q[0, 2]
+                if lo < lim.R[0] or hi > lim.R[1]:
+                    return (f"the recorded reference's hoisting, started at a line of {r:g} m,"
+                            f" spans [{lo:g}, {hi:g}] m, beyond the line range "
+                            f"[{lim.R[0]:g}, {lim.R[1]:g}] m")
+            return None
         if self.kind != "p2p":
             return None
         lim = params.limits
@@ -135,6 +171,8 @@ class Manoeuvre:
         if self.kind == "circle":
             end = ref.t_stop - self.ramp_out
             return end - self.score_laps * ref.period, end
+        if self.kind == "reference":
+            return 0.0, ref.t_stop + self.hold
         return ref.t0, ref.t_stop + self.hold
 
 
