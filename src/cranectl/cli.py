@@ -752,6 +752,27 @@ def cmd_config_adapt(a) -> int:
     return 0
 
 
+def cmd_config_baseline(a) -> int:
+    """Write a baseline as a config for a crane (``cranectl config baseline``)."""
+    from .control import registry
+
+    check_name(a.name, list(registry.CONFIG_BASELINES), "baseline", "NAME")
+    params = plant_from_args(a)
+    out = Path(a.out)
+    if out.exists() and not a.overwrite:
+        raise UserError(f"--out {str(out)!r} exists; pass --overwrite to replace it")
+    cfg = registry.baseline_config(a.name, params)
+    header = (f"the registry's {a.name} on crane {params.name!r}, written by cranectl config "
+              f"baseline\n(cranectl.control.registry.baseline_config); edit it, then "
+              f"simulate --config FILE")
+    try:
+        cfg.save(out, header=header)
+    except OSError as e:
+        raise UserError(f"cannot write {str(out)!r}: {e.strerror or e}") from None
+    print(f"wrote {out}: {a.name} for crane {params.name!r}")
+    return 0
+
+
 def _add_config_commands(sub) -> None:
     g = sub.add_parser("config", help="controller configs: check one against a crane, adapt "
                                       "one to another crane",
@@ -782,8 +803,21 @@ def _add_config_commands(sub) -> None:
                     help="the adapted config, never over an existing file unless --overwrite "
                          "(default %(default)s)")
     ad.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    from .control.registry import CONFIG_BASELINES
+
+    bl = gs.add_parser("baseline", help="write a baseline as a config for a crane",
+                       description="Write the registry's baseline NAME, as it is built for "
+                                   "the crane --plant, as a config file to edit and run with "
+                                   "--config (kinds: " + ", ".join(CONFIG_BASELINES) + ").")
+    bl.add_argument("name", metavar="NAME", help=", ".join(CONFIG_BASELINES))
+    add_plant_option(bl)
+    bl.add_argument("--out", default="baseline.toml",
+                    help="the config, never over an existing file unless --overwrite "
+                         "(default %(default)s)")
+    bl.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     ck.set_defaults(func=cmd_config_check)
     ad.set_defaults(func=cmd_config_adapt)
+    bl.set_defaults(func=cmd_config_baseline)
     g.set_defaults(func=lambda a: (g.print_help(), 2)[1])
 
 

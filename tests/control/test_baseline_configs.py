@@ -217,3 +217,16 @@ def test_a_campaign_runs_a_baseline_config_as_the_registry_entry(tmp_path):
     b = [{k: r[k] for k in keep} for r in rows if r["controller"] == "my-lqr"]
     assert a and a == b
     assert "| my-lqr | model-based |" in (tmp_path / "c" / "summary.md").read_text()
+
+
+def test_config_baseline_writes_the_registrys_entry_for_the_crane(tmp_path, capsys):
+    out = tmp_path / "my-smc.toml"
+    assert main(["config", "baseline", "smc", "--plant", "workshop", "--out", str(out)]) == 0
+    assert load_config(out) == registry.baseline_config("smc", WORKSHOP)
+    before = out.read_bytes()
+    assert main(["config", "baseline", "lqr+i", "--plant", "workshop", "--out", str(out)]) == 2
+    assert main(["config", "baseline", "lqri", "--plant", "workshop", "--out",
+                 str(tmp_path / "x.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "exists; pass --overwrite" in err and "did you mean 'lqr+i'" in err
+    assert out.read_bytes() == before and not (tmp_path / "x.toml").exists()
