@@ -236,7 +236,10 @@ def main(argv=None) -> int:
                ["", "On the industrial preset the baselines are built as the registry builds "
                 "them for any crane: `lqr+i` with Bryson's weights from the crane's limits "
                 "(designed on the exact state: behind the industrial sensor it sits at its "
-                "limits), `pid+ff` with the lab PID gains (weak there). Its runs: 18 m x 10.8 m diagonal in 40 s "
+                "limits), `pid+ff` with its PID gains scaled by the moved masses (the lab loop's "
+                "bandwidth, `cranectl.campaigns.baselines.pid_ff_gains`; also designed on the "
+                "exact state, it too sits at its limits behind the industrial sensor). Its "
+                "runs: 18 m x 10.8 m diagonal in 40 s "
                 "while hoisting from 7 m to 5 m, 20 s hold, the `industrial` conditions, seeds "
                 "0-2.", "",
                 "The industrial final error is taken at the end of the hold, under the gusts: "
