@@ -230,3 +230,20 @@ def test_config_baseline_writes_the_registrys_entry_for_the_crane(tmp_path, caps
     err = capsys.readouterr().err
     assert "exists; pass --overwrite" in err and "did you mean 'lqr+i'" in err
     assert out.read_bytes() == before and not (tmp_path / "x.toml").exists()
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["margins"], "the margins are worked out for a composite config"),
+    (["tune", "--generations", "1", "--popsize", "2"], "the tuner tunes a composite config"),
+])
+def test_commands_for_composite_configs_refuse_a_baseline_in_one_line(tmp_path, capsys, argv,
+                                                                     msg):
+    path = tmp_path / "my-lqr.toml"
+    registry.baseline_config("lqr+i", WORKSHOP).save(path)
+    opt = "--base" if argv[0] == "tune" else "--config"
+    out = ["--out", str(tmp_path / "t")] if argv[0] == "tune" else []
+    assert main(argv + ["--plant", "workshop", opt, str(path), "--R-d" if argv[0] == "margins"
+                        else "--hold", "5" if argv[0] == "margins" else "6"] + out) == 2
+    err = capsys.readouterr().err.strip()
+    assert msg in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "t").exists()
