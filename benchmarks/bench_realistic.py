@@ -38,10 +38,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The controllers compared: the label, how to build it (see :func:`build`).
-CONTROLLERS = ("drive", "drive-nocomp", "tuned", "lqr+i", "pid+ff", "drive-ind", "tuned-ind")
+CONTROLLERS = ("drive", "drive-frozen", "drive-nocomp", "tuned", "lqr+i", "pid+ff", "drive-ind",
+               "tuned-ind")
 DESCRIPTION = {
     "drive": "chapter-drive config: bandwidth-set PD + FCMAC on positions and errors + adaptive "
              "feed-forward on the manoeuvre + lean-rejecting swing damper",
+    "drive-frozen": "the same with its learning off: the feed-forward held at its prior (the "
+                    "crane's nominal masses and friction), the FCMAC at its start",
     "drive-nocomp": "the same with the FCMAC and the adaptive feed-forward off",
     "tuned": "chapter-tuned config (tuned on the exact state)",
     "lqr+i": "LQR + integral action on the nominal model",
@@ -89,6 +92,7 @@ def build(name: str, params, ts: float, R: float, seed: int):
         model = CraneModel(params_nominal(params))
         return registry.build(name, ts=ts, u_max=params.limits.u_max, model=model, R_d=R)
     cfg_name = {"drive": "chapter-drive", "drive-nocomp": "chapter-drive",
+                "drive-frozen": "chapter-drive",
                 "tuned": "chapter-tuned", "drive-ind": "industrial-drive",
                 "tuned-ind": "industrial-tuned-aff"}[name]
     cfg = load_config(ROOT / "src" / "cranectl" / "configs" / f"{cfg_name}.toml")
@@ -101,7 +105,10 @@ def build(name: str, params, ts: float, R: float, seed: int):
         ff = (0.0, 0.0, -cfg.compensator.R.w_init)
         cfg = replace(cfg, adaptive_ff=AdaptiveFFConfig(),
                       position=replace(cfg.position, kind="pd", feedforward=ff))
-    return build_controller(cfg, ts=ts, warn=False)
+    c = build_controller(cfg, ts=ts, warn=False)
+    if name == "drive-frozen":
+        c.learning = False  # every estimate and weight held where it starts
+    return c
 
 
 _NOMINAL = {}
@@ -122,7 +129,18 @@ def metrics(res, t_stop: float) -> dict:
     return {"tv": tv, "at_limit": at, "steps5": step_fraction(res, 5.0), "ise": m["ise"],
             "peak": m["peak_swing"], "residual": m["residual_swing"],
             "final": m["final_error"], "diverged": float(not res.ok),
+            "hold": _hold_error(res),
             "limit_cycle": float(_limit_cycle(C, sat, np.asarray(res.time)[:-1]))}
+
+
+def _hold_error(res) -> float:
+    """The largest |e| (x_w, y_w, R) over the run's last 10 s [m]."""
+    from cranectl.metrics import AXES, tracking_error
+
+    t = np.asarray(res.time)
+    e = np.column_stack([tracking_error(res, a) for a in AXES])
+    tail = t >= t[-1] - 10.0
+    return float(np.sqrt((e[tail] ** 2).sum(axis=1)).max()) if res.ok else math.inf
 
 
 def _limit_cycle(C, sat, t) -> bool:
@@ -195,10 +213,11 @@ def main(argv=None) -> int:
                 jobs.append((name, f"{man} noisy +20ms", p, ref, T, R, k, delayed, ts))
     windy = Conditions("noisy+wind", Sensing(noise_position=5e-4, noise_angle=2e-3),
                        wind=Wind(lean_deg=1.0))
-    for k in range(3 if a.quick else 5):
+    for k in range(3 if a.quick else 5):  # noise seeds: 0-2 the design set, 100 on held out
         ref, T = references(0.6)["p2p"]
         for name in names:
-            jobs.append((name, "p2p wind 1 deg", nominal, ref, T, 0.6, k, windy, ts))
+            jobs.append((name, "p2p wind 1 deg", nominal, ref, T, 0.6,
+                         k if a.quick else 100 + k, windy, ts))
     ind = preset("industrial")
     _NOMINAL[ind.name] = ind
     from cranectl.reference import PointToPoint
@@ -206,10 +225,11 @@ def main(argv=None) -> int:
     ind_ref = PointToPoint(start=(-9.0, -5.4, 7.0), goal=(9.0, 5.4, 5.0), duration=40.0, t0=1.0)
     ind_names = [n for n in ("drive-ind", "tuned-ind", "lqr+i", "pid+ff")
                  if n in ind_only or n.replace("-ind", "") in names]
-    for k in range(3):
+    for k in range(3):  # wind and noise seeds: 0-2 designed industrial-drive, 100-102 held out
+        seed = k if a.quick else 100 + k
         for name in ind_names:
-            jobs.append((name, "industrial wind", ind, ind_ref, ind_ref.t_stop + 20.0, 7.0, k,
-                         PRESETS["industrial"], ts))
+            jobs.append((name, "industrial wind", ind, ind_ref, ind_ref.t_stop + 20.0, 7.0,
+                         seed, PRESETS["industrial"], ts))
     t0 = time.perf_counter()
     from contextlib import closing
     from functools import partial
@@ -225,6 +245,10 @@ def main(argv=None) -> int:
            f"median / worst over {n} scenarios (wind: over seeds)", "",
            table(rows, keys, names + [n for n in ind_names if n not in names]), ""]
     out += verdicts(rows, names)
+    mlines, ok = packaged_margins()
+    out += ["", *mlines, "",
+            f"  [{'met' if ok else 'NOT met'}] every packaged tuned config: gain >= 6 dB, "
+            f"phase >= 30 deg, delay >= 3 samples at every line"]
     text = "\n".join(out)
     print(text)
     if a.out:
@@ -236,9 +260,13 @@ def main(argv=None) -> int:
                ["", "On the industrial preset the baselines are built as the registry builds "
                 "them for any crane: `lqr+i` with Bryson's weights from the crane's limits "
                 "(designed on the exact state: behind the industrial sensor it sits at its "
-                "limits), `pid+ff` with the lab PID gains (weak there). Its runs: 18 m x 10.8 m diagonal in 40 s "
+                "limits), `pid+ff` with its PID gains scaled by the moved masses (the lab loop's "
+                "bandwidth, `cranectl.campaigns.baselines.pid_ff_gains`; also designed on the "
+                "exact state, it too sits at its limits behind the industrial sensor). Its "
+                "runs: 18 m x 10.8 m diagonal in 40 s "
                 "while hoisting from 7 m to 5 m, 20 s hold, the `industrial` conditions, seeds "
-                "0-2.", "",
+                + ("0-2 (the design set)." if a.quick else "100-102 (held out: "
+                   "industrial-drive was designed on seeds 0-2)."), "",
                 "The industrial final error is taken at the end of the hold, under the gusts: "
                 "the damper moves the bridge to damp the swing they drive.", "",
                 "```", text, "```", ""]
@@ -251,6 +279,50 @@ def main(argv=None) -> int:
 def _med(rows, case, name, key):
     v = [r[2][key] for r in rows if r[0] == case and r[1] == name]
     return float(np.median(v)) if v else math.nan
+
+
+def packaged_margins() -> tuple[list[str], bool]:
+    """Every packaged config's smallest gain, phase and delay margin over its axes at the
+    tuner's shortest, middle and longest training line of its crane, under the conditions
+    this benchmark runs it in with their command delay taken out (the tuner's margins
+    term, :func:`cranectl.tune.tuner.margin_setup`): ``noisy`` on the chapter crane,
+    ``industrial`` without its 20 ms on the industrial one, where the delay target is one
+    sample over that delay. Returns the table's lines and whether every ``*-tuned*``
+    config meets 6 dB, 30 deg and 3 samples."""
+    from dataclasses import replace as _replace
+
+    from cranectl.control.config import CONFIG_DIR, load_config
+    from cranectl.margins import margins
+    from cranectl.plant import preset
+    from cranectl.sim.conditions import PRESETS
+    from cranectl.tune import standard_sets
+
+    lines = ["packaged configs' margins (the smallest over the axes and the three lines: gain "
+             "dB, phase deg, delay samples; 'noisy' on chapter, 'industrial' without its delay "
+             "on industrial):", "",
+             f"{'config':<22}{'crane':<12}{'lines [m]':>16}{'gain':>8}{'phase':>8}{'delay':>8}"
+             "  meets"]
+    ok_tuned = True
+    for path in sorted(CONFIG_DIR.glob("*.toml")):
+        crane = "industrial" if path.stem.startswith("industrial") else "chapter"
+        params = preset(crane)
+        cond = PRESETS["noisy" if crane == "chapter" else "industrial"]
+        if cond.drive is not None and cond.drive.delay:
+            cond = _replace(cond, drive=_replace(cond.drive, delay=0))
+        cfg = load_config(path)
+        train, _ = standard_sets(params, full=True)
+        Rs = sorted({min(sc.R_d for sc in train), float(np.median([sc.R_d for sc in train])),
+                     max(sc.R_d for sc in train)})
+        ms = [m for R in Rs for m in margins(cfg, params, R, 0.01, cond, n=1000)]
+        g, ph, d = (min(getattr(m, k) for m in ms) for k in ("gain_db", "phase_deg",
+                                                              "delay_samples"))
+        meets = g >= 6 and ph >= 30 and d >= 3
+        if "-tuned" in path.stem:
+            ok_tuned &= meets
+        where = "/".join(f"{R:.3g}" for R in Rs)
+        lines.append(f"{path.stem:<22}{crane:<12}{where:>16}{g:>8.1f}{ph:>8.1f}{d:>8.2f}  "
+                     f"{'yes' if meets else 'no'}")
+    return lines, ok_tuned
 
 
 def verdicts(rows, names) -> list[str]:
@@ -294,6 +366,10 @@ def verdicts(rows, names) -> list[str]:
             i0 = _med(rows, c, "drive-nocomp", "ise")
             say(f"{man}: compensator off tracks >= 3x worse", i0 >= 3 * ise,
                 f"{i0:.3g} vs {ise:.3g} ({i0 / ise:.2g}x)")
+        if "drive-frozen" in names:  # the adaptation's own share, beyond the prior
+            i1 = _med(rows, c, "drive-frozen", "ise")
+            say(f"{man}: learning off (prior held) tracks >= 3x worse", i1 >= 3 * ise,
+                f"{i1:.3g} vs {ise:.3g} ({i1 / ise:.2g}x)")
     w = [r[2]["final"] for r in rows if r[0] == "p2p wind 1 deg" and r[1] == "drive"]
     if w:
         say("wind 1 deg: final position error <= 5 mm (worst)", max(w) <= 0.005,
@@ -303,7 +379,10 @@ def verdicts(rows, names) -> list[str]:
         i, il = _med(rows, c, "drive-ind", "ise"), _med(rows, c, "lqr+i", "ise")
         say("industrial: ISE <= lqr+i's (median)", i <= il, f"{i:.3g} vs {il:.3g} m^2 s")
         f = max(r[2]["final"] for r in rows if r[0] == c and r[1] == "drive-ind")
-        say("industrial: final position error <= 20 mm (worst)", f <= 0.02, f"{1e3 * f:.1f} mm")
+        h = max(r[2]["hold"] for r in rows if r[0] == c and r[1] == "drive-ind")
+        say("industrial: final position error <= 20 mm (worst)", f <= 0.02,
+            f"{1e3 * f:.1f} mm (the largest over the hold's last 10 s, where the damper moves "
+            f"the bridge against the gusts: {1e3 * h:.0f} mm)")
         v, vl = _med(rows, c, "drive-ind", "residual"), _med(rows, c, "lqr+i", "residual")
         say("industrial: residual swing <= lqr+i's (median)", v <= vl, f"{v:.3g} vs {vl:.3g} deg")
         dv = sum(r[2]["diverged"] for r in rows if r[0] == c and r[1] == "drive-ind")

@@ -279,7 +279,7 @@ def _controller_from_args(a, params, gains):
         check_config_fits(cfg, params, a.ts)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            ctrl = registry.build("", ts=a.ts, config=cfg)
+            ctrl = registry.build("", ts=a.ts, config=cfg, model=CraneModel(params), R_d=a.R_d)
         for w in caught:
             print(f"cranectl: warning: {w.message}", file=sys.stderr)
         return ctrl
@@ -324,10 +324,10 @@ def cmd_simulate(a) -> int:
         gains[name] = (_floats(text, 3, "--" + name) if text is not None
                        else tuple(float(v) for v in base[name]))
     ctrl = _controller_from_args(a, params, gains)
-    from .sim.conditions import conditions as _conditions
+    from .sim.conditions import conditions as _conditions, default_for
 
     try:
-        cond = _conditions(a.conditions)
+        cond = _conditions(default_for(params) if a.conditions == "auto" else a.conditions)
     except ValueError as e:
         raise UserError(f"--conditions: {e}") from None
     if plan.steps > LONG_RUN_STEPS and not a.quiet:
@@ -356,8 +356,9 @@ def cmd_simulate(a) -> int:
 
     prev = read_manifest(out)
     write_manifest(out, "simulate", list(SIMULATE_FILES) + (prev["files"] if prev else []))
-    print(f"{res.meta['controller']} on {params.name}, {a.trajectory}, "
-          f"{res.time[-1]:.2f} s simulated in {res.meta['wall_time_s']:.2f} s: {res.status}")
+    print(f"{res.meta['controller']} on {params.name}, {a.trajectory}, {cond.name} "
+          f"conditions, {res.time[-1]:.2f} s simulated in {res.meta['wall_time_s']:.2f} s: "
+          f"{res.status}")
     print("RMS tracking error [mm]: " + ", ".join(
         f"{ax} {1e3 * s[f'rms_e_{ax}']:.2f}" for ax in ("x_w", "y_w", "R")))
     print(f"peak swing [deg]: alpha {s['peak_alpha_deg']:.3f}, beta {s['peak_beta_deg']:.3f}")
@@ -375,9 +376,15 @@ def cmd_margins(a) -> int:
         cond = _conditions(a.conditions)
     except ValueError as e:
         raise UserError(f"--conditions: {e}") from None
+    lo, hi = params.limits.R
+    if a.R_d is None:  # the middle of the crane's line range
+        a.R_d = 0.5 * (lo + hi)
     for name, v in (("--R-d", a.R_d), ("--ts", a.ts)):
         if not (math.isfinite(v) and v > 0):
             raise UserError(f"{name} must be a finite number > 0, got {v!r}")
+    if not lo <= a.R_d <= hi:
+        raise UserError(f"--R-d {a.R_d:g} m is outside crane {params.name!r}'s line range "
+                        f"[{lo:g}, {hi:g}] m")
     cfg = config_from_arg(a.config)
     ms = margins(cfg, params, a.R_d, a.ts, cond)
     print(f"{cfg.name} on {params.name}, line {a.R_d:g} m, ts {a.ts:g} s, conditions "
@@ -763,6 +770,27 @@ def cmd_config_adapt(a) -> int:
     return 0
 
 
+def cmd_config_baseline(a) -> int:
+    """Write a baseline as a config for a crane (``cranectl config baseline``)."""
+    from .control import registry
+
+    check_name(a.name, list(registry.CONFIG_BASELINES), "baseline", "NAME")
+    params = plant_from_args(a)
+    out = Path(a.out)
+    if out.exists() and not a.overwrite:
+        raise UserError(f"--out {str(out)!r} exists; pass --overwrite to replace it")
+    cfg = registry.baseline_config(a.name, params)
+    header = (f"the registry's {a.name} on crane {params.name!r}, written by cranectl config "
+              f"baseline\n(cranectl.control.registry.baseline_config); edit it, then "
+              f"simulate --config FILE")
+    try:
+        cfg.save(out, header=header)
+    except OSError as e:
+        raise UserError(f"cannot write {str(out)!r}: {e.strerror or e}") from None
+    print(f"wrote {out}: {a.name} for crane {params.name!r}")
+    return 0
+
+
 def _add_config_commands(sub) -> None:
     g = sub.add_parser("config", help="controller configs: check one against a crane, adapt "
                                       "one to another crane",
@@ -793,8 +821,21 @@ def _add_config_commands(sub) -> None:
                     help="the adapted config, never over an existing file unless --overwrite "
                          "(default %(default)s)")
     ad.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    from .control.registry import CONFIG_BASELINES
+
+    bl = gs.add_parser("baseline", help="write a baseline as a config for a crane",
+                       description="Write the registry's baseline NAME, as it is built for "
+                                   "the crane --plant, as a config file to edit and run with "
+                                   "--config (kinds: " + ", ".join(CONFIG_BASELINES) + ").")
+    bl.add_argument("name", metavar="NAME", help=", ".join(CONFIG_BASELINES))
+    add_plant_option(bl)
+    bl.add_argument("--out", default="baseline.toml",
+                    help="the config, never over an existing file unless --overwrite "
+                         "(default %(default)s)")
+    bl.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     ck.set_defaults(func=cmd_config_check)
     ad.set_defaults(func=cmd_config_adapt)
+    bl.set_defaults(func=cmd_config_baseline)
     g.set_defaults(func=lambda a: (g.print_help(), 2)[1])
 
 
@@ -864,10 +905,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "and the gains)")
     from .sim.conditions import PRESETS as _CONDITIONS
 
-    s.add_argument("--conditions", default="ideal",
+    s.add_argument("--conditions", default="auto",
                    help="what the controller measures and the drive does, and the wind: "
                         + "; ".join(f"{k} ({c.description})" for k, c in _CONDITIONS.items())
-                        + " (default %(default)s; noise and gusts drawn from --seed)")
+                        + " (default auto: lab on a crane whose line is under 2 m, "
+                          "industrial on a bigger one; noise and gusts drawn from --seed)")
     s.add_argument("--seed", type=_seed, default=None,
                    help="random seed, an integer >= 0 (default 0)" + _SEED_HELP)
     s.add_argument("--out", default="cranectl-out/simulate",
@@ -912,8 +954,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a controller config: a TOML file or a packaged config's name "
                          "(e.g. chapter-drive)")
     add_plant_option(mg)
-    mg.add_argument("--R-d", dest="R_d", type=float, default=0.6,
-                    help="line length of the operating point [m] (default %(default)s)")
+    mg.add_argument("--R-d", dest="R_d", type=float, default=None,
+                    help="line length of the operating point [m] (default: the middle of "
+                         "the crane's line range)")
     mg.add_argument("--ts", type=float, default=0.01,
                     help="controller sample time [s] (default %(default)s)")
     mg.add_argument("--conditions", default="lab",

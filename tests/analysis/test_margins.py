@@ -22,9 +22,13 @@ EXACT_ENCODERS = Sensing(position_step=0.0, angle_step=0.0)  # estimated rates, 
 
 
 def _linear_config():
-    """chapter-drive's linear part: PD + the lean-estimating damper (no learning)."""
+    """chapter-drive's linear part, with the stiffer x gains of its first design (K_p
+    1000, K_d 30: x then has the least margin, a few samples): PD + the lean-estimating
+    damper (no learning)."""
     cfg = load_config(CONFIGS / "chapter-drive.toml")
-    return replace(cfg, position=replace(cfg.position, kind="pd", feedforward=(0, 0, -12.753)),
+    return replace(cfg, position=replace(cfg.position, kind="pd", feedforward=(0, 0, -12.753),
+                                         kp=(1000.0, 500.0, 800.0), kd=(30.0, 25.0, 30.0)),
+                   antiswing=replace(cfg.antiswing, entry_time=0.0),
                    adaptive_ff=AdaptiveFFConfig())
 
 
@@ -83,7 +87,12 @@ def test_cli_prints_the_margins_and_refuses_bad_values(tmp_path):
                         str(CONFIGS / "chapter-drive.toml")], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert "delay margin [samples]" in p.stdout and "x_w" in p.stdout
-    for bad in (["--R-d", "-1"], ["--conditions", "windy"]):
+    assert "line 0.775 m" in p.stdout  # the middle of the chapter crane's 0.05-1.5 m
+    ind = subprocess.run([sys.executable, "-m", "cranectl", "margins", "--config",
+                          str(CONFIGS / "industrial-drive.toml"), "--plant", "industrial"],
+                         capture_output=True, text=True)
+    assert ind.returncode == 0 and "line 7 m" in ind.stdout, ind.stderr
+    for bad in (["--R-d", "-1"], ["--conditions", "windy"], ["--R-d", "1.6"]):
         q = subprocess.run([sys.executable, "-m", "cranectl", "margins", "--config",
                             str(CONFIGS / "chapter-drive.toml"), *bad],
                            capture_output=True, text=True)

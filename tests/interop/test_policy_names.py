@@ -143,7 +143,7 @@ def test_simulate_runs_a_policy_by_name_as_python_does(tmp_path, pd_file, capsys
     spec = f"policy:{pd_file}:make"
     out = tmp_path / "sim"
     assert main(["simulate", "--controller", spec, "--trajectory", "p2p", "--duration", "4",
-                 "--out", str(out), "--quiet"]) == 0
+                 "--conditions", "ideal", "--out", str(out), "--quiet"]) == 0
     got = SimResult.load(out / "run.npz")
     from importlib.util import module_from_spec, spec_from_file_location
 

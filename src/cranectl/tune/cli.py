@@ -19,9 +19,14 @@ def add_parser(sub, presets) -> None:
     t.add_argument("--base", default=None, metavar="FILE",
                    help="TOML config (or the name of a packaged one) to start from "
                         "(default: one scaled to the crane's limits)")
-    t.add_argument("--manoeuvre", default="circle", choices=("circle", "p2p"),
+    t.add_argument("--manoeuvre", default=None, choices=("circle", "p2p"),
                    help="the training runs' reference: the chapter's circle (--laps) or a "
-                        "point-to-point transfer (--move-time, --hold); default %(default)s")
+                        "point-to-point transfer (--move-time, --hold); default circle")
+    t.add_argument("--reference", default=None, metavar="FILE",
+                   help="train on your own recorded reference instead: a CSV (header row "
+                        "time,x_w,y_w,R; s and m) or .npz with those arrays, e.g. a run.csv "
+                        "of cranectl run or simulate; its line is moved to each training "
+                        "line, then --hold s at rest")
     t.add_argument("--laps", type=float, default=1.0, help="circle laps before the stop")
     t.add_argument("--move-time", type=float, default=20.0, help="p2p move time [s]")
     t.add_argument("--hold", type=float, default=6.0, help="seconds at rest after the stop")
@@ -89,6 +94,14 @@ def add_parser(sub, presets) -> None:
     t.add_argument("--sat-ref", type=float, default=0.01, metavar="FRACTION",
                    help="scale of the fraction of samples at a force limit in the cost; inf: "
                         "not scored (default %(default)s)")
+    t.add_argument("--margins", type=_margins, default=(6.0, 30.0, 3.0), metavar="DB,DEG,SAMPLES",
+                   help="targets for every candidate's gain, phase and delay margins (its "
+                        "loop linearised at the middle of the training lines, under the "
+                        "conditions without their delay; the delay target is at least one "
+                        "sample over the conditions' delay); a miss costs in proportion; "
+                        "none: not scored (default 6,30,3)")
+    t.add_argument("--margin-weight", type=float, default=100.0,
+                   help="cost of missing one margin entirely (default %(default)s)")
     t.add_argument("--h", type=float, default=2e-3, help="integration step [s]")
     t.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     t.add_argument("--out", default="cranectl-out/tune",
@@ -116,6 +129,22 @@ def _e_ref(text: str) -> tuple[float, float, float]:
     return tuple(v * 3) if len(v) == 1 else tuple(v)
 
 
+def _margins(text: str):
+    """``--margins``: ``none``, or three finite numbers > 0 (dB, deg, samples)."""
+    import argparse
+
+    if text.strip().lower() == "none":
+        return None
+    try:
+        v = [float(p) for p in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not all(math.isfinite(e) and e > 0 for e in v):
+        raise argparse.ArgumentTypeError(f"must be three numbers > 0 (gain dB, phase deg, "
+                                         f"delay samples) or none, got {text!r}")
+    return tuple(v)
+
+
 def _pair(text: str) -> tuple[float, float]:
     """``LO,HI``: two finite numbers with LO <= HI."""
     import argparse
@@ -139,12 +168,14 @@ def _e_ref_text(e) -> str:
 
 def _command(a) -> str:
     """The command line that reproduces this tuning (every option that shapes it)."""
-    parts = ["cranectl", "tune", "--plant", a.plant, "--manoeuvre", a.manoeuvre]
+    parts = ["cranectl", "tune", "--plant", a.plant]
+    parts += (["--reference", a.reference] if a.manoeuvre == "reference"
+              else ["--manoeuvre", a.manoeuvre])
     if a.base:
         parts += ["--base", a.base]
     if a.manoeuvre == "circle":
         parts += ["--laps", f"{a.laps:g}"]
-    else:
+    elif a.manoeuvre == "p2p":
         parts += ["--move-time", f"{a.move_time:g}"]
         for opt, v, default in (("--axes", a.axes, "xy"), ("--distance", a.distance, 0.0),
                                 ("--hoist", a.hoist, 0.0), ("--start", a.start, 1.0)):
@@ -169,6 +200,9 @@ def _command(a) -> str:
         parts += ["--sensor", a.sensor]
     parts += ["--conditions", a.conditions, "--tv-ref", f"{a.tv_ref:g}", "--sat-ref",
               f"{a.sat_ref:g}"]
+    parts += ["--margins", "none" if a.margins is None else ",".join(f"{v:g}" for v in a.margins)]
+    if a.margins is not None and a.margin_weight != 100.0:
+        parts += ["--margin-weight", f"{a.margin_weight:g}"]
     if a.full:
         parts.append("--full")
     if a.gravity_prior:
@@ -200,6 +234,8 @@ def run(a) -> int:
         v = getattr(a, n)
         if not (math.isfinite(v) and v > 0):
             raise UserError(f"--{n.replace('_', '-')} must be > 0, got {v!r}")
+    if not (math.isfinite(a.margin_weight) and a.margin_weight >= 0):
+        raise UserError(f"--margin-weight must be a finite number >= 0, got {a.margin_weight!r}")
     for n in ("tv_ref", "sat_ref"):
         v = getattr(a, n)
         if not (v > 0) or math.isnan(v):
@@ -223,6 +259,9 @@ def run(a) -> int:
         raise UserError(f"--h: {e}") from None
     if a.base:
         base = load_config(a.base) if a.base.endswith(".toml") else packaged_config(a.base)
+        if base.is_baseline:
+            raise UserError(f"--base: the tuner tunes a composite config; {base.name!r} is of "
+                            f"kind {base.kind!r}")
         from ..cli import check_config_fits
 
         check_config_fits(base, params, TuneSpec.ts)  # a base for another crane: adapt it
@@ -253,16 +292,39 @@ def run(a) -> int:
     if not (a.t_return_range[0] > 0 and a.t_return_range[0] < a.t_return_range[1]):
         raise UserError(f"--t-return-range must be 0 < LO < HI [s], got "
                         f"{_pair_text(a.t_return_range)}")
+    recorded = ()
+    if a.reference is not None:
+        if a.manoeuvre is not None:
+            raise UserError(f"--reference is the manoeuvre; leave out --manoeuvre "
+                            f"{a.manoeuvre}")
+        moved = [o for o, v, d in (("--axes", a.axes, "xy"), ("--distance", a.distance, 0.0),
+                                   ("--hoist", a.hoist, 0.0), ("--start", a.start, 1.0),
+                                   ("--move-time", a.move_time, 20.0), ("--laps", a.laps, 1.0))
+                 if v != d]
+        if moved:
+            raise UserError(f"{', '.join(moved)} shape the p2p and circle manoeuvres; the "
+                            f"recorded --reference is run as it is")
+        from ..reference import load_recorded
+
+        try:
+            rec = load_recorded(a.reference)
+        except ValueError as e:
+            raise UserError(f"--reference: {e}") from None
+        recorded = tuple(zip(rec.times.tolist(), *rec.positions.T.tolist()))
+        a.manoeuvre = "reference"
+    a.manoeuvre = a.manoeuvre or "circle"
     try:
         man = Manoeuvre(kind=a.manoeuvre, laps=a.laps, duration=a.move_time, hold=a.hold,
-                        axes=a.axes, distance=a.distance, hoist=a.hoist, t0=a.start)
+                        axes=a.axes, distance=a.distance, hoist=a.hoist, t0=a.start,
+                        recorded=recorded, source=a.reference or "")
     except ValueError as e:
         raise UserError(f"the manoeuvre: {e}") from None
     train, held = standard_sets(params, n_seeds=a.seeds, full=a.full,
                                 payloads=a.payload_range, lines=a.line_range)
     bad = man.check(params, [sc.R_d for sc in train + held])
     if bad:
-        raise UserError(f"--distance / --hoist: {bad} of crane {params.name!r}")
+        raise UserError(f"{'--reference' if recorded else '--distance / --hoist'}: {bad} of "
+                        f"crane {params.name!r}")
     space = default_space(base, factor=a.gain_range, zeta=a.zeta_range,
                           t_return=a.t_return_range)
     spec = TuneSpec(params=params, base=base, space=space, train=tuple(train),
@@ -273,7 +335,8 @@ def run(a) -> int:
                     weights=CostWeights(e_ref=tuple(1e-3 * e for e in a.e_ref), peak_ref=a.peak_ref,
                                         residual_ref=a.residual_ref,
                                         miss_weight=a.miss_weight, tv_ref=a.tv_ref,
-                                        sat_ref=a.sat_ref))
+                                        sat_ref=a.sat_ref, margins=a.margins,
+                                        margin_weight=a.margin_weight))
     from .._io import OutputError, claim_output_dir
     from .tuner import CHECKPOINT, TUNE_FILES
 
