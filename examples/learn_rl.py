@@ -305,6 +305,10 @@ def write_page(path: Path, info: dict, summary: str, rows, label: str, reference
          f"- **Written by**: `{command}` (`examples/learn_rl.py`)"
          + (f"; the page rendered again from that run's files by `--from-run "
             f"{info['from_run']}`." if info.get("from_run") else "."),
+         *([f"- **Evaluated again**: `{info['eval_command']}` on {info['evaluated']} "
+            f"({info['eval_machine']}): the policy trained by the run above, its held-out "
+            "episodes and campaign rerun with today's controllers."]
+           if info.get("eval_command") else []),
          f"- **Machine**: {info['machine']}.",
          f"- **When**: {info['when']}.", "",
          "## Training", "",
@@ -410,6 +414,10 @@ def main(argv=None) -> int:
     ap.add_argument("--from-run", default=None, metavar="DIR",
                     help="write --page from the files of an earlier run in DIR (its "
                          "training.json and campaign/; no training, no torch)")
+    ap.add_argument("--policy", default=None, metavar="DIR",
+                    help="no training: the policy an earlier run trained (DIR's "
+                         "ppo_policy.npz and training.json), evaluated again into --out with "
+                         "today's controllers (held-out episodes and --campaign; no torch)")
     a = ap.parse_args(argv)
     if a.from_run is not None:
         if a.page is None or not a.page.endswith(".md"):
@@ -431,20 +439,33 @@ def main(argv=None) -> int:
         ap.error(f"--out {a.out} exists; give a new directory")
     if a.page is not None and (not a.campaign or not a.page.endswith(".md")):
         ap.error("--page FILE.md needs --campaign N")
-    sb3, why = _need_rl()
-    if sb3 is None:
-        ap.exit(2, why + "\n")
-    import torch
-
     t0 = time.perf_counter()
     load = machine()
-    out.mkdir(parents=True)
     cmd = "python examples/learn_rl.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    info = train(a.timesteps, a.seed, out)
-    info.update(sb3=sb3.__version__, torch=torch.__version__, machine=load,
-                when=time.strftime("%Y-%m-%d", time.gmtime()), command=cmd)
-    print(f"\ntrained {info['timesteps']} steps in {info['train_s']:.1f} s; "
-          f"policy: {out / 'ppo_policy.npz'}\n")
+    if a.policy is not None:  # an earlier run's policy, evaluated again
+        src = Path(a.policy)
+        try:
+            info = json.loads((src / "training.json").read_text())
+            policy = (src / "ppo_policy.npz").read_bytes()
+        except (OSError, ValueError) as e:
+            ap.exit(2, f"--policy {a.policy}: not a finished training run ({e})\n")
+        out.mkdir(parents=True)
+        (out / "ppo_policy.npz").write_bytes(policy)
+        info.update(evaluated=time.strftime("%Y-%m-%d", time.gmtime()), eval_machine=load,
+                    eval_command=cmd, trained_in=str(src))
+        print(f"the policy trained in {src} ({info['timesteps']} steps), evaluated again\n")
+    else:
+        sb3, why = _need_rl()
+        if sb3 is None:
+            ap.exit(2, why + "\n")
+        import torch
+
+        out.mkdir(parents=True)
+        info = train(a.timesteps, a.seed, out)
+        info.update(sb3=sb3.__version__, torch=torch.__version__, machine=load,
+                    when=time.strftime("%Y-%m-%d", time.gmtime()), command=cmd)
+        print(f"\ntrained {info['timesteps']} steps in {info['train_s']:.1f} s; "
+              f"policy: {out / 'ppo_policy.npz'}\n")
     info["held_out"] = held_out_rows(out / "ppo_policy.npz")
     print(f"held-out episodes (seeds {HELD_OUT.start}-{HELD_OUT.stop - 1}): return "
           "(higher is better)\n\n| controller | mean | worst | best |\n|---|---:|---:|---:|")

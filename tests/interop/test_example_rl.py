@@ -172,3 +172,31 @@ def test_the_example_trains_compares_and_writes_its_page(tmp_path, capsys, monke
     text = (tmp_path / "page.md").read_text()
     assert "A learned policy (PPO)" in text and "| policy:o/ppo_policy.npz |" in text
     assert (tmp_path / "o" / "training.json").exists()
+
+
+def test_an_earlier_runs_policy_is_evaluated_again_without_torch(tmp_path, monkeypatch):
+    """--policy DIR: no training (stable-baselines3 made unimportable), the held-out
+    episodes run again with the saved policy, and the page says it was evaluated again."""
+    import json
+
+    ex = _example()
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    run = tmp_path / "run"
+    run.mkdir()
+    _pd_mlp(ex).save(run / "ppo_policy.npz")
+    info = dict(machine="m", when="then", sb3="2", torch="2", threads=1, timesteps=10,
+                n_envs=8, seed=0, train_s=1.0, ppo={"gamma": 0.99}, log_std_init=-1.0,
+                command="python examples/learn_rl.py --out run")
+    (run / "training.json").write_text(json.dumps(info))
+    monkeypatch.setattr(ex, "HELD_OUT", range(3000, 3002))
+    assert ex.main(["--out", "again", "--policy", "run"]) == 0
+    got = json.loads((tmp_path / "again" / "training.json").read_text())
+    assert got["trained_in"] == "run" and got["timesteps"] == 10
+    names = [n for n, _ in got["held_out"]]
+    assert "chapter-tuned" in " ".join(names) and len(got["held_out"][0][1]) == 2
+    assert (tmp_path / "again" / "ppo_policy.npz").read_bytes() == \
+        (run / "ppo_policy.npz").read_bytes()
+    with pytest.raises(SystemExit) as e:
+        ex.main(["--out", "again2", "--policy", "nowhere"])
+    assert e.value.code == 2 and not (tmp_path / "again2").exists()
