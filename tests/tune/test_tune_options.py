@@ -105,3 +105,21 @@ def test_lean_filter_turns_on_the_dampers_lean_estimate_in_the_tuned_config(tmp_
 def test_lean_filter_is_refused_when_it_cannot_act(tmp_path, capsys):
     assert main(["tune", "--lean-filter", "-1", "--out", str(tmp_path / "t"), "--quiet"]) == 2
     assert "--lean-filter" in capsys.readouterr().err and not (tmp_path / "t").exists()
+
+
+def test_no_feedforward_tunes_the_base_without_its_adaptive_feedforward(tmp_path, capsys):
+    from cranectl.control.config import load_config
+
+    out = tmp_path / "t"
+    assert main(["tune", "--base", "chapter-drive", "--no-feedforward", "--manoeuvre", "p2p",
+                 "--move-time", "3", "--hold", "5.5", "--generations", "1", "--popsize", "2",
+                 "--workers", "1", "--out", str(out), "--quiet"]) == 0
+    cfg = load_config(out / "tuned.toml")
+    assert not cfg.adaptive_ff.active
+    assert "--no-feedforward" in (out / "tuned.toml").read_text().splitlines()[1]
+    assert "adaptive_ff.tau" not in (out / "REPORT.md").read_text()  # not searched either
+    capsys.readouterr()
+    assert main(["tune", "--base", "chapter-base", "--no-feedforward", "--out",
+                 str(tmp_path / "u"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--no-feedforward" in err and err.count("\n") == 1

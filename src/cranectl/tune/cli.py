@@ -49,6 +49,9 @@ def add_parser(sub, presets) -> None:
     t.add_argument("--lean-filter", type=float, default=None, metavar="SECONDS",
                    help="turn on the swing damper's lean estimate with this time constant "
                         "(a steady wind then leaves no drift; default: as the base config)")
+    t.add_argument("--no-feedforward", action="store_true",
+                   help="turn off the base's adaptive feed-forward (tune the rest of it "
+                        "without one)")
     t.add_argument("--gain-range", type=float, default=10.0, metavar="FACTOR",
                    help="search the gains from base / FACTOR to base x FACTOR (default "
                         "%(default)s)")
@@ -183,6 +186,8 @@ def _command(a) -> str:
                 parts += [opt, v if isinstance(v, str) else f"{v:g}"]
     if a.lean_filter is not None:
         parts += ["--lean-filter", f"{a.lean_filter:g}"]
+    if a.no_feedforward:
+        parts.append("--no-feedforward")
     for opt, v, default in (("--payload-range", a.payload_range, (0.5, 1.5)),
                             ("--line-range", a.line_range, (0.15, 0.85)),
                             ("--gain-range", a.gain_range, 10.0),
@@ -281,6 +286,15 @@ def run(a) -> int:
             base = replace(base, antiswing=replace(base.antiswing, lean_filter=a.lean_filter))
         except ConfigError as e:
             raise UserError(f"--lean-filter: {e}") from None
+    if a.no_feedforward:
+        from dataclasses import replace
+
+        from ..control.config import AdaptiveFFConfig
+
+        if not base.adaptive_ff.active:
+            raise UserError(f"--no-feedforward: the base {base.name!r} has no adaptive "
+                            "feed-forward to turn off")
+        base = replace(base, adaptive_ff=AdaptiveFFConfig())
     if not (a.payload_range[0] > 0 and 0 <= a.line_range[0] and a.line_range[1] <= 1):
         raise UserError(f"--payload-range must be factors > 0 and --line-range fractions in "
                         f"[0, 1], got {_pair_text(a.payload_range)} and "
