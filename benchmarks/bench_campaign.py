@@ -64,6 +64,11 @@ def main(argv=None):
     ap.add_argument("--sensor", choices=("on", "off"), default="on")
     ap.add_argument("--skip-timing", action="store_true")
     ap.add_argument("--skip-stats", action="store_true")
+    ap.add_argument("--conditions", default="",
+                    help="the statistics campaign under these conditions (campaign "
+                         "--conditions: their sensing, drive delay and wind on every sample)")
+    ap.add_argument("--page", default=None, metavar="FILE.md",
+                    help="write the statistics part as a measurement page")
     a = ap.parse_args(argv)
     from cranectl.campaigns import CampaignConfig, results
     from cranectl.control import registry
@@ -118,13 +123,20 @@ def main(argv=None):
         configs = tuned()
         stats = STATS + tuple(dict(configs))
         cfg = CampaignConfig(controllers=stats, reference="pid+antiswing",
-                             samples=a.stats_samples, seed=2027, configs=configs)
+                             samples=a.stats_samples, seed=2027, configs=configs,
+                             conditions=a.conditions)
         wall, info = timed(cfg, out / "stats", workers=a.workers)
-        print(f"\nstatistics campaign: {info['total']} runs in {wall:.0f} s")
+        page = []
+
+        def say(text=""):
+            print(text)
+            page.append(text)
+
+        say(f"\nstatistics campaign: {info['total']} runs in {wall:.0f} s")
         rows = results(out / "stats")
         for m in cfg.manoeuvres:
-            print(f"\n### {m} (median / p90)\n")
-            print("\n".join(quantile_table(rows, cfg, m)))
+            say(f"\n### {m} (median / p90)\n")
+            say("\n".join(quantile_table(rows, cfg, m)))
         import numpy as np
 
         free = [c for c in stats if not cfg.model_based(c)]
@@ -140,14 +152,44 @@ def main(argv=None):
                     rk.append(order.index(c))
             score[c] = float(np.mean(rk))
         best = min(score, key=score.get)
-        print(f"\nbest model-free cranectl controller (mean rank over median ISE and residual "
-              f"swing): {best}  ({json.dumps(score)})")
+        say(f"\nbest model-free cranectl controller (mean rank over median ISE and residual "
+            f"swing): {best}  ({json.dumps(score)})")
         for m in cfg.manoeuvres:
-            print(f"\n### {m}: baseline - {best} (negative: the baseline did better)\n")
-            print("\n".join(paired_table(rows, cfg, m, best,
-                                         metrics=("ise", "settling_time", "residual_swing",
-                                                  "peak_swing", "effort", "command_tv"),
-                                         controllers=[c for c in BASELINES if c in stats])))
+            say(f"\n### {m}: baseline - {best} (negative: the baseline did better)\n")
+            say("\n".join(paired_table(rows, cfg, m, best,
+                                       metrics=("ise", "settling_time", "residual_swing",
+                                                "peak_swing", "effort", "command_tv"),
+                                       controllers=[c for c in BASELINES if c in stats])))
+        if a.page:
+            import platform
+            import sys
+
+            from cranectl.sim.conditions import conditions as _conditions
+
+            cmd = "python benchmarks/bench_campaign.py " + " ".join(
+                sys.argv[1:] if argv is None else argv)
+            cond = _conditions(a.conditions) if a.conditions else None
+            head = ["# Campaigns: the tuned and the drive-friendly controllers against the "
+                    "baselines" + (f", under the `{cond.name}` conditions" if cond else ""), "",
+                    f"- **Written by**: `{cmd}`.",
+                    f"- **Machine**: {platform.machine()}, Python "
+                    f"{platform.python_version()}, {a.workers} workers.",
+                    f"- **When**: {time.strftime('%Y-%m-%d', time.gmtime())}.", "",
+                    "The campaign's uncertain crane (payload, line, friction, a push, wind on "
+                    "the payload) and "
+                    + (f"the `{cond.name}` conditions ({cond.summary()}) in place of its own "
+                       "sensor" if cond else "its own sensor (noise and encoder "
+                       "quantisation, true rates)")
+                    + f"; {len(stats)} controllers x {len(cfg.manoeuvres)} manoeuvres x "
+                    f"{a.stats_samples} samples. `chapter-tuned` and `chapter-drive` are the "
+                    "packaged configs; nothing was tuned on this campaign. The paired tables "
+                    f"compare each baseline with `{best}`, the best model-free cranectl "
+                    "controller here.", ""]
+            path = Path(a.page)
+            tmp = path.with_name(f".{path.name}.tmp")
+            tmp.write_text("\n".join(head + page) + "\n")
+            tmp.replace(path)
+            print(f"wrote {path}")
 
 
 if __name__ == "__main__":
