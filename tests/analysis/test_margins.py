@@ -79,7 +79,12 @@ def test_the_gain_margin_is_where_the_simulated_crane_stops_settling():
 def test_packaged_drive_config_meets_the_margins_and_the_stiff_one_does_not():
     p = preset("chapter")
     assert meets(margins(load_config(CONFIGS / "chapter-drive.toml"), p, 0.6, 0.01, "lab"))
-    assert not meets(margins(load_config(CONFIGS / "chapter-tuned.toml"), p, 0.6, 0.01, "lab"))
+    # the packaged tuned config, tuned with the margins in its cost, meets them too
+    assert meets(margins(load_config(CONFIGS / "chapter-tuned.toml"), p, 0.6, 0.01, "lab"))
+    stiff = load_config(CONFIGS / "chapter-drive.toml")  # with the exact-state tuning's gains
+    stiff = replace(stiff, position=replace(stiff.position, kp=(16783.0, 19580.0, 3014.0),
+                                            kd=(422.0, 16.8, 43.6)))
+    assert not meets(margins(stiff, p, 0.6, 0.01, "lab"))
 
 
 def test_cli_prints_the_margins_and_refuses_bad_values(tmp_path):

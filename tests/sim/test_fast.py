@@ -187,20 +187,29 @@ def test_rk4_at_the_default_step_against_solve_ivp_over_100_s():
 
 
 def _cfg_base():
+    """The chapter's tuning base (rates among the networks' inputs, the damper with an
+    entry: the structure the variants below vary) with the stiff gains of its first
+    exact-state tuning, so that the variants' force and rate limits act."""
+    from dataclasses import replace
+
     from cranectl.control.config import load_config, packaged_config_path
 
-    return load_config(packaged_config_path("chapter-tuned"))
+    cfg = load_config(packaged_config_path("chapter-base"))
+    return cfg.replace(position=replace(cfg.position, kp=(16783.0, 19580.0, 3014.0),
+                                        kd=(422.0, 16.8, 43.6)))
 
 
 def _variants():
     """Configs exercising every part of a built controller the compiled loop takes:
     configured inputs (3 to 7 per network), both laws, robust modes, the three
-    anti-swing choices, PID, asymmetric force limits, rate limits and feed-forward."""
+    anti-swing choices, PID, asymmetric force limits, rate limits and feed-forward; and
+    the packaged tuned and drive configs as they are (the feed-forward with its prior,
+    the lean estimate)."""
     from dataclasses import replace
 
     from cranectl.control.config import load_config, packaged_config_path
 
-    base = load_config(packaged_config_path("chapter-tuned"))
+    base = _cfg_base()
     comp, lim, pos, aws = base.compensator, base.limits, base.position, base.antiswing
     wide = replace(comp.x, inputs=("x_w", "alpha", "x_w_dot", "alpha_dot", "e_x_w", "R", "e_R"),
                    lo=(-0.75, -0.05, -0.3, -0.2, -0.15, 0.05, -0.15),
@@ -209,8 +218,8 @@ def _variants():
     Rr = replace(comp.R, robust="deadzone", n_rules=9)
     tight = replace(lim, u_min=(-6.0, -40.0, -30.0), u_max=(40.0, 5.0, 40.0),
                     rate_max=(300.0, math.inf, 2000.0))
-    return {
-        "chapter-tuned": {},
+    variants = {
+        "chapter-base": {},
         "inputs+robust+rate+asym+ff": dict(
             compensator=replace(comp, x=wide, y=yr, R=Rr), limits=tight,
             position=replace(pos, feedforward=(0.5, -0.3, -2.0)),
@@ -227,6 +236,10 @@ def _variants():
         "pd, none": dict(position=replace(pos, kind="pd"), antiswing=replace(aws, kind="none")),
         "damper with an entry": dict(antiswing=replace(aws, entry_time=4.0)),
     }
+    out = {k: base.replace(**v) for k, v in variants.items()}
+    for name in ("chapter-tuned", "chapter-drive"):
+        out[name] = load_config(packaged_config_path(name))
+    return out
 
 
 VARIANTS = _variants()
@@ -239,7 +252,7 @@ def test_config_built_controllers_run_compiled_and_equal_the_per_sample_loop(key
     log after the run agree too."""
     from cranectl.control.config import build_controller
 
-    cfg = _cfg_base().replace(**VARIANTS[key])
+    cfg = VARIANTS[key]
 
     def make():
         import warnings

@@ -124,7 +124,7 @@ def test_tiled_configured_inputs_run_compiled():
 
     from cranectl.control.config import build_controller, load_config, packaged_config_path
 
-    cfg = load_config(packaged_config_path("chapter-tuned"))
+    cfg = load_config(packaged_config_path("chapter-base"))  # rates among the inputs
     comp = cfg.compensator
     cfg = cfg.replace(compensator=replace(
         comp, x=replace(comp.x, network="tiled", resolution=16, block=4, n_layers=3,
@@ -237,7 +237,7 @@ def _switching_config(dwell=0.3):
     dwell time so that the driver changes often."""
     from cranectl.control.config import load_config, packaged_config_path
 
-    cfg = load_config(packaged_config_path("chapter-tuned"))
+    cfg = load_config(packaged_config_path("chapter-base"))  # rates among the inputs
     comp = cfg.compensator
     comp = replace(comp, x=replace(comp.x, robust="deadzone"),
                    y=replace(comp.y, robust="projection"),

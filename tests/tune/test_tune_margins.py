@@ -20,6 +20,14 @@ from tests.tune.test_tuner import _spec
 CONFIGS = Path(__file__).resolve().parents[2] / "src" / "cranectl" / "configs"
 
 
+def _stiff():
+    """chapter-drive with the stiff gains of the chapter's first exact-state tuning (K_p
+    16.8 / 19.6 / 3.0 kN/m): margins negative on x and y behind estimated rates."""
+    cfg = load_config(CONFIGS / "chapter-drive.toml")
+    return replace(cfg, position=replace(cfg.position, kp=(16783.0, 19580.0, 3014.0),
+                                         kd=(422.0, 16.8, 43.6)))
+
+
 def _drive_spec(conditions="noisy-delay", **weights):
     p = preset("chapter")
     base = load_config(CONFIGS / "chapter-drive.toml")
@@ -66,9 +74,9 @@ def test_a_config_that_meets_the_margins_pays_nothing_and_one_that_misses_pays_p
     spec = _drive_spec()
     drive = spec.base
     assert margin_penalty(drive, spec) == 0.0  # chapter-drive meets 6 dB / 30 deg / 3 samples
-    stiff = load_config(CONFIGS / "chapter-tuned.toml")
+    stiff = _stiff()
     pen = margin_penalty(stiff, spec)
-    # chapter-tuned misses on x and y (negative margins there): at least 4 margins missed
+    # the stiff gains miss on x and y (negative margins there): at least 4 margins missed
     assert pen >= 4 * spec.weights.margin_weight
     # the term grows with the miss: raising x's gain lowers its margins
     kp = list(drive.position.kp)
@@ -82,7 +90,7 @@ def test_a_config_that_meets_the_margins_pays_nothing_and_one_that_misses_pays_p
 
 def test_the_penalty_is_the_stated_sum_of_shortfalls():
     spec = _drive_spec()
-    stiff = load_config(CONFIGS / "chapter-tuned.toml")
+    stiff = _stiff()
     lines, cond, targets = margin_setup(spec)
     want = max(sum(min(2.0, max(0.0, 1.0 - v / t)) for m in
                    margins(stiff, spec.params, R, spec.ts, cond, n=1000)
