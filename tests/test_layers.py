@@ -21,6 +21,7 @@ PARTS = (
     ("Batch", 7, ("cranectl.sim.batch",)),
     ("Report", 6, ("cranectl.report",)),
     ("Catalogue", 5, ("cranectl.control.config", "cranectl.control.registry", "cranectl.control.fit",
+                      "cranectl.control.builder",
                       "cranectl.campaigns.baselines")),
     ("Sim", 4, ("cranectl.sim",)),
     ("Control", 3, ("cranectl.control",)),

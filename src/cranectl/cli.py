@@ -255,26 +255,24 @@ _SEED_HELP = ("; with --config it replaces the config's compensator seed (withou
 def _controller_from_args(a, params, gains):
     """The controller of ``--config FILE`` (its warnings printed as one line each) or of
     ``--controller NAME`` with the given gains, at the sample time ``--ts``."""
+    import warnings
+
     from .control import registry
-    from .plant import CraneModel
+    from .control.builder import controller_for
 
     if a.config is None:
         check_name(a.controller, registry.names(), "controller", "--controller")
-    if a.config is not None:
-        import warnings
-
-        cfg = config_from_arg(a.config, "--config")
-        if getattr(a, "seed_given", False):  # --seed replaces the config's compensator seed
-            cfg = replace(cfg, compensator=replace(cfg.compensator, seed=a.seed))
-        check_config_fits(cfg, params, a.ts)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            ctrl = registry.build("", ts=a.ts, config=cfg)
-        for w in caught:
-            print(f"cranectl: warning: {w.message}", file=sys.stderr)
-        return ctrl
-    return registry.build(a.controller, ts=a.ts, u_max=params.limits.u_max, seed=a.seed,
-                          model=CraneModel(params), R_d=a.R_d, **gains)
+        return controller_for(a.controller, params, a.ts, seed=a.seed, R_d=a.R_d, **gains)
+    cfg = config_from_arg(a.config, "--config")
+    if getattr(a, "seed_given", False):  # --seed replaces the config's compensator seed
+        cfg = replace(cfg, compensator=replace(cfg.compensator, seed=a.seed))
+    check_config_fits(cfg, params, a.ts)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ctrl = controller_for(cfg, params, a.ts)
+    for w in caught:
+        print(f"cranectl: warning: {w.message}", file=sys.stderr)
+    return ctrl
 
 
 def cmd_simulate(a) -> int:

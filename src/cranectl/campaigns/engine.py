@@ -213,9 +213,7 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
     metrics of :func:`cranectl.metrics.run_metrics`, the run's status, and the wall time
     of the run and, for a controller that records them, its mean compute time per sample
     (the last two are measurements of this machine, not results)."""
-    from ..control import registry
     from ..metrics import run_metrics
-    from ..plant import CraneModel
     from ..sim.batch import RunSpec, build_run
     from ..sim.loop import simulate
     from .design import NoisySensor, disturbances, draw_sample, manoeuvre, sample_params
@@ -234,8 +232,7 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
     else:
         controller = c
         options = {k: tuple(float(x) for x in v) for k, v in chapter_gains(cfg.gains).items()}
-        if registry.REGISTRY[c].needs_model:  # designed on the nominal crane, never the sample's
-            options.update(model=CraneModel(nominal), R_d=s.R0)
+        options["nominal"] = nominal  # a model-based one: designed on it, never the sample
     spec = RunSpec(controller=controller, options=options, params=sample_params(nominal, s),
                    reference=ref, R_d=s.R0, duration=duration, ts=cfg.ts, h=cfg.h, seed=0,
                    sensor=NoisySensor(noise) if cfg.sensor else None, payload_force=F,

@@ -20,8 +20,11 @@ ValueError: unknown controller 'magic'; choose one of pd, pd+antiswing, pid, pid
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+
+import numpy as np
 
 from .._layout import DEFAULT_TS
 from .antiswing import AntiSwingPID, Composite, DampedComposite, SwingDamper
@@ -124,14 +127,13 @@ def lqi_tolerances(params) -> dict:
     return {k: tuple(float(f"{x:.12g}") for x in t) for k, t in out.items()}
 
 
-def lqi_design(model, R_d: float, ts: float, tolerances=None):
+def lqi_design(model, R_d: float, ts: float, tolerances=None, u_max=None):
     """LQR with integral action designed on ``model`` (a plant model handed in) linearised
     at the hanging payload, R = R_d, viscous friction only (Coulomb's sign has no
     linearisation at rest). It is the model-based alternative: it knows M_s, M_w, M_c, g
     and the viscous coefficients. Its weights: ``tolerances``, by default Bryson's rule on
-    the crane's own limits (:func:`lqi_tolerances`)."""
-    import numpy as np
-
+    the crane's own limits (:func:`lqi_tolerances`). Its anti-windup limit: ``u_max``
+    [N], by default the crane's drives."""
     from .lqr import LQI, lqi_gains
 
     p = model.params
@@ -144,11 +146,11 @@ def lqi_design(model, R_d: float, ts: float, tolerances=None):
     A, B = lin.linearize(x0, u0)
     K = lqi_gains(A, B, ts, 1 / np.square(tolerances["state"]),
                   1 / np.square(tolerances["force"]), 1 / np.square(tolerances["integral"]))
-    return LQI(K, u0, ts=ts, u_max=p.limits.u_max)
+    return LQI(K, u0, ts=ts, u_max=p.limits.u_max if u_max is None else u_max)
 
 
 def _lqi(o):
-    return lqi_design(o["model"], o["R_d"], o["ts"])
+    return lqi_design(o["model"], o["R_d"], o["ts"], u_max=o["u_max"])
 
 
 for _name, _builder, _doc in (
@@ -188,7 +190,10 @@ def _baseline(name):
     def f(o):  # built on the nominal model handed in (campaigns.baselines says how)
         from ..campaigns.baselines import build_baseline
 
-        return build_baseline(name, o["model"].params, ts=o["ts"], line=o["R_d"])
+        p = o["model"].params
+        if o["u_max"] is not None and tuple(o["u_max"]) != tuple(p.limits.u_max):
+            p = p.replace(limits=replace(p.limits, u_max=tuple(o["u_max"])))
+        return build_baseline(name, p, ts=o["ts"], line=o["R_d"])
 
     return f
 
@@ -215,26 +220,21 @@ def describe() -> dict[str, str]:
 
 def build(name: str, ts: float = DEFAULT_TS, u_max=None, kp=CHAPTER_KP, kd=CHAPTER_KD,
           ki=CHAPTER_KI, seed: int = 0, antiswing_scale: float = 1.0, n_rules: int = 20,
-          k_w: float = 10.0, record: bool = False, model=None, R_d: float | None = None,
-          config=None):
+          k_w: float = 10.0, record: bool = False, model=None, R_d: float | None = None):
     """Build the named controller with position gains (kp, kd, ki) on (x_w, y_w, R)
     [N/m, N s/m, N/(m s)], sample time ``ts`` [s] and force limits ``u_max`` [N].
+
+    ``u_max`` is kept: it is the anti-windup limit of an integrating law (pid, lqr+i,
+    the baselines), and where it is tighter than the drives of ``model`` (or no model is
+    given) the command is limited to it (:func:`force_limit`); without it the limit is
+    the drives of ``model``, where the plant saturates (none without a model). More than
+    the drives give is refused. A job builds through
+    :func:`cranectl.control.builder.controller_for`, which takes the limits from the crane.
 
     ``antiswing_scale`` scales the chapter's anti-swing gains; ``n_rules``, ``k_w`` and
     ``record`` configure an FCMAC compensator. A model-based entry needs ``model`` (the
     plant it is designed on) and ``R_d`` [m], the line length it is linearised at.
-
-    With ``config`` (a :class:`~cranectl.control.config.ControllerConfig`, a TOML path or
-    the name of a packaged config) the controller is built from it by
-    :func:`~cranectl.control.config.build_controller` and ``name`` is ignored.
     """
-    if config is not None:
-        from .config import ControllerConfig, build_controller, load_config, packaged_config
-
-        if not isinstance(config, ControllerConfig):
-            text = str(config)
-            config = load_config(text) if text.endswith(".toml") else packaged_config(text)
-        return build_controller(config, ts=ts)
     try:
         entry = REGISTRY[name]
     except KeyError:
@@ -242,11 +242,32 @@ def build(name: str, ts: float = DEFAULT_TS, u_max=None, kp=CHAPTER_KP, kd=CHAPT
             from None
     if entry.needs_model and (model is None or R_d is None):
         raise ValueError(f"controller {name!r} is designed on the plant: pass model= and R_d=")
-    opts = dict(ts=ts, u_max=u_max, kp=kp, kd=kd, ki=ki, seed=seed,
-                antiswing_scale=antiswing_scale, n_rules=n_rules, k_w=k_w, record=record,
-                model=model, R_d=R_d)
-    return entry.builder(opts)
+    drive = None if model is None else tuple(model.params.limits.u_max)
+    if u_max is not None:
+        u_max = tuple(float(v) for v in np.broadcast_to(np.asarray(u_max, float), 3))
+        if not all(math.isfinite(v) and v > 0 for v in u_max):
+            raise ValueError(f"u_max must be three finite forces > 0 [N], got {u_max!r}")
+        if drive is not None and any(a > b * (1 + 1e-9) for a, b in zip(u_max, drive)):
+            raise ValueError(f"u_max {list(u_max)} N asks for more than the drives of "
+                             f"{model.params.name!r} give ({list(drive)} N)")
+    opts = dict(ts=ts, u_max=drive if u_max is None else u_max, kp=kp, kd=kd, ki=ki,
+                seed=seed, antiswing_scale=antiswing_scale, n_rules=n_rules, k_w=k_w,
+                record=record, model=model, R_d=R_d)
+    ctrl = entry.builder(opts)
+    if u_max is not None and (drive is None or u_max != drive):
+        ctrl = force_limit(ctrl, u_max)
+    return ctrl
 
 
-__all__ = ["LQI_TOLERANCES", "REGISTRY", "Entry", "build", "describe", "lqi_design",
+def force_limit(ctrl, u_max):
+    """``ctrl`` with its command limited to ``|u| <= u_max`` [N] per axis (an actuation
+    stage, :class:`~cranectl.control.config.Actuation`, which logs where it acts): a
+    limit tighter than the drive's, which the plant's saturation would not keep."""
+    from .config import Actuation, LimitsConfig
+
+    u = tuple(float(v) for v in u_max)
+    return Actuation(ctrl, LimitsConfig(u_min=tuple(-v for v in u), u_max=u), ts=ctrl.ts)
+
+
+__all__ = ["LQI_TOLERANCES", "REGISTRY", "Entry", "build", "describe", "force_limit", "lqi_design",
            "lqi_tolerances", "names", "register"]

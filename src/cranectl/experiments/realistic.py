@@ -32,18 +32,12 @@ def realistic_jobs(setup) -> list[tuple[str, str]]:
 
 
 def _controller(label: str, setup, params):
-    from ..control import registry
-    from ..control.config import build_controller, packaged_config
-    from ..plant import CraneModel
+    from ..control.builder import controller_for
     from .setup import tuned_config
 
     name = dict(CONTROLLERS)[label]
-    if label == "tuned":
-        return build_controller(tuned_config(setup.tuned_config), ts=setup.ts, warn=False)
-    if name in registry.names():
-        return registry.build(name, ts=setup.ts, u_max=params.limits.u_max,
-                              model=CraneModel(params), R_d=setup.R_d)
-    return build_controller(packaged_config(name), ts=setup.ts, warn=False)
+    what = tuned_config(setup.tuned_config) if label == "tuned" else name
+    return controller_for(what, params, setup.ts, R_d=setup.R_d, warn=False)
 
 
 def run_realistic(label: str, cond: str, setup) -> dict:

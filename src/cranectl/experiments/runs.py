@@ -20,7 +20,7 @@ import contextlib
 from dataclasses import dataclass, replace
 from typing import Any
 
-from ..control import registry
+from ..control.builder import controller_for
 from ..plant import CraneModel, preset
 from ..sim import simulate
 from ..sim.batch import pool_map
@@ -132,23 +132,21 @@ def run_specs(setup: ChapterSetup) -> list[RunSpec]:
 
 
 def build_controller(spec: RunSpec, setup: ChapterSetup, params=None):
-    """The controller of one run, from the registry."""
+    """The controller of one run, on the crane ``params`` (default: the setup's preset)."""
     p = params if params is not None else preset(setup.preset)
     if spec.config is not None:
-        from ..control.config import build_controller as from_config
-
-        return from_config(spec.config, ts=setup.ts, warn=False, record=spec.record)
+        return controller_for(spec.config, p, setup.ts, warn=False, record=spec.record)
     g = gains(spec.reading, setup)
-    return registry.build(spec.controller, ts=setup.ts, u_max=p.limits.u_max, kp=g["kp"],
-                          kd=g["kd"], ki=g["ki"], seed=setup.seed,
-                          antiswing_scale=spec.antiswing, n_rules=setup.n_rules, k_w=setup.k_w,
-                          record=spec.record, model=CraneModel(p), R_d=setup.R_d)
+    return controller_for(spec.controller, p, setup.ts, kp=g["kp"], kd=g["kd"], ki=g["ki"],
+                          seed=setup.seed, antiswing_scale=spec.antiswing,
+                          n_rules=setup.n_rules, k_w=setup.k_w, record=spec.record,
+                          R_d=setup.R_d)
 
 
 def lqi_baseline(setup: ChapterSetup, params=None):
-    """The model-based baseline of the experiment (see :func:`registry.lqi_design`)."""
+    """The model-based baseline of the experiment (the registry's ``lqr+i``)."""
     p = params if params is not None else preset(setup.preset)
-    return registry.lqi_design(CraneModel(p), setup.R_d, setup.ts)
+    return controller_for("lqr+i", p, setup.ts, R_d=setup.R_d)
 
 
 def run_one(spec: RunSpec, setup: ChapterSetup):

@@ -39,10 +39,12 @@ from .result import SimResult
 class RunSpec:
     """One closed-loop run, described by value.
 
-    ``controller`` is a registry name (:mod:`cranectl.control.registry`) built with the
-    keyword ``options`` (gains ``kp``, ``kd``, ``ki``; ``seed`` defaults to the spec's),
-    a callable ``factory(ts=..., u_max=...) -> controller`` (module-level, to pickle),
-    or a controller configuration object built by ``control.config.build_controller``.
+    ``controller`` is a registry name (:mod:`cranectl.control.registry`) or a controller
+    configuration, built on the spec's crane by
+    :func:`cranectl.control.builder.controller_for` with the keyword ``options`` (gains
+    ``kp``, ``kd``, ``ki``, ``nominal``, ``warn``...; ``seed`` and ``R_d`` default to the
+    spec's for a name), or a callable ``factory(ts=..., u_max=...) -> controller``
+    (module-level, to pickle).
     ``params`` is a preset name or :class:`CraneParams`; ``reference`` a name of
     :data:`cranectl.reference.TRAJECTORIES` (with line length ``R_d``) or a reference
     object. ``sensor``, ``payload_force`` and ``x0`` are passed to ``simulate``; ``meta``
@@ -70,7 +72,6 @@ class RunSpec:
 
 def build_run(spec: RunSpec):
     """(model, controller, reference) of a spec."""
-    from ..control import registry
     from ..plant import CraneModel, CraneParams, preset
     from ..reference import TRAJECTORIES
 
@@ -79,24 +80,18 @@ def build_run(spec: RunSpec):
     params = preset(spec.params) if isinstance(spec.params, str) else spec.params
     if not isinstance(params, CraneParams):
         raise ValueError(f"RunSpec.params must be a preset name or CraneParams, got {spec.params!r}")
-    u_max = params.limits.u_max
     c = spec.controller
     model = CraneModel(params)
-    if isinstance(c, str):
-        opts = {"seed": spec.seed, "u_max": u_max, **dict(spec.options)}
-        if c in registry.REGISTRY and registry.REGISTRY[c].needs_model:
-            opts.setdefault("model", model)
-            opts.setdefault("R_d", spec.R_d)
-        ctrl = registry.build(c, ts=spec.ts, **opts)
-    elif callable(c):
-        ctrl = c(ts=spec.ts, u_max=u_max, **dict(spec.options))
+    if callable(c) and not isinstance(c, str):
+        ctrl = c(ts=spec.ts, u_max=params.limits.u_max, **dict(spec.options))
     else:
-        try:
-            from ..control.config import build_controller
-        except ImportError:
-            raise ValueError(f"RunSpec.controller must be a registry name or a factory, got "
-                             f"{type(c).__name__}") from None
-        ctrl = build_controller(c, ts=spec.ts)
+        from ..control.builder import controller_for
+
+        opts = dict(spec.options)
+        if isinstance(c, str):
+            opts.setdefault("seed", spec.seed)
+            opts.setdefault("R_d", spec.R_d)
+        ctrl = controller_for(c, params, spec.ts, **opts)
     if isinstance(spec.reference, str):
         try:
             ref = TRAJECTORIES[spec.reference](R_d=spec.R_d)

@@ -148,22 +148,12 @@ def run_spec(cfg, sc: Scenario, spec: TuneSpec):
         sensor = Quantizer()
     if spec.conditions is not None:
         sensor = None
-    return RunSpec(controller=_Quiet(cfg), params=params, reference=ref, R_d=sc.R_d,
+    # built without the inert-compensator warnings: the tuner explores, and an inert
+    # candidate simply scores badly
+    return RunSpec(controller=cfg, options={"warn": False}, params=params, reference=ref,
+                   R_d=sc.R_d,
                    duration=T, ts=spec.ts, h=spec.h, seed=sc.seed, meta=meta, sensor=sensor,
                    conditions=spec.conditions)
-
-
-class _Quiet:
-    """A config built without the inert-compensator warnings: the tuner explores, and an
-    inert candidate simply scores badly. (A factory for :func:`run_batch`.)"""
-
-    def __init__(self, cfg):
-        self.cfg = cfg
-
-    def __call__(self, ts, u_max=None):
-        from ..control.config import build_controller
-
-        return build_controller(self.cfg, ts=ts, warn=False)
 
 
 def _measures(spec) -> str:
