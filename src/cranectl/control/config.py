@@ -338,11 +338,12 @@ class LimitsConfig:
             raise ConfigError(f"limits.R must be above 0 m, got {self.R!r}")
 
     @classmethod
-    def of_crane(cls, params, v_max=(0.3, 0.3, 0.3), rate_max=(math.inf,) * 3) -> LimitsConfig:
-        """The limits of a :class:`~cranectl.plant.CraneParams` (symmetric force limits)."""
+    def of_crane(cls, params, v_max=None, rate_max=(math.inf,) * 3) -> LimitsConfig:
+        """The limits of a :class:`~cranectl.plant.CraneParams` (symmetric force limits;
+        the speeds ``v_max`` [m/s] the crane's unless given)."""
         lim = params.limits
         return cls(u_min=tuple(-v for v in lim.u_max), u_max=tuple(lim.u_max), rate_max=rate_max,
-                   x=lim.x, y=lim.y, R=lim.R, v_max=v_max)
+                   x=lim.x, y=lim.y, R=lim.R, v_max=tuple(lim.v_max) if v_max is None else v_max)
 
 
 @dataclass(frozen=True)

@@ -233,6 +233,8 @@ class RealTimeLoop:
         self.reference = reference
         if limits is None:
             limits = SafetyLimits.for_params(params) if params is not None else SafetyLimits()
+        elif params is not None:
+            limits.check_within(params)
         self.out = Path(out) if out is not None else None
         self._faults_fh = None
         self.supervisor = Supervisor(limits, ts, controller=controller, log=self._log_event,

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._layout import IA, IB, IR, IX, IY
+from ..plant._params import Limits
 
 _NAMES = ("x_w", "y_w", "alpha", "beta", "R")
 _FORCES = ("F_x", "F_y", "F_R")
@@ -54,15 +55,23 @@ def _triple(name, v, positive=True):
     return a
 
 
+#: The crane the defaults of :class:`SafetyLimits` describe: the chapter's rig.
+_CRANE = Limits()
+
+
 @dataclass(frozen=True)
 class SafetyLimits:
-    """What the supervisor enforces; units in the field comments."""
+    """What the supervisor enforces; units in the field comments. Its force, travel and
+    line limits are the crane's (:meth:`for_params`; the defaults: the chapter's rig,
+    :class:`cranectl.plant.Limits`), tightened where asked, never wider: the supervisor
+    is the last limit between the controller and the drives, and a config's own limits
+    (:class:`cranectl.control.config.LimitsConfig`) act before it, inside them."""
 
-    force_max: tuple[float, float, float] = (40.0, 40.0, 40.0)  # N per axis
+    force_max: tuple[float, float, float] = _CRANE.u_max  # N per axis
     force_rate: tuple[float, float, float] = (4000.0, 4000.0, 4000.0)  # N/s per axis
-    travel_x: tuple[float, float] = (-0.75, 0.75)  # m
-    travel_y: tuple[float, float] = (-0.75, 0.75)  # m
-    line: tuple[float, float] = (0.05, 1.5)  # m, R
+    travel_x: tuple[float, float] = _CRANE.x  # m
+    travel_y: tuple[float, float] = _CRANE.y  # m
+    line: tuple[float, float] = _CRANE.R  # m, R
     swing_max: float = 0.35  # rad, |alpha|, |beta|
     brake_decel: float = 1.0  # m/s^2, deceleration the braking distance is planned with
     brake_margin: float = 0.02  # m, kept free before a travel end
@@ -96,12 +105,30 @@ class SafetyLimits:
 
     @classmethod
     def for_params(cls, params, **changes) -> SafetyLimits:
-        """Limits from a crane's parameters: its force limits, travel and line range."""
+        """Limits from a crane's parameters: its force limits, travel and line range,
+        with ``changes`` (which may only tighten them: :meth:`check_within`)."""
         lim = params.limits
         base = dict(force_max=tuple(lim.u_max), travel_x=tuple(lim.x), travel_y=tuple(lim.y),
                     line=tuple(lim.R))
         base.update(changes)
-        return cls(**base)
+        out = cls(**base)
+        out.check_within(params)
+        return out
+
+    def check_within(self, params) -> None:
+        """Refuse (ValueError naming the value) limits wider than the crane ``params``
+        allows: a force beyond its drives, a travel or line range beyond its own."""
+        lim = params.limits
+        for k, (a, b) in enumerate(zip(self.force_max, lim.u_max)):
+            if a > b * (1 + 1e-9):
+                raise ValueError(f"SafetyLimits.force_max[{k}] = {a:g} N is beyond the drive "
+                                 f"of crane {params.name!r} ({b:g} N)")
+        for n, (lo, hi), (clo, chi) in (("travel_x", self.travel_x, lim.x),
+                                        ("travel_y", self.travel_y, lim.y),
+                                        ("line", self.line, lim.R)):
+            if lo < clo - 1e-12 or hi > chi + 1e-12:
+                raise ValueError(f"SafetyLimits.{n} = ({lo:g}, {hi:g}) m is beyond crane "
+                                 f"{params.name!r}'s ({clo:g}, {chi:g}) m")
 
 
 @dataclass(frozen=True)
