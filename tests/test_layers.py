@@ -29,14 +29,12 @@ PARTS = (
     ("Reference", 2, ("cranectl.reference",)),
     ("Plant", 2, ("cranectl.plant",)),
     ("Base", 1, ("cranectl._layout", "cranectl._compile", "cranectl._io", "cranectl._state",
+                 "cranectl._pool",
                  "cranectl.metrics", "cranectl")),
 )
 
 #: Imports against the order, still to remove: (importer, imported).
-KNOWN_BREAKS = {
-    ("cranectl.sim.result", "cranectl.report.figures"),
-    ("cranectl.report.chapter_report", "cranectl.sim.batch"),
-}
+KNOWN_BREAKS: set[tuple[str, str]] = set()
 #: Rings of modules importing each other, still to remove (each as a sorted tuple).
 KNOWN_CYCLES = {
     ("cranectl.campaigns.cli", "cranectl.cli", "cranectl.tune.cli"),
@@ -60,23 +58,29 @@ def imports() -> dict[str, set[str]]:
     for path in SRC.rglob("*.py"):
         mod = _module(path)
         pkg = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
-        found = set()
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = pkg.split(".")[:len(pkg.split(".")) - node.level + 1]
-                    src = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    src = node.module or ""
-                if src.split(".")[0] != "cranectl":
-                    continue
-                for a in node.names:  # `from . import x`: x is a module when it is one
-                    found.add(f"{src}.{a.name}" if _exists(f"{src}.{a.name}") else src)
-            elif isinstance(node, ast.Import):
-                found.update(a.name for a in node.names if a.name.split(".")[0] == "cranectl")
-        found.discard(mod)
-        out[mod] = found
+        out[mod] = source_imports(path.read_text(), mod, pkg)
     return out
+
+
+def source_imports(text: str, mod: str, pkg: str) -> set[str]:
+    """The package's modules the source ``text`` of module ``mod`` (in package ``pkg``)
+    imports, anywhere in it: at the top, inside functions, under ``if``."""
+    found = set()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg.split(".")[:len(pkg.split(".")) - node.level + 1]
+                src = ".".join(base + ([node.module] if node.module else []))
+            else:
+                src = node.module or ""
+            if src.split(".")[0] != "cranectl":
+                continue
+            for a in node.names:  # `from . import x`: x is a module when it is one
+                found.add(f"{src}.{a.name}" if _exists(f"{src}.{a.name}") else src)
+        elif isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name.split(".")[0] == "cranectl")
+    found.discard(mod)
+    return found
 
 
 def part_of(mod: str) -> tuple[str, int]:
@@ -148,8 +152,25 @@ def _is_package(mod: str) -> bool:
 def test_the_reader_sees_lazy_imports():
     g = imports()
     # inside a function of sim/result.py, and inside one of control/registry.py
-    assert "cranectl.report.figures" in g["cranectl.sim.result"]
+    assert "cranectl.sim.plot" in g["cranectl.sim.result"]
     assert "cranectl.campaigns.baselines" in g["cranectl.control.registry"]
+    # the breaks that were there, written lazily, are caught
+    lazy = {
+        "cranectl.sim.result": "def plot(self):\n    from ..report.figures import plot_run\n",
+        "cranectl.report.chapter_report": "def write():\n    if True:\n"
+                                          "        from ..sim.batch import map_forked\n",
+        "cranectl.control.ensemble": "def f():\n    import cranectl.control.config\n",
+    }
+    for mod, text in lazy.items():
+        graph = {mod: source_imports(text, mod, mod.rpartition(".")[0])}
+        assert len(breaks(graph)) == 1, mod
+
+
+def test_a_ring_of_lazy_imports_is_caught():
+    ring = {"cranectl.campaigns.engine": "def f():\n    from .report import x\n",
+            "cranectl.campaigns.report": "from .engine import y\n"}
+    graph = {m: source_imports(t, m, "cranectl.campaigns") for m, t in ring.items()}
+    assert cycles(graph) == {("cranectl.campaigns.engine", "cranectl.campaigns.report")}
 
 
 def test_imports_go_down_the_order_of_the_parts():

@@ -119,7 +119,7 @@ def test_ctrl_c_during_submit_stops_the_batch_and_its_workers():
             os.kill(os.getpid(), signal.SIGINT)
 
         jobs = [RunSpec("lqr+i", duration=3000.0) for _ in range(400)]
-        import cranectl.sim.batch as b
+        import cranectl._pool as b
         submit = b.ProcessPoolExecutor.submit
 
         def slow_submit(self, *a, **k):  # make the feeding take long enough to be hit

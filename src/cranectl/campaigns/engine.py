@@ -353,7 +353,7 @@ def local_executor(workers: int | None = None):
     """A process pool whose workers die with this process."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from ..sim.batch import _context, _worker_init
+    from .._pool import _context, _worker_init
 
     workers = workers or os.cpu_count() or 1
     return ProcessPoolExecutor(max_workers=workers, mp_context=_context(),

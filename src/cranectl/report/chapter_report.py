@@ -398,7 +398,7 @@ def write(out: Path, results, animation=True, progress=None, workers=1):
     (forked: they share ``results``; each file is written atomically)."""
     import contextlib
 
-    from ..sim.batch import map_forked
+    from .._pool import map_forked
 
     out = Path(out)
     setup = results.setup

@@ -157,7 +157,7 @@ class SimResult:
 
     def plot(self, path=None, title=None):
         """Positions against references, swing angles and forces over time."""
-        from ..report.figures import plot_run
+        from .plot import plot_run
 
         return plot_run(self, path=path, title=title)
 
