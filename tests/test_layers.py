@@ -14,9 +14,9 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "cranectl"
 #: Face -> jobs -> Batch -> Report -> Catalogue -> Sim -> Control -> FCMAC / Reference /
 #: Plant -> Base (parts of one rank do not import each other).
 PARTS = (
-    ("Face", 9, ("cranectl.cli", "cranectl.__main__", "cranectl.campaigns.cli",
+    ("Face", 9, ("cranectl.cli", "cranectl._cli", "cranectl.__main__", "cranectl.campaigns.cli",
                  "cranectl.tune.cli")),
-    ("jobs", 8, ("cranectl.experiments", "cranectl.campaigns", "cranectl.tune",
+    ("jobs", 8, ("cranectl.jobs", "cranectl.experiments", "cranectl.campaigns", "cranectl.tune",
                  "cranectl.realtime", "cranectl.margins", "cranectl.interop")),
     ("Batch", 7, ("cranectl.sim.batch",)),
     ("Report", 6, ("cranectl.report",)),
@@ -36,10 +36,7 @@ PARTS = (
 #: Imports against the order, still to remove: (importer, imported).
 KNOWN_BREAKS: set[tuple[str, str]] = set()
 #: Rings of modules importing each other, still to remove (each as a sorted tuple).
-KNOWN_CYCLES = {
-    ("cranectl.campaigns.cli", "cranectl.cli", "cranectl.tune.cli"),
-    ("cranectl.campaigns.engine", "cranectl.campaigns.report"),
-}
+KNOWN_CYCLES: set[tuple[str, ...]] = set()
 
 
 def _module(path: Path) -> str:
@@ -189,3 +186,13 @@ def test_the_compiled_loop_and_the_compensators_import_no_catalogue():
     g = imports()
     assert not {m for m in g["cranectl.sim._fast"] if part_of(m)[0] == "Catalogue"}
     assert not {m for m in g["cranectl.fcmac._switching"] if part_of(m)[0] == "Control"}
+
+
+def test_the_command_line_runs_no_job_itself():
+    """cli.py parses and calls the jobs: it imports neither closed loop, nor the metrics
+    a job reports, nor the rig client (the jobs in cranectl.jobs do)."""
+    g = imports()
+    for face in ("cranectl.cli", "cranectl._cli"):
+        assert not g[face] & {"cranectl.sim", "cranectl.sim.loop", "cranectl.sim._fast",
+                              "cranectl.realtime", "cranectl.realtime.loop",
+                              "cranectl.realtime.client", "cranectl.metrics"}, face

@@ -12,276 +12,41 @@ message naming the bad value and exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
 from dataclasses import replace
 from pathlib import Path
 
-
-class UserError(Exception):
-    """A mistake in what the user asked for."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (``cranectl: error: ...``, exit status 2)."""
-
-    def error(self, message):
-        print(f"cranectl: error: {message} (see {self.prog} --help)", file=sys.stderr)
-        raise SystemExit(2)
-
-
-def _int_at_least(lo: int):
-    """An argparse type: an integer >= ``lo``, refused in one line otherwise."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            v = None
-        if v is None or v < lo:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}")
-        return v
-
-    return parse
-
-
-_seed = _int_at_least(0)
-_workers = _int_at_least(1)
-
-
-def check_name(value: str, names, what: str, option: str) -> str:
-    """``value`` if it is one of ``names``; else a :class:`UserError` naming it and the
-    nearest name (``difflib``, case ignored) instead of the whole list."""
-    import difflib
-
-    names = list(names)
-    if value in names:
-        return value
-    lower = {n.lower(): n for n in names}
-    close = difflib.get_close_matches(value.lower(), list(lower), n=1, cutoff=0.6)
-    if close:
-        hint = f"did you mean {lower[close[0]]!r}?"
-    elif len(names) <= 6:
-        hint = f"choose one of {', '.join(names)}"
-    else:
-        hint = f"the {len(names)} names are listed by --help"
-    raise UserError(f"unknown {what} {value!r} ({option}); {hint}")
-
-
-class _Interrupts:
-    """SIGINT and SIGTERM raise KeyboardInterrupt and are remembered, so that an
-    interrupt a library swallows (Numba's first compilation does) still stops the job
-    at its next progress step (:meth:`check`), before anything is written."""
-
-    def __init__(self):
-        self.signum = None
-        self._old = {}
-
-    def _handler(self, signum, frame):
-        self.signum = signum
-        raise KeyboardInterrupt
-
-    def check(self):
-        if self.signum is not None:
-            raise KeyboardInterrupt
-
-    def __enter__(self):
-        import signal
-        import threading
-
-        self.signum = None
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                old = signal.getsignal(sig)
-                if old is signal.SIG_IGN:  # e.g. nohup or a background job: respect it
-                    continue
-                self._old[sig] = old
-                signal.signal(sig, self._handler)
-        return self
-
-    def __exit__(self, *exc):
-        import signal
-
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        self._old.clear()
-        return False
-
-
-INTERRUPTS = _Interrupts()
-
-
-def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
-    try:
-        vals = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise UserError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
-    if len(vals) == 1:
-        vals = vals * n
-    if len(vals) != n:
-        raise UserError(f"{what} must be {n} comma-separated numbers, got {text!r}")
-    for v in vals:
-        if not math.isfinite(v):
-            raise UserError(f"{what} must be finite, got {text!r}")
-    return vals
-
-
-def _param_overrides(params, items):
-    changes = {}
-    fields = {"M_s", "M_w", "M_c", "g", "J_R"}
-    for it in items or []:
-        name, sep, val = it.partition("=")
-        if not sep or name not in fields:
-            raise UserError(f"--param takes NAME=VALUE with NAME one of {sorted(fields)}, got {it!r}")
-        try:
-            changes[name] = float(val)
-        except ValueError:
-            raise UserError(f"--param {name} must be a number, got {val!r}") from None
-    return replace(params, **changes) if changes else params
-
-
-def plant_from_args(a):
-    """The crane of ``--plant FILE|PRESET`` (``--preset`` is the same option): a preset's
-    parameters or a validated crane file's (:func:`cranectl.plant.resolve_plant`)."""
-    from .plant import PRESETS, resolve_plant
-
-    text = a.plant
-    if not text.endswith(".toml") and not Path(text).is_file():
-        check_name(text, PRESETS, "preset", "--plant")
-    try:
-        return resolve_plant(text)
-    except ValueError as e:
-        raise UserError(f"--plant: {e}") from None
-
-
-def add_plant_option(parser) -> None:
-    """``--plant FILE|PRESET``, with ``--preset`` as its alias (one option, one value)."""
-    from .plant import PRESETS
-
-    parser.add_argument("--plant", "--preset", dest="plant", default="chapter",
-                        metavar="FILE|PRESET",
-                        help=f"the crane: a preset ({', '.join(PRESETS)}) or a crane file "
-                             "(TOML, every parameter with its unit: start from `cranectl plant "
-                             "show PRESET`); default %(default)s")
-
-
-def prepare_out_dir(path: Path, overwrite: bool = True) -> Path:
-    """Create the output folder and check that it can be written."""
-    from ._io import OutputError, check_output_dir
-
-    try:
-        check_output_dir(path, "simulate", files=())
-        Path(path).mkdir(parents=True, exist_ok=True)
-    except OutputError as e:
-        raise UserError(str(e)) from None
-    except OSError as e:
-        raise UserError(f"output folder {str(path)!r} is not writable: {e.strerror or e}") from None
-    return Path(path)
-
-
-def _progress_bar(total_label: str, enabled: bool):
-    """A progress callback taking the fraction done: a bar with the time left when
-    ``enabled``; in any case it stops the job if an interrupt arrived."""
-    if not enabled:
-        def check(frac):
-            INTERRUPTS.check()
-
-        return check
-    from tqdm import tqdm
-
-    bar = tqdm(total=1000, desc=total_label, leave=False, file=sys.stderr,
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining} left")
-
-    def update(frac):
-        INTERRUPTS.check()
-        bar.n = int(frac * 1000)
-        bar.refresh()
-        if frac >= 1.0:
-            bar.close()
-
-    return update
-
-
-#: RK4 steps above which ``simulate`` says how long the run is before it starts.
-LONG_RUN_STEPS = 20_000_000
-SIMULATE_FILES = ("run.npz", "run.csv", "run.json", "run.png", "summary.json")
-RUN_FILES = ("run.npz", "run.csv", "run.json", "timing.json", "faults.log", "summary.json",
-             "run.png")
-
-
-def config_from_arg(text: str, option: str = "--config"):
-    """The controller config of ``text``: a TOML file's (a path ending in ``.toml`` or an
-    existing file) or a packaged config's, by name (``chapter-tuned``; a mistyped name
-    gets the nearest)."""
-    from .control.config import CONFIG_DIR, ConfigError, load_config, packaged_config
-
-    if text.endswith(".toml") or Path(text).is_file():
-        return load_config(text)
-    check_name(text, sorted(p.stem for p in CONFIG_DIR.glob("*.toml")), "packaged config",
-               option)
-    try:
-        return packaged_config(text)
-    except ConfigError as e:
-        raise UserError(f"{option}: {e}") from None
-
-
-def check_config_fits(cfg, params, ts: float) -> None:
-    """Refuse ``cfg`` on crane ``params`` at sample time ``ts`` when it does not fit (one
-    line naming what), print a warning line for each suspicious thing
-    (:func:`cranectl.control.fit.check_fit`)."""
-    from .control.fit import check_fit, errors, fit_message
-
-    found = check_fit(cfg, params, ts)
-    if errors(found):
-        raise UserError(fit_message(cfg, params, found))
-    for m in found:
-        print(f"cranectl: warning: config {cfg.name!r} on crane {params.name!r}: {m}",
-              file=sys.stderr)
-
-
-def _seed_given(a) -> None:
-    """Remember whether ``--seed`` was given (``a.seed_given``); 0 when it was not."""
-    a.seed_given = a.seed is not None
-    if a.seed is None:
-        a.seed = 0
-
-
-_SEED_HELP = ("; with --config it replaces the config's compensator seed (without --seed "
-              "the config's own is used)")
-
-
-def _controller_from_args(a, params, gains):
-    """The controller of ``--config FILE`` (its warnings printed as one line each) or of
-    ``--controller NAME`` with the given gains, at the sample time ``--ts``."""
-    import warnings
-
-    from .control import registry
-    from .control.builder import controller_for
-
-    if a.config is None:
-        check_name(a.controller, registry.names(), "controller", "--controller")
-        return controller_for(a.controller, params, a.ts, seed=a.seed, R_d=a.R_d, **gains)
-    cfg = config_from_arg(a.config, "--config")
-    if getattr(a, "seed_given", False):  # --seed replaces the config's compensator seed
-        cfg = replace(cfg, compensator=replace(cfg.compensator, seed=a.seed))
-    check_config_fits(cfg, params, a.ts)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        ctrl = controller_for(cfg, params, a.ts)
-    for w in caught:
-        print(f"cranectl: warning: {w.message}", file=sys.stderr)
-    return ctrl
+from ._cli import (  # noqa: F401 (check_name, INTERRUPTS, UserError: offered here too)
+    _SEED_HELP,
+    INTERRUPTS,
+    UserError,
+    _controller_from_args,
+    _floats,
+    _param_overrides,
+    _Parser,
+    _progress_bar,
+    _seed,
+    _seed_given,
+    _workers,
+    add_plant_option,
+    check_config_fits,
+    check_name,
+    config_from_arg,
+    plant_from_args,
+)
 
 
 def cmd_simulate(a) -> int:
-    from ._io import OutputError, check_output_dir, write_manifest
-    from .metrics import summary
-    from .plant import CraneModel
+    """One closed-loop simulation (``cranectl simulate``; the job:
+    :func:`cranectl.jobs.simulate.simulate_job`)."""
+    from ._io import OutputError, check_output_dir
+    from .control import chapter_gains
+    from .jobs.simulate import SIMULATE_FILES, simulate_job
     from .reference import TRAJECTORIES
-    from .sim import simulate
     from .sim.checks import plan_run, reference_out_of_range
+    from .sim.conditions import conditions as _conditions
 
     _seed_given(a)
     params = _param_overrides(plant_from_args(a), a.param)
@@ -303,8 +68,6 @@ def cmd_simulate(a) -> int:
         out = check_output_dir(a.out, "simulate", files=SIMULATE_FILES)
     except OutputError as e:
         raise UserError(str(e)) from None
-    from .control import chapter_gains
-
     base = chapter_gains(a.gains)
     gains = {}
     for name in ("kp", "kd", "ki"):
@@ -312,45 +75,16 @@ def cmd_simulate(a) -> int:
         gains[name] = (_floats(text, 3, "--" + name) if text is not None
                        else tuple(float(v) for v in base[name]))
     ctrl = _controller_from_args(a, params, gains)
-    from .sim.conditions import conditions as _conditions
-
     try:
         cond = _conditions(a.conditions)
     except ValueError as e:
         raise UserError(f"--conditions: {e}") from None
-    if plan.steps > LONG_RUN_STEPS and not a.quiet:
-        print(f"cranectl: a long run: {plan.n_samples} samples, {plan.steps:.3g} RK4 steps, "
-              f"about {plan.bytes_needed / 1e6:.0f} MB; the bar shows the time left",
-              file=sys.stderr)
-    res = simulate(CraneModel(params), ctrl, ref, a.duration, ts=a.ts, h=a.h,
-                   progress=_progress_bar("simulate", not a.quiet),
-                   meta={"trajectory": a.trajectory, "R_d": a.R_d, "seed": a.seed,
-                         "gains": {k: list(v) for k, v in gains.items()}},
-                   conditions=cond, seed=a.seed)
-    INTERRUPTS.check()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UserError(f"output folder {str(out)!r} cannot be created: {e.strerror or e}") from None
-    res.save(out / "run.npz")
-    res.save(out / "run.csv")
-    res.plot(out / "run.png")
-    s = summary(res)
-    from ._io import atomic_write
-
-    atomic_write(out / "summary.json", lambda fh: json.dump(
-        {"status": res.status, **s, "wall_time_s": res.meta["wall_time_s"]}, fh, indent=2))
-    from ._io import read_manifest
-
-    prev = read_manifest(out)
-    write_manifest(out, "simulate", list(SIMULATE_FILES) + (prev["files"] if prev else []))
-    print(f"{res.meta['controller']} on {params.name}, {a.trajectory}, "
-          f"{res.time[-1]:.2f} s simulated in {res.meta['wall_time_s']:.2f} s: {res.status}")
-    print("RMS tracking error [mm]: " + ", ".join(
-        f"{ax} {1e3 * s[f'rms_e_{ax}']:.2f}" for ax in ("x_w", "y_w", "R")))
-    print(f"peak swing [deg]: alpha {s['peak_alpha_deg']:.3f}, beta {s['peak_beta_deg']:.3f}")
-    print(f"wrote {out}/run.npz, run.csv, run.png, summary.json")
-    return 0 if res.ok else 1
+    return simulate_job(params, ctrl, ref, out, duration=a.duration, ts=a.ts, h=a.h, plan=plan,
+                        conditions=cond, seed=a.seed, trajectory=a.trajectory,
+                        meta={"trajectory": a.trajectory, "R_d": a.R_d, "seed": a.seed,
+                              "gains": {k: list(v) for k, v in gains.items()}},
+                        progress=_progress_bar("simulate", not a.quiet),
+                        interrupted=INTERRUPTS.check, quiet=a.quiet)
 
 
 def cmd_margins(a) -> int:
@@ -409,14 +143,11 @@ def cmd_chapter(a) -> int:
 
 
 def cmd_run(a) -> int:
-    """Run a controller in real time against a rig (``cranectl run``)."""
-    from ._io import atomic_write
+    """Run a controller in real time against a rig (``cranectl run``; the job:
+    :func:`cranectl.jobs.run.run_job`)."""
     from .control import chapter_gains
-    from .metrics import summary
-    from .realtime import Quantise, RealTimeLoop, RigError, RigMismatch, SimRig
-    from .realtime.state import load_controller_state, save_controller_state
+    from .jobs.run import run_job
     from .reference import TRAJECTORIES
-    from .sim import hanging_state
 
     _seed_given(a)
     params = plant_from_args(a)
@@ -429,87 +160,11 @@ def cmd_run(a) -> int:
     base = chapter_gains(a.gains)
     ctrl = _controller_from_args(a, params, {k: tuple(float(v) for v in base[k])
                                              for k in ("kp", "kd", "ki")})
-    if a.load_state:
-        load_controller_state(ctrl, a.load_state)
-    ref = TRAJECTORIES[a.trajectory](a.R_d)
-    if a.rig != "sim" and not a.rig.startswith(("tcp://", "modbus://")):
-        raise UserError(f"--rig must be sim or tcp://HOST:PORT, got {a.rig!r}")
-    from ._io import OutputError, claim_output_dir
-
-    def claim(create):
-        try:
-            return claim_output_dir(a.out, "run", RUN_FILES, overwrite=a.overwrite, create=create)
-        except OutputError as e:
-            raise UserError(str(e)) from None
-
-    claim(False)  # every output checked before the rig is reached and the run starts
-    if a.save_state:
-        _check_state_path(a.save_state)
-    if a.rig == "sim":
-        rig = Quantise(SimRig(params, ts=a.ts, x0=hanging_state(ref(0.0).q)))
-    else:
-        from .realtime.client import connect
-
-        try:
-            rig = connect(a.rig, preset=params.name, ts=a.ts)
-        except RigMismatch as e:
-            raise UserError(f"refusing the rig: {e}") from None
-        except RigError as e:
-            raise UserError(str(e)) from None
-        except RuntimeError as e:  # pymodbus missing
-            raise UserError(str(e)) from None
-    try:
-        out = claim(True)
-    except UserError:
-        rig.close()
-        raise
-    try:
-        loop = RealTimeLoop(rig, ctrl, ref, a.ts, a.duration, params=params, out=out,
-                            fifo=a.fifo, cpu=a.cpu, status=None if a.quiet else True,
-                            meta={"trajectory": a.trajectory, "R_d": a.R_d, "gains": a.gains,
-                                  "seed": a.seed})
-        r = loop.run()
-    except RigMismatch as e:
-        raise UserError(f"refusing the rig: {e}") from None
-    finally:
-        rig.close()
-    res = r.result
-    print(f"{res.meta['controller']} on {res.meta['rig']} ({params.name}), {res.time[-1]:.2f} s "
-          f"in real time at {1 / a.ts:.0f} Hz ({r.scheduling}): {res.status}")
-    print(r.timing.table())
-    for e in r.events:
-        print(f"  {e}")
-    s = summary(res)
-    print("RMS tracking error [mm]: " + ", ".join(
-        f"{ax} {1e3 * s[f'rms_e_{ax}']:.2f}" for ax in ("x_w", "y_w", "R")))
-    atomic_write(out / "summary.json", lambda fh: json.dump(
-        {"status": res.status, **s, "timing": r.timing.as_dict(),
-         "events": [str(e) for e in r.events]}, fh, indent=2))
-    if a.save_state:
-        save_controller_state(ctrl, a.save_state)
-        print(f"saved the controller's state to {a.save_state}")
-    if not a.no_plot:
-        res.plot(out / "run.png")
-    print(f"wrote {out}/run.npz, run.csv, run.json, timing.json, faults.log, summary.json")
-    return 0 if res.ok else 1
-
-
-def _check_state_path(path) -> None:
-    """Refuse, before the run, a ``--save-state`` file that could not be written after it."""
-    from ._io import OutputError, _writable_dir
-
-    p = Path(path)
-    if p.is_dir():
-        raise UserError(f"--save-state {str(p)!r} is a folder; name a .npz file")
-    if p.suffix.lower() != ".npz":
-        raise UserError(f"--save-state: controller state is saved as .npz, got {str(p)!r}")
-    if not p.absolute().parent.is_dir():
-        raise UserError(f"--save-state {str(p)!r}: folder {str(p.absolute().parent)!r} "
-                        f"does not exist")
-    try:
-        _writable_dir(p.absolute().parent, f"--save-state {str(p)!r}")
-    except OutputError as e:
-        raise UserError(str(e)) from None
+    return run_job(params, ctrl, TRAJECTORIES[a.trajectory](a.R_d), a.out, rig=a.rig, ts=a.ts,
+                   duration=a.duration, overwrite=a.overwrite, load_state=a.load_state,
+                   save_state=a.save_state, fifo=a.fifo, cpu=a.cpu, quiet=a.quiet,
+                   plot=not a.no_plot, meta={"trajectory": a.trajectory, "R_d": a.R_d,
+                                             "gains": a.gains, "seed": a.seed})
 
 
 def cmd_rig_serve(a) -> int:

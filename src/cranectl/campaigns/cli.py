@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..cli import UserError, _seed, _workers
+from .._cli import UserError, _seed, _workers
 from .design import MANOEUVRES
 
 
@@ -110,13 +110,13 @@ def cmd_campaign(a) -> int:
     from . import CampaignConfig, run_campaign
     from .engine import dask_executor
 
-    from ..cli import plant_from_args
+    from .._cli import plant_from_args
     from ..plant import PRESETS, dumps_plant
 
     params = plant_from_args(a)
     from_file = a.plant not in PRESETS
     controllers, configs = resolve_controllers(a.controllers, params.name, from_file)
-    from ..cli import check_config_fits
+    from .._cli import check_config_fits
     from ..control.config import loads
 
     for _, toml in configs:  # every config checked against the nominal crane before any run
@@ -185,7 +185,7 @@ def add_parser(sub, presets) -> None:
     m.add_argument("--time-scale", type=float, default=1.0,
                    help="scale every manoeuvre's durations (< 1: faster, a quick look)")
     m.add_argument("--gains", default="lambda", help="reading of the chapter's PD/PID gains")
-    from ..cli import add_plant_option
+    from .._cli import add_plant_option
 
     add_plant_option(m)
     m.add_argument("--ts", type=float, default=0.01, help="controller sample time [s]")

@@ -490,7 +490,7 @@ def _run_locked(cfg, out, done_rows, executor, workers, chunk, progress, fmt, pl
     if info["complete"]:
         from .report import write_outputs
 
-        info["paths"] = write_outputs(cfg, out, fmt=fmt, plots=plots)
+        info["paths"] = write_outputs(cfg, out, results(out), fmt=fmt, plots=plots)
     return info
 
 

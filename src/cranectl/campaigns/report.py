@@ -215,13 +215,13 @@ def box_plots(rows, cfg, out: Path) -> list[Path]:
     return paths
 
 
-def write_outputs(cfg, out, fmt: str = "auto", plots: bool = True, info=None) -> dict:
+def write_outputs(cfg, out, rows, fmt: str = "auto", plots: bool = True, info=None) -> dict:
+    """The campaign's tables, summary and plots in ``out``, from its finished ``rows``
+    (in cell order: :func:`cranectl.campaigns.engine.results`)."""
     from .._io import atomic_write
     from .design import draw_sample
-    from .engine import results
 
     out = Path(out)
-    rows = results(out)
     paths = {"results": str(write_table(rows, out / "results", fmt))}
     nominal = cfg.nominal()
     samp = [draw_sample(cfg.seed, i, nominal).as_row() for i in range(cfg.samples)]

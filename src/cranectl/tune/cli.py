@@ -13,7 +13,7 @@ def add_parser(sub, presets) -> None:
                     "scenarios (payload +-50 %, line lengths across the range, FCMAC seeds), "
                     "report it on held-out scenarios, and write the tuned TOML config. "
                     "Resumes from the checkpoint in --out unless --fresh.")
-    from ..cli import add_plant_option
+    from .._cli import add_plant_option
 
     add_plant_option(t)
     t.add_argument("--base", default=None, metavar="FILE",
@@ -177,7 +177,7 @@ def _command(a) -> str:
 
 
 def run(a) -> int:
-    from ..cli import UserError, plant_from_args
+    from .._cli import UserError, plant_from_args
     from ..control.config import load_config, packaged_config
     from . import Manoeuvre, TuneSpec, default_space, standard_sets, tune
     from .base import base_config
@@ -223,7 +223,7 @@ def run(a) -> int:
         raise UserError(f"--h: {e}") from None
     if a.base:
         base = load_config(a.base) if a.base.endswith(".toml") else packaged_config(a.base)
-        from ..cli import check_config_fits
+        from .._cli import check_config_fits
 
         check_config_fits(base, params, TuneSpec.ts)  # a base for another crane: adapt it
     else:
