@@ -112,7 +112,7 @@ def main(argv=None) -> int:
     except ImportError:
         ap.exit(2, "this example needs cma: pip install 'cranectl[tune]'\n")
 
-    from cranectl.control import registry
+    from cranectl.control.builder import controller_for
     from cranectl.interop.gym_env import CraneEnv, CraneVectorEnv
     from cranectl.interop.policy import ControllerPolicy
 
@@ -135,9 +135,9 @@ def main(argv=None) -> int:
     rows = [
         ("learned linear policy (CMA-ES)", lambda: LinearPolicy(w)),
         ("chapter-tuned (PD + FCMAC)", lambda: ControllerPolicy(
-            registry.build("", ts=env.ts, config="chapter-tuned"))),
+            controller_for("chapter-tuned", env.params, env.ts))),
         ("pid+antiswing (the chapter's)", lambda: ControllerPolicy(
-            registry.build("pid+antiswing", ts=env.ts, u_max=env.u_max))),
+            controller_for("pid+antiswing", env.params, env.ts))),
     ]
     print(f"held-out episodes of cranectl/CraneHoist-v0 (seeds {seeds.start}-"
           f"{seeds.stop - 1}): return (higher is better)\n")
