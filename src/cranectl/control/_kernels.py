@@ -246,9 +246,11 @@ def pdfcmac_law(L, sel, p, s, s_new, x, rq, rqd, learning, record, u, log, phis,
     _pd_errors_at(p, x, rq, rqd, w, W_E, w, W_R)
     dt = p[6]
     po = 7
-    so = 0
+    # int64, not the literal 0: the kernels they are passed to would otherwise be
+    # compiled twice, for Literal[int](0) while the types settle and for int64
+    so = np.int64(0)
     lo_rec = 15
-    lo_phi = 0
+    lo_phi = np.int64(0)
     qo = 3
     for a in range(3):
         n = sel[a]

@@ -69,37 +69,134 @@ def _k(f):
     return _jit(f) if _jit is not None else f
 
 
+# The stages around the position law, each a first-class function of its own signature
+# (:func:`stage`), handed in with the law as ``F``: a run compiles the stages it uses,
+# the others are a no-op of the same signature. Their places in ``F``:
+(S_LAW, S_SHIFT, S_SHAPER, S_AFF, S_FF, S_DAMPER_FORCE, S_ACT, S_MEASURE,
+ S_DRIVE) = range(9)
+
+
+def _shift(p, s, x, rq, rqd, rqdd, q, qd, qdd, log):
+    K.damper_shift_law(p, s, x, rq, rqd, rqdd, q, qd, qdd, log)
+
+
+def _shaper(p, s, TT, RQ, RQD, RQDD, n, t, R, rq, rqd, rqdd, q, qd, qdd, log):
+    K.shaper_law(p, s, TT, RQ, RQD, RQDD, n, t, R, rq, rqd, rqdd, q, qd, qdd, log)
+
+
+def _aff(p, s, x, rq, rqd, rqdd, mqd, mqdd, learning, u, log):
+    KL.aff_law(p, s, x, rq, rqd, rqdd, mqd, mqdd, learning, u, log)
+
+
+def _ff(p, rqd, rqdd, u, log):
+    K.feedforward_law(p, rqd, rqdd, u, log)
+
+
+def _damper_force(p, x, rqdd, f, log):
+    K.damper_force_law(p, x, rqdd, f, log)
+
+
+def _act(p, s, u, log):
+    K.actuation_law(p, s, u, log)
+
+
+def _measure(p, s, noise, use_noise, x, y):
+    measure_law(p, s, noise, use_noise, x, y)
+
+
+def _drive(p, s, u):
+    drive_law(p, s, u)
+
+
+def _none10(a, b, c, d, e, f, g, h, i, j):
+    pass
+
+
+def _none16(a, b, c, d, e, f, g, h, i, j, k, l, m, n, o, q):  # noqa: E741
+    pass
+
+
+def _none11(a, b, c, d, e, f, g, h, i, j, k):
+    pass
+
+
+def _none5(a, b, c, d, e):
+    pass
+
+
+def _none4(a, b, c, d):
+    pass
+
+
+def _none6(a, b, c, d, e, f):
+    pass
+
+
+def _none3(a, b, c):
+    pass
+
+
+#: stage place -> (its kernel's call, the no-op, the argument types: ``f`` a float64
+#: array, ``F`` a 2-D one, ``i`` int64, ``d`` float64, ``b`` boolean)
+STAGES = {S_SHIFT: (_shift, _none10, "ffffffffff"),
+          S_SHAPER: (_shaper, _none16, "fffFFFiddfffffff"),
+          S_AFF: (_aff, _none11, "ffffffffbff"), S_FF: (_ff, _none5, "fffff"),
+          S_DAMPER_FORCE: (_damper_force, _none5, "fffff"), S_ACT: (_act, _none4, "ffff"),
+          S_MEASURE: (_measure, _none6, "fffbff"), S_DRIVE: (_drive, _none3, "fff")}
+_stages: dict = {}
+
+
+def stage(place: int, used: bool):
+    """The stage at ``place`` of ``F`` compiled (once, with the on-disk cache) when
+    ``used``, else its no-op; the plain functions when Numba is off."""
+    key = (place, bool(used))
+    f = _stages.get(key)
+    if f is None:
+        fn = STAGES[place][0] if used else STAGES[place][1]
+        if _jit is None:
+            f = fn
+        else:
+            from numba import types
+
+            t = {"f": types.float64[::1], "F": types.float64[:, ::1], "i": types.int64,
+                 "d": types.float64, "b": types.boolean}
+            f = njit(types.void(*(t[c] for c in STAGES[place][2])), cache=True)(fn)
+        _stages[key] = f
+    return f
+
+
 @_k
 def controller_step(kinds, L, sel, C, F, learning, record, x, TT, RQ, RQD, RQDD, k, W, u,
                     log, phis, work):
     """Sample ``k`` of a composed controller (the reference tables ``RQ``, ``RQD``,
     ``RQDD`` and the sample times ``TT``, rows 0..k so far; ``kinds`` and the arrays ``C``
     as :data:`LAYOUT` and :data:`ARRAYS` name them; ``W`` scratch): the outer law's
-    reference shift or the input shaper, then the position law (``F[0]``, its entry of
-    :mod:`cranectl.control._laws`, a first-class function), the adaptive feed-forward or the drive
-    feedforward on its force, the outer law's force (4.7), then the actuation stage
-    (feed-forward, rate and force limits). Forces to ``u``; channels to ``log``. Returns
-    0, or the position law's error code."""
+    reference shift or the input shaper, then the position law (``F[S_LAW]``, its entry
+    of :mod:`cranectl.control._laws`, a first-class function), the adaptive feed-forward
+    or the drive feedforward on its force, the outer law's force (4.7), then the
+    actuation stage (feed-forward, rate and force limits); the stages are ``F``'s too
+    (:func:`stage`). Forces to ``u``; channels to ``log``. Returns 0, or the position
+    law's error code."""
     outer = kinds[I_OUTER]
     q2, qd2, qdd2, up, f = W[0], W[1], W[2], W[3], W[4]
     rq, rqd, rqdd = RQ[k], RQD[k], RQDD[k]
     lq, lqd, lqdd = rq, rqd, rqdd  # the position law's reference
     if outer == OUT_DAMPER_REF:
-        K.damper_shift_law(C[A_OUTER_P], C[A_OUTER_S], x, rq, rqd, rqdd, q2, qd2, qdd2,
-                           log[kinds[I_OUTER_LOG]:])
+        F[S_SHIFT](C[A_OUTER_P], C[A_OUTER_S], x, rq, rqd, rqdd, q2, qd2, qdd2,
+                   log[kinds[I_OUTER_LOG]:])
         lq, lqd, lqdd = q2, qd2, qdd2
     if kinds[I_SHAPER] != 0:
-        K.shaper_law(C[A_SHAPER_P], C[A_SHAPER_S], TT, RQ, RQD, RQDD, k + 1, TT[k], x[4], rq,
-                     rqd, rqdd, q2, qd2, qdd2, log[0:3])
+        F[S_SHAPER](C[A_SHAPER_P], C[A_SHAPER_S], TT, RQ, RQD, RQDD, k + 1, TT[k], x[4], rq,
+                    rqd, rqdd, q2, qd2, qdd2, log[0:3])
         lq, lqd, lqdd = q2, qd2, qdd2
-    law = F[0]  # the position law's entry (:func:`cranectl.control._laws.compiled_law`)
+    law = F[S_LAW]  # the position law's entry (:func:`cranectl.control._laws.compiled_law`)
     st = law(L, sel, C[A_LAW_P], C[A_LAW_S], C[A_LAW_SCRATCH], x, lq, lqd, lqdd, learning,
              record, up, log[kinds[I_LAW_LOG]:kinds[I_AFF_LOG]], phis, work)
     if kinds[I_AFF] != 0:  # the adaptive feed-forward on the position law's reference
-        KL.aff_law(C[A_AFF_P], C[A_AFF_S], x, lq, lqd, lqdd, rqd, rqdd,
-                   kinds[I_AFF_LEARNING] != 0, up, log[kinds[I_AFF_LOG]:])
+        F[S_AFF](C[A_AFF_P], C[A_AFF_S], x, lq, lqd, lqdd, rqd, rqdd,
+                 kinds[I_AFF_LEARNING] != 0, up, log[kinds[I_AFF_LOG]:])
     if kinds[I_FF] != 0:
-        K.feedforward_law(C[A_FF_P], lqd, lqdd, up, log[kinds[I_FF_LOG]:])
+        F[S_FF](C[A_FF_P], lqd, lqdd, up, log[kinds[I_FF_LOG]:])
     po = kinds[I_OUTER_LOG]
     if outer == OUT_ANTISWING or outer == OUT_DAMPER_FORCE:
         log[po] = up[0]
@@ -107,7 +204,7 @@ def controller_step(kinds, L, sel, C, F, learning, record, x, TT, RQ, RQD, RQDD,
         if outer == OUT_ANTISWING:
             K.antiswing_law(C[A_OUTER_P], C[A_OUTER_S], x, f, log[po + 2:])
         else:
-            K.damper_force_law(C[A_OUTER_P], x, rqdd, f, log[po + 2:])
+            F[S_DAMPER_FORCE](C[A_OUTER_P], x, rqdd, f, log[po + 2:])
         for a in range(3):
             u[a] = up[a] + f[a]
     else:
@@ -117,7 +214,7 @@ def controller_step(kinds, L, sel, C, F, learning, record, x, TT, RQ, RQD, RQDD,
         for a in range(3):
             u[a] = up[a]
     if kinds[I_ACT] != 0:
-        K.actuation_law(C[A_ACT_P], C[A_ACT_S], u, log[kinds[I_ACT_LOG]:])
+        F[S_ACT](C[A_ACT_P], C[A_ACT_S], u, log[kinds[I_ACT_LOG]:])
     return st
 
 
@@ -138,8 +235,8 @@ def closed_loop(kinds, L, sel, C, F, learning, record, TT, RQ, RQD,
     otherwise the failing sample and ``CTRL_FAILED`` (a non-finite force, or the law's
     error code, ``-code``), ``NONFINITE`` (state after the sample) or ``3 + j`` (the
     coordinate ``CHECKED[j]`` outside ``bounds[j]``). The controller is ``kinds``, ``L``,
-    ``sel``, its arrays ``C``, its position law's entry ``F`` (a 1-tuple), ``learning``
-    and ``record`` (:func:`controller_step`)."""
+    ``sel``, its arrays ``C``, its position law's entry and its stages ``F``
+    (:func:`stage`), ``learning`` and ``record`` (:func:`controller_step`)."""
     x = X[k0].copy()
     q2 = np.empty(5)
     qd2 = np.empty(5)
@@ -153,7 +250,7 @@ def closed_loop(kinds, L, sel, C, F, learning, record, TT, RQ, RQD,
     y = np.empty(10)
     for k in range(k0, k1):
         if sense:
-            measure_law(sp, ss, SN[min(k, SN.shape[0] - 1)], s_noise, x, y)
+            F[S_MEASURE](sp, ss, SN[min(k, SN.shape[0] - 1)], s_noise, x, y)
         else:
             for i in range(10):
                 y[i] = x[i]
@@ -172,7 +269,7 @@ def closed_loop(kinds, L, sel, C, F, learning, record, TT, RQ, RQD,
                 v = min(max(v, -u_max[a]), u_max[a])
             ua[a] = v
         if drive:
-            drive_law(dp, ds, ua)
+            F[S_DRIVE](dp, ds, ua)
         for a in range(3):
             U[k, a] = ua[a]
         rk4_ext_into(x, ua, FP[k], plant_p, fr, h, n_sub, x)
@@ -387,7 +484,8 @@ def reference_table(reference, N: int, ts: float, check=None):
     return RQ, RQD, RQDD, N + 1, None
 
 
-#: The position laws the compiled loop has run in this process (compiled or loaded).
+#: The position laws, with the stages around them, the compiled loop has run in this
+#: process (compiled or loaded).
 _ran: set = set()
 
 
@@ -422,10 +520,17 @@ def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, sa
     TT = np.arange(RQ.shape[0]) * ts
     k, status = 0, OK
     step = N if progress is None else max(1, chunk)
-    note = None if pl.law_id in _ran else compile_notice()  # the first call compiles
+    kinds = pl.kinds
+    used = {S_SHIFT: kinds[I_OUTER] == OUT_DAMPER_REF, S_SHAPER: kinds[I_SHAPER] != 0,
+            S_AFF: kinds[I_AFF] != 0, S_FF: kinds[I_FF] != 0,
+            S_DAMPER_FORCE: kinds[I_OUTER] == OUT_DAMPER_FORCE, S_ACT: kinds[I_ACT] != 0,
+            S_MEASURE: sensor is not None, S_DRIVE: drive is not None}
+    key = (pl.law_id, tuple(sorted(p for p, u in used.items() if u)))
+    note = None if key in _ran else compile_notice()  # the first call compiles
     if note is not None:
         note.__enter__()
-    F = (compiled_law(pl.law_id),)  # compiled (or loaded) for its first run
+    # compiled (or loaded) for their first run
+    F = (compiled_law(pl.law_id),) + tuple(stage(p, used[p]) for p in range(1, len(used) + 1))
     while k < N:
         k1 = min(N, k + step)
         k, status = closed_loop(pl.kinds, pl.L, pl.sel, pl.arrays, F, pl.learning,
@@ -437,7 +542,7 @@ def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, sa
         if note is not None:
             note.__exit__(None, None, None)
             note = None
-            _ran.add(pl.law_id)
+            _ran.add(key)
         if status != OK:
             break
         if progress is not None:
