@@ -38,11 +38,19 @@ if sys.argv[2] == "1":
             name = getattr(d, "__qualname__", None) or getattr(getattr(d, "py_func", None), "__qualname__", "?")
             events.append((name, time.process_time() - self.t.pop(id(ev.data), time.process_time())))
     event.register("numba:compile", Rec())
-from cranectl.control.builder import controller_for
 from cranectl.plant import CraneModel, preset
 from cranectl.reference import Circle
 from cranectl.sim import simulate
 p = preset("chapter")
+try:
+    from cranectl.control.builder import controller_for
+except ImportError:  # a version before the one builder, for a before-and-after table
+    from cranectl.control import registry
+    from cranectl.control.config import build_controller, packaged_config
+    def controller_for(name, p, ts, warn):
+        if name in registry.REGISTRY:
+            return registry.build(name, ts=ts, u_max=p.limits.u_max, model=CraneModel(p), R_d=0.6)
+        return build_controller(packaged_config(name), ts=ts, warn=warn)
 c = controller_for(sys.argv[1], p, 0.01, warn=False)
 r = simulate(CraneModel(p), c, Circle(R_d=0.6), 0.2)
 assert r.meta["engine"] == "compiled", r.meta["engine"]

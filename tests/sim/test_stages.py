@@ -31,3 +31,16 @@ def test_a_sensor_and_a_drive_are_stages_of_the_runs_that_have_them(build, monke
                  conditions="noisy-delay", seed=1)
     assert r.meta["engine"] == "compiled"
     assert {_fast.S_MEASURE, _fast.S_DRIVE} <= {p for p, u in _fast._stages if u}
+
+
+def test_one_compiled_loop_serves_every_combination_of_stages(build):
+    """The stages are typed by their signatures, not as the function objects: a second
+    combination of stages runs the loop already compiled (and a new process finds it in
+    the cache)."""
+    if not _kernels.COMPILED:
+        pytest.skip("Numba not active")
+    m = CraneModel("chapter")
+    for name in ("pd", "pd+damper", "pid+antiswing"):
+        assert simulate(m, build(name), Circle(R_d=0.6), 0.1).meta["engine"] == "compiled"
+    assert len(_fast.closed_loop.signatures) == 1
+    assert len(_fast.controller_step.signatures) == 1

@@ -70,8 +70,8 @@ def _k(f):
 
 
 # The stages around the position law, each a first-class function of its own signature
-# (:func:`stage`), handed in with the law as ``F``: a run compiles the stages it uses,
-# the others are a no-op of the same signature. Their places in ``F``:
+# (:func:`stage`), handed in with the law as ``F`` (each in a 1-tuple): a run compiles
+# the stages it uses, the others are a no-op of the same signature. Their places in ``F``:
 (S_LAW, S_SHIFT, S_SHAPER, S_AFF, S_FF, S_DAMPER_FORCE, S_ACT, S_MEASURE,
  S_DRIVE) = range(9)
 
@@ -171,7 +171,7 @@ def controller_step(kinds, L, sel, C, F, learning, record, x, TT, RQ, RQD, RQDD,
     """Sample ``k`` of a composed controller (the reference tables ``RQ``, ``RQD``,
     ``RQDD`` and the sample times ``TT``, rows 0..k so far; ``kinds`` and the arrays ``C``
     as :data:`LAYOUT` and :data:`ARRAYS` name them; ``W`` scratch): the outer law's
-    reference shift or the input shaper, then the position law (``F[S_LAW]``, its entry
+    reference shift or the input shaper, then the position law (``F[S_LAW][0]``, its entry
     of :mod:`cranectl.control._laws`, a first-class function), the adaptive feed-forward
     or the drive feedforward on its force, the outer law's force (4.7), then the
     actuation stage (feed-forward, rate and force limits); the stages are ``F``'s too
@@ -182,21 +182,21 @@ def controller_step(kinds, L, sel, C, F, learning, record, x, TT, RQ, RQD, RQDD,
     rq, rqd, rqdd = RQ[k], RQD[k], RQDD[k]
     lq, lqd, lqdd = rq, rqd, rqdd  # the position law's reference
     if outer == OUT_DAMPER_REF:
-        F[S_SHIFT](C[A_OUTER_P], C[A_OUTER_S], x, rq, rqd, rqdd, q2, qd2, qdd2,
+        F[S_SHIFT][0](C[A_OUTER_P], C[A_OUTER_S], x, rq, rqd, rqdd, q2, qd2, qdd2,
                    log[kinds[I_OUTER_LOG]:])
         lq, lqd, lqdd = q2, qd2, qdd2
     if kinds[I_SHAPER] != 0:
-        F[S_SHAPER](C[A_SHAPER_P], C[A_SHAPER_S], TT, RQ, RQD, RQDD, k + 1, TT[k], x[4], rq,
+        F[S_SHAPER][0](C[A_SHAPER_P], C[A_SHAPER_S], TT, RQ, RQD, RQDD, k + 1, TT[k], x[4], rq,
                     rqd, rqdd, q2, qd2, qdd2, log[0:3])
         lq, lqd, lqdd = q2, qd2, qdd2
-    law = F[S_LAW]  # the position law's entry (:func:`cranectl.control._laws.compiled_law`)
+    law = F[S_LAW][0]  # the position law's entry (:func:`cranectl.control._laws.compiled_law`)
     st = law(L, sel, C[A_LAW_P], C[A_LAW_S], C[A_LAW_SCRATCH], x, lq, lqd, lqdd, learning,
              record, up, log[kinds[I_LAW_LOG]:kinds[I_AFF_LOG]], phis, work)
     if kinds[I_AFF] != 0:  # the adaptive feed-forward on the position law's reference
-        F[S_AFF](C[A_AFF_P], C[A_AFF_S], x, lq, lqd, lqdd, rqd, rqdd,
+        F[S_AFF][0](C[A_AFF_P], C[A_AFF_S], x, lq, lqd, lqdd, rqd, rqdd,
                  kinds[I_AFF_LEARNING] != 0, up, log[kinds[I_AFF_LOG]:])
     if kinds[I_FF] != 0:
-        F[S_FF](C[A_FF_P], lqd, lqdd, up, log[kinds[I_FF_LOG]:])
+        F[S_FF][0](C[A_FF_P], lqd, lqdd, up, log[kinds[I_FF_LOG]:])
     po = kinds[I_OUTER_LOG]
     if outer == OUT_ANTISWING or outer == OUT_DAMPER_FORCE:
         log[po] = up[0]
@@ -204,7 +204,7 @@ def controller_step(kinds, L, sel, C, F, learning, record, x, TT, RQ, RQD, RQDD,
         if outer == OUT_ANTISWING:
             K.antiswing_law(C[A_OUTER_P], C[A_OUTER_S], x, f, log[po + 2:])
         else:
-            F[S_DAMPER_FORCE](C[A_OUTER_P], x, rqdd, f, log[po + 2:])
+            F[S_DAMPER_FORCE][0](C[A_OUTER_P], x, rqdd, f, log[po + 2:])
         for a in range(3):
             u[a] = up[a] + f[a]
     else:
@@ -214,7 +214,7 @@ def controller_step(kinds, L, sel, C, F, learning, record, x, TT, RQ, RQD, RQDD,
         for a in range(3):
             u[a] = up[a]
     if kinds[I_ACT] != 0:
-        F[S_ACT](C[A_ACT_P], C[A_ACT_S], u, log[kinds[I_ACT_LOG]:])
+        F[S_ACT][0](C[A_ACT_P], C[A_ACT_S], u, log[kinds[I_ACT_LOG]:])
     return st
 
 
@@ -250,7 +250,7 @@ def closed_loop(kinds, L, sel, C, F, learning, record, TT, RQ, RQD,
     y = np.empty(10)
     for k in range(k0, k1):
         if sense:
-            F[S_MEASURE](sp, ss, SN[min(k, SN.shape[0] - 1)], s_noise, x, y)
+            F[S_MEASURE][0](sp, ss, SN[min(k, SN.shape[0] - 1)], s_noise, x, y)
         else:
             for i in range(10):
                 y[i] = x[i]
@@ -269,7 +269,7 @@ def closed_loop(kinds, L, sel, C, F, learning, record, TT, RQ, RQD,
                 v = min(max(v, -u_max[a]), u_max[a])
             ua[a] = v
         if drive:
-            F[S_DRIVE](dp, ds, ua)
+            F[S_DRIVE][0](dp, ds, ua)
         for a in range(3):
             U[k, a] = ua[a]
         rk4_ext_into(x, ua, FP[k], plant_p, fr, h, n_sub, x)
@@ -530,7 +530,11 @@ def run(pl: Plan, model, RQ, RQD, RQDD, x0, N: int, n_sub: int, h: float, FP, sa
     if note is not None:
         note.__enter__()
     # compiled (or loaded) for their first run
-    F = (compiled_law(pl.law_id),) + tuple(stage(p, used[p]) for p in range(1, len(used) + 1))
+    # each in a 1-tuple: Numba then types it by its signature (a first-class function),
+    # not by the function object, so that the loop compiled for one is the loop for all
+    # and is found in the cache by the next process
+    F = ((compiled_law(pl.law_id),),) + tuple((stage(p, used[p]),)
+                                               for p in range(1, len(used) + 1))
     while k < N:
         k1 = min(N, k + step)
         k, status = closed_loop(pl.kinds, pl.L, pl.sel, pl.arrays, F, pl.learning,
