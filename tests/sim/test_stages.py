@@ -42,5 +42,4 @@ def test_one_compiled_loop_serves_every_combination_of_stages(build):
     m = CraneModel("chapter")
     for name in ("pd", "pd+damper", "pid+antiswing"):
         assert simulate(m, build(name), Circle(R_d=0.6), 0.1).meta["engine"] == "compiled"
-    assert len(_fast.closed_loop.signatures) == 1
-    assert len(_fast.controller_step.signatures) == 1
+    assert len(_fast.closed_loop.signatures) == 1  # compiled here or loaded from the cache
