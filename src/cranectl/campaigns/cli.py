@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .._cli import UserError, _seed, _workers
 from .._layout import DEFAULT_TS
-from ..cli import UserError, _seed, _workers
 from .design import MANOEUVRES
 
 
@@ -120,13 +120,13 @@ def cmd_campaign(a) -> int:
     from . import CampaignConfig, run_campaign
     from .engine import dask_executor
 
-    from ..cli import plant_from_args
+    from .._cli import plant_from_args
     from ..plant import PRESETS, dumps_plant
 
     params = plant_from_args(a)
     from_file = a.plant not in PRESETS
     controllers, configs = resolve_controllers(a.controllers, params.name, from_file, a.ts)
-    from ..cli import check_config_fits
+    from .._cli import check_config_fits
     from ..control.config import loads
 
     for _, toml in configs:  # every config checked against the nominal crane before any run
@@ -204,7 +204,7 @@ def add_parser(sub, presets) -> None:
     m.add_argument("--time-scale", type=float, default=1.0,
                    help="scale every manoeuvre's durations (< 1: faster, a quick look)")
     m.add_argument("--gains", default="lambda", help="reading of the chapter's PD/PID gains")
-    from ..cli import add_plant_option
+    from .._cli import add_plant_option
 
     add_plant_option(m)
     m.add_argument("--ts", type=float, default=0.01, help="controller sample time [s]")

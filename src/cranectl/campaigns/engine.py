@@ -235,9 +235,7 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
     metrics of :func:`cranectl.metrics.run_metrics`, the run's status, and the wall time
     of the run and, for a controller that records them, its mean compute time per sample
     (the last two are measurements of this machine, not results)."""
-    from ..control import registry
     from ..metrics import run_metrics
-    from ..plant import CraneModel
     from ..sim.batch import RunSpec, build_run
     from ..sim.loop import simulate
     from .design import NoisySensor, disturbances, draw_sample, manoeuvre, sample_params
@@ -254,7 +252,7 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
 
         controller, options = loads(dict(cfg.configs)[c]), {}
         if controller.is_baseline:  # a baseline's config: designed on the nominal crane too
-            options = {"model": CraneModel(nominal), "R_d": s.R0}
+            options = {"nominal": nominal}
     elif cfg.is_policy(c):  # a policy: its own gains, no model
         from functools import partial
 
@@ -264,8 +262,7 @@ def run_cell(cfg: CampaignConfig, key) -> dict:
     else:
         controller = c
         options = {k: tuple(float(x) for x in v) for k, v in chapter_gains(cfg.gains).items()}
-        if registry.REGISTRY[c].needs_model:  # designed on the nominal crane, never the sample's
-            options.update(model=CraneModel(nominal), R_d=s.R0)
+        options["nominal"] = nominal  # a model-based one: designed on it, never the sample
     params = sample_params(nominal, s)
     sensor, drive = (NoisySensor(noise) if cfg.sensor else None), None
     if cfg.conditions:  # the named conditions on top of the sample (see CampaignConfig)
@@ -400,7 +397,7 @@ def local_executor(workers: int | None = None):
     """A process pool whose workers die with this process."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from ..sim.batch import _context, _worker_init
+    from .._pool import _context, _worker_init
 
     workers = workers or os.cpu_count() or 1
     return ProcessPoolExecutor(max_workers=workers, mp_context=_context(),
@@ -537,7 +534,7 @@ def _run_locked(cfg, out, done_rows, executor, workers, chunk, progress, fmt, pl
     if info["complete"]:
         from .report import write_outputs
 
-        info["paths"] = write_outputs(cfg, out, fmt=fmt, plots=plots)
+        info["paths"] = write_outputs(cfg, out, results(out), fmt=fmt, plots=plots)
     return info
 
 
