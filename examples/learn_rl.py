@@ -194,13 +194,15 @@ def held_out(make_policy, seeds=None) -> np.ndarray:
 def held_out_rows(policy_path: Path) -> list[tuple[str, list[float]]]:
     """(name, returns) of the learned policy and the tuned and chapter controllers."""
     from cranectl.control import registry
+    from cranectl.control.builder import controller_for
     from cranectl.interop.policy import ControllerPolicy, MLPPolicy
+    from cranectl.plant import preset
 
     pol = MLPPolicy.load(policy_path)
     rows = [("learned policy (PPO)", lambda: pol)]
     for cfg in ("chapter-tuned", "chapter-drive"):
         rows.append((f"{cfg} (config)", lambda cfg=cfg: ControllerPolicy(
-            registry.build("", ts=0.01, config=cfg))))
+            controller_for(cfg, preset("chapter"), 0.01))))
     rows.append(("pid+antiswing", lambda: ControllerPolicy(
         registry.build("pid+antiswing", ts=0.01, u_max=(40.0, 40.0, 40.0)))))
     return [(name, held_out(make).tolist()) for name, make in rows]

@@ -13,7 +13,9 @@ import pytest
 
 from cranectl.cli import main
 from cranectl.control import registry
+from cranectl.control.builder import controller_for
 from cranectl.control.config import (ConfigError, ControllerConfig, LimitsConfig, LQRConfig,
+                                     build_controller,
                                      dumps, load_config, loads)
 from cranectl.control.fit import adapt_config, check_fit, errors
 from cranectl.plant import PRESETS, CraneModel
@@ -38,7 +40,7 @@ def test_a_config_built_baseline_is_the_registrys_on_the_same_crane(name, tmp_pa
     assert cfg.kind == name
     model = CraneModel(WORKSHOP)
     a = _run(registry.build(name, ts=0.01, u_max=WORKSHOP.limits.u_max, model=model, R_d=5.0))
-    b = _run(registry.build("", ts=0.01, config=cfg, model=model, R_d=5.0))
+    b = _run(controller_for(cfg, WORKSHOP, 0.01, R_d=5.0))  # the one builder
     assert a.ok and b.ok
     assert np.array_equal(a.states, b.states) and np.array_equal(a.inputs, b.inputs)
 
@@ -46,9 +48,8 @@ def test_a_config_built_baseline_is_the_registrys_on_the_same_crane(name, tmp_pa
 def test_a_config_with_other_weights_is_another_controller():
     cfg = registry.baseline_config("lqr+i", WORKSHOP)
     soft = replace(cfg, lqr=replace(cfg.lqr, force=tuple(4 * f for f in cfg.lqr.force)))
-    model = CraneModel(WORKSHOP)
-    a = _run(registry.build("", config=cfg, model=model, R_d=5.0))
-    b = _run(registry.build("", config=soft, model=model, R_d=5.0))
+    a = _run(controller_for(cfg, WORKSHOP, R_d=5.0))
+    b = _run(controller_for(soft, WORKSHOP, R_d=5.0))
     assert not np.allclose(a.inputs, b.inputs)
 
 
@@ -65,7 +66,7 @@ def test_tolerances_left_out_are_brysons_rule_on_the_configs_limits():
 def test_a_baseline_kind_is_built_only_on_a_crane():
     cfg = registry.baseline_config("smc", WORKSHOP)
     with pytest.raises(ConfigError, match="designed on the crane it runs on"):
-        registry.build("", config=cfg)
+        build_controller(cfg)
 
 
 def test_a_batch_run_designs_a_baseline_config_on_its_crane():
