@@ -8,7 +8,8 @@ Runs each config and the registry's ``lqr+i`` and ``pid+ff`` (as built for the c
 default: designed on its nominal model at each scenario's line) on the tuner's held-out
 scenarios (payload and line inside the training ranges, seeds never trained on) of the
 point-to-point move with hoisting, once in still air and once with a steady wind leaning
-the payload ``--wind`` degrees, and prints one table row per controller and condition:
+the payload ``--wind`` degrees, behind the ``--conditions``' sensing and drive (default
+``noisy-delay``, what the tuner trains through), and prints one table row per controller and condition:
 the mean and worst ISE of the tracking error (x_w, y_w, R) over the whole run [m^2 s],
 the mean and worst residual swing from 5 s after the move [deg], and how many runs did
 not finish. Nothing is written. A few minutes on two cores.
@@ -22,9 +23,8 @@ import numpy as np
 
 
 def main(argv=None) -> int:
-    from cranectl.cli import config_from_arg, plant_from_args
-    from cranectl.control import registry
-    from cranectl.control.config import build_controller
+    from cranectl._cli import config_from_arg, plant_from_args
+    from cranectl.control.builder import controller_for
     from cranectl.metrics import residual_swing
     from cranectl.plant import CraneModel
     from cranectl.sim import simulate
@@ -43,6 +43,10 @@ def main(argv=None) -> int:
     ap.add_argument("--line-range", type=_pair, default=(0.3, 0.85))
     ap.add_argument("--payload-range", type=_pair, default=(0.5, 1.5))
     ap.add_argument("--wind", type=float, default=1.0, help="steady wind's lean [deg]")
+    ap.add_argument("--conditions", default="noisy-delay",
+                    help="the sensing and drive of every run (a preset of "
+                         "cranectl.sim.conditions; default %(default)s, the tuner's), with "
+                         "still air and then the steady wind")
     ap.add_argument("--h", type=float, default=2e-3)
     a = ap.parse_args(argv)
     params = plant_from_args(a)
@@ -51,10 +55,15 @@ def main(argv=None) -> int:
     _, held = standard_sets(params, payloads=a.payload_range, lines=a.line_range)
     ts = 0.01
     entries = [(c, config_from_arg(c)) for c in a.config] + [("lqr+i", None), ("pid+ff", None)]
-    still = Conditions("still")
-    windy = Conditions("wind", wind=Wind(lean_deg=a.wind, direction_deg=45.0))
+    from cranectl.sim.conditions import conditions as _conditions
+
+    base = _conditions(a.conditions)
+    still = Conditions("still", base.sensing, base.drive)
+    windy = Conditions("wind", base.sensing, base.drive,
+                       Wind(lean_deg=a.wind, direction_deg=45.0))
     print(f"crane {params.name}: p2p {a.distance:g} m on {a.axes} in {a.move_time:g} s, hoist "
-          f"{a.hoist:g} m, hold {a.hold:g} s; {len(held)} held-out scenarios")
+          f"{a.hoist:g} m, hold {a.hold:g} s; {len(held)} held-out scenarios; sensing and "
+          f"drive: {base.name} ({base.summary()})")
     print("| controller | air | ISE mean [m^2 s] | ISE worst | residual mean [deg] | "
           "residual worst | not finished |")
     print("|---|---|---|---|---|---|---|")
@@ -65,13 +74,9 @@ def main(argv=None) -> int:
                 crane = sc.crane(params)
                 ref = man.reference(params, sc.R_d)
                 if cfg is None:
-                    ctrl = registry.build(label, ts=ts, u_max=params.limits.u_max,
-                                          model=CraneModel(params), R_d=sc.R_d)
+                    ctrl = controller_for(label, params, ts, R_d=sc.R_d)
                 else:
-                    from dataclasses import replace
-
-                    c = replace(cfg, compensator=replace(cfg.compensator, seed=sc.seed))
-                    ctrl = build_controller(c, ts=ts, warn=False)
+                    ctrl = controller_for(cfg, params, ts, seed=sc.seed, warn=False)
                 r = simulate(CraneModel(crane), ctrl, ref, man.length(params, sc.R_d), ts=ts,
                              h=a.h, conditions=cond, seed=sc.seed)
                 if not r.ok:

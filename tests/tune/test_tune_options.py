@@ -123,3 +123,17 @@ def test_no_feedforward_tunes_the_base_without_its_adaptive_feedforward(tmp_path
                  str(tmp_path / "u"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "--no-feedforward" in err and err.count("\n") == 1
+
+
+def test_the_tv_reference_scales_with_the_cranes_drives(tmp_path):
+    """The default TV reference is 25 / s of the mean drive limit: 1000 N/s on the lab's
+    40 N drives, the same share of a big crane's drives, written in the regenerate line."""
+    heads = {}
+    for plant in ("chapter", "workshop"):
+        out = tmp_path / plant
+        assert main(["tune", "--plant", plant, "--manoeuvre", "p2p", "--move-time", "3",
+                     "--hold", "5.5", "--generations", "1", "--popsize", "2", "--workers",
+                     "1", "--margins", "none", "--out", str(out), "--quiet"]) == 0
+        heads[plant] = (out / "tuned.toml").read_text().splitlines()[1]
+    assert "--tv-ref 1000 " in heads["chapter"]
+    assert "--tv-ref 587500 " in heads["workshop"]  # 25 x (3.5 + 2 + 65) kN / 3

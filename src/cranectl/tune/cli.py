@@ -91,9 +91,10 @@ def add_parser(sub, presets) -> None:
                    help="what the training and held-out runs' controller measures, what the "
                         f"drive does, the wind: {', '.join(_CONDITIONS)} (default %(default)s;"
                         " 'ideal' with --sensor for the exact state or the encoders alone)")
-    t.add_argument("--tv-ref", type=float, default=1000.0, metavar="N/S",
+    t.add_argument("--tv-ref", type=float, default=None, metavar="N/S",
                    help="scale of the command's total variation in the cost [N/s]; inf: not "
-                        "scored (default %(default)s)")
+                        "scored (default: 25 per second of the mean of the crane's three "
+                        "drive limits, 1000 N/s on the lab's 40 N drives)")
     t.add_argument("--sat-ref", type=float, default=0.01, metavar="FRACTION",
                    help="scale of the fraction of samples at a force limit in the cost; inf: "
                         "not scored (default %(default)s)")
@@ -241,6 +242,8 @@ def run(a) -> int:
             raise UserError(f"--{n.replace('_', '-')} must be > 0, got {v!r}")
     if not (math.isfinite(a.margin_weight) and a.margin_weight >= 0):
         raise UserError(f"--margin-weight must be a finite number >= 0, got {a.margin_weight!r}")
+    if a.tv_ref is None:  # the crane's force scale: 25 / s x the mean drive limit
+        a.tv_ref = float(f"{25.0 * sum(params.limits.u_max) / 3:.4g}")
     for n in ("tv_ref", "sat_ref"):
         v = getattr(a, n)
         if not (v > 0) or math.isnan(v):
