@@ -70,27 +70,37 @@ TUNED_CHANGES = (
      "the centres and widths learning too, at the learning gains mm tracking needs, the "
      "swing burst mid-run on the 0.3 m line at the tuning's starting gains (to 0.76 deg "
      "at zeta_alpha 0.21, 1.04 deg at 0.3; 0.26-0.27 deg with the weights law, measured), "
-     "and the weights alone learn the friction the rail and the cart meet on the circle. At the tuned gains (4.32) tracks y_w better (0.10 mm median over the 90 "
-     "held-out scenarios, against 0.60 mm) with a worse worst peak swing (0.42 deg against "
-     "0.24 deg); the run 'Thm 4.2 law' below is that variant."),
+     "and the weights alone learn the friction the rail and the cart meet on the circle. "
+     "The run 'Thm 4.2 law' below is the tuned config with (4.32) in their place."),
     ("Entry: the swing damper starts the position loop's reference at the crane's measured "
      "position and velocity and joins the chapter's circle smoothly over entry_time s "
      "(quintic shapes, `SwingDamper`; the tuner chose the time). Why: the printed start is "
      "a step of 0.1 m/s in reference velocity, and behind a stiff loop the swing it kicks "
      "up was the run's largest (0.52 to 0.73 deg). The price: during the entry the crane "
-     "trails the circle, by up to 0.2 |v0| T (0.19 m over the tuned 9.7 s). The circle "
+     "trails the circle, by up to 0.2 |v0| T (T the entry time). The circle "
      "tracked after the entry, the "
      "last lap the tracking is scored on, the whole-run peak and the residual window are "
      "the chapter's, unchanged; the baselines take the printed step start."),
     ("Prior knowledge: the line network's weights start at the nominal payload's weight "
      "M_c g (the printed networks start at zero and the line sags until they learn it)."),
-    ("Gains: K_p, K_d, K_w per axis, the damping targets, the shift's return time and the "
-     "entry time found by `cranectl tune` (CMA-ES) over payloads +-50 %, several line "
-     "lengths and FCMAC seeds, not the chapter's K_p1, K_d1, with every training run "
-     "measuring through the rig's encoder quantisation (10 um, 1.5 mrad). Why: tuned on "
-     "the exact state the gains went to the top of their range (K_p 32-37 kN/m) and, "
-     "behind real encoders, y_w's error grew from 0.4 to 7 mm with 0.9 N of force chatter "
-     "per sample (measured on the nominal circle)."),
+    ("An adaptive feed-forward (`cranectl.control.adaptive_ff`, not in the chapter) on the "
+     "manoeuvre's reference: per axis a moved mass, viscous and Coulomb friction and a "
+     "constant force, learned by a desired-compensation law, starting at the crane's "
+     "nominal values; and the damper damps about an estimate of the swing's slow lean "
+     "(`antiswing.lean_filter`). Why: with the position gains a noisy sensor and a delay "
+     "allow, the feed-forward does the tracking the stiff gains did; the lean estimate "
+     "keeps a steady wind from walking the trolley away."),
+    ("Gains: K_p, K_d, K_w per axis, the damping targets, the shift's return time, the "
+     "entry time and the feed-forward's adaptation times found by `cranectl tune` (CMA-ES) "
+     "from the drive design `chapter-drive`, over payloads +-50 %, several line lengths and "
+     "FCMAC seeds, not the chapter's K_p1, K_d1; every training run behind the noisy sensor "
+     "with estimated rates and a 20 ms command delay (`noisy-delay`), the cost scoring the "
+     "command's total variation, the time at the force limits and the loop's stability "
+     "margins (6 dB, 30 deg, 3 samples, met at the shortest, middle and longest training "
+     "line). Why: tuned on the exact state the gains went to 17-37 kN/m, which tracked to "
+     "a fraction of a millimetre in the clean simulation and behind 0.5 mm of sensor noise "
+     "chattered at about 4000 N/s, and limit-cycled at the force limits behind 10 ms of "
+     "delay."),
 )
 
 
