@@ -483,7 +483,7 @@ def main(argv=None) -> int:
             from cranectl.campaigns.engine import results
 
             write_page(Path(a.page), info, summary, results(out / "campaign"), label,
-                       CAMPAIGN_CONTROLLERS[0], cmd)
+                       CAMPAIGN_CONTROLLERS[0], info.get("command", cmd))
             print(f"wrote {a.page}")
     print(f"\ntotal {time.perf_counter() - t0:.1f} s")
     return 0
