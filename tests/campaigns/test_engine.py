@@ -147,9 +147,13 @@ def test_conditions_put_their_delay_sensing_and_wind_into_every_run(tmp_path):
     assert b["ise"] != a["ise"] and b["command_tv"] > a["command_tv"]
     assert {k: v for k, v in b.items() if k != "wall_s"} == \
         {k: v for k, v in b2.items() if k != "wall_s"}
-    wind = CampaignConfig(**{**SMALL, "conditions": "noisy"})
-    c = run_cell(wind, key)
+    noisy = CampaignConfig(**{**SMALL, "conditions": "noisy"})
+    c = run_cell(noisy, key)
     assert c["ise"] != a["ise"] and c["ise"] != b["ise"]
+    # noisy-delay is noisy (the same noise, from the sample's stream) behind a delay:
+    # only the drive differs, and it shows
+    d = run_cell(CampaignConfig(**{**SMALL, "conditions": "noisy-delay"}), key)
+    assert d["ise"] != c["ise"]
     run_campaign(cond, tmp_path / "c", workers=1, progress=False)
     text = (tmp_path / "c" / "summary.md").read_text()
     assert "under the `industrial` conditions" in text
