@@ -75,19 +75,9 @@ def episode_returns(venv, policy, seed):
 
 def held_out(env, make_policy, seeds):
     """Returns of the single environment under ``make_policy()`` for each seed."""
-    out = []
-    for s in seeds:
-        pol = make_policy()
-        obs, _ = env.reset(seed=s)
-        if hasattr(pol, "reset"):
-            pol.reset()
-        total, done = 0.0, False
-        while not done:
-            obs, r, term, trunc, _ = env.step(pol(obs))
-            total += r
-            done = term or trunc
-        out.append(total)
-    return np.array(out)
+    from cranectl.interop.gym_env import episode_returns
+
+    return episode_returns(env, make_policy, seeds)
 
 
 def main(argv=None) -> int:

@@ -173,22 +173,10 @@ def train(timesteps: int, seed: int, out: Path, log=print) -> dict:
 def held_out(make_policy, seeds=None) -> np.ndarray:
     """Returns of ``cranectl/CraneHoist-v0`` under ``make_policy()`` for each seed (None:
     :data:`HELD_OUT`)."""
-    from cranectl.interop.gym_env import CraneEnv
+    from cranectl.interop.gym_env import CraneEnv, episode_returns
 
     env = CraneEnv(task="hoist")
-    out = []
-    for s in HELD_OUT if seeds is None else seeds:
-        pol = make_policy()
-        obs, _ = env.reset(seed=s)
-        if hasattr(pol, "reset"):
-            pol.reset()
-        total, done = 0.0, False
-        while not done:
-            obs, r, term, trunc, _ = env.step(pol(obs))
-            total += r
-            done = term or trunc
-        out.append(total)
-    return np.array(out)
+    return episode_returns(env, make_policy, HELD_OUT if seeds is None else seeds)
 
 
 def held_out_rows(policy_path: Path) -> list[tuple[str, list[float]]]:

@@ -284,3 +284,30 @@ def test_vector_env_under_conditions_resets_as_the_single_envs():
             o, r, *_ = e.step(U[i])
             np.testing.assert_array_equal(obs[i], o)
             assert rew[i] == r
+
+
+def test_episode_returns_sum_each_seeds_rewards_and_reset_the_policy():
+    from cranectl.interop.gym_env import CraneEnv, episode_returns
+
+    class Hold:
+        resets = 0
+
+        def reset(self):
+            Hold.resets += 1
+
+        def __call__(self, obs):
+            return np.zeros(3, dtype=np.float32)
+
+    env = CraneEnv(task="hoist")
+    got = episode_returns(env, Hold, [3, 4])
+    want = []
+    for s in (3, 4):
+        env.reset(seed=s)
+        total, done = 0.0, False
+        while not done:
+            _, r, term, trunc, _ = env.step(np.zeros(3, dtype=np.float32))
+            total += r
+            done = term or trunc
+        want.append(total)
+    np.testing.assert_array_equal(got, want)
+    assert Hold.resets == 2 and got[0] != got[1]

@@ -432,5 +432,25 @@ class CraneVectorEnv(gym.vector.VectorEnv):
 
 register_envs()
 
+def episode_returns(env, make_policy, seeds) -> np.ndarray:
+    """The return of one episode of ``env`` per seed in ``seeds``, each run by a fresh
+    ``make_policy()`` (a callable obs -> action; its ``reset()``, if it has one, called
+    at the episode's start) until the episode ends or is cut short."""
+    out = []
+    for s in seeds:
+        pol = make_policy()
+        obs, _ = env.reset(seed=s)
+        if hasattr(pol, "reset"):
+            pol.reset()
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(pol(obs))
+            total += r
+            done = term or trunc
+        out.append(total)
+    return np.array(out)
+
+
 __all__ = ["CraneEnv", "CraneVectorEnv", "PWMAction", "SensedObservation", "TASKS",
+           "episode_returns",
            "register_envs"]
