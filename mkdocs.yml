@@ -71,6 +71,7 @@ nav:
       - Speed: measurements/speed.md
       - Targets: measurements/targets.md
       - Campaigns: measurements/campaign.md
+      - Campaigns under noisy-delay: measurements/campaign-realistic.md
       - Compensator structures: measurements/structure.md
       - Real-time loop: measurements/realtime.md
       - Realistic conditions: measurements/realistic.md
