@@ -3,9 +3,11 @@ is wrong? Not part of the test suite.
 
     MPLBACKEND=Agg python tools/mutation.py [--per-package N] [--seed S] [--only PKG]
                                             [--keys FILE] [--out FILE] [--resume]
-                                            [--equivalent FILE]
+                                            [--equivalent FILE] [--rerun-survivors]
+    python tools/mutation.py --table docs/measurements/mutation.md --results A.json B.json
 
-For each package (plant, sim, control, fcmac, metrics, reference, experiments/judging)
+For each package (plant, sim, control, fcmac, metrics, reference, experiments/judging,
+campaigns, tune, the output rules of ``_io``, realtime)
 it lists every mutation point of its modules, samples ``N`` of them (uniformly, seeded,
 the same sample for the same code and seed), and for each mutant: copies ``src`` to a temporary
 folder, writes the module with one change (``ast.unparse``), and runs the package's
@@ -42,6 +44,11 @@ continued, or split by ``--only``. ``--equivalent FILE`` (default
   friction, a travel limit), not logic: any valid value is another crane, and only a
   snapshot of the number could notice the change.
 
+A survivor that a new test kills is run again with ``--resume --rerun-survivors`` (the
+same command otherwise); ``--table MD --results ...`` writes the table per package of
+recorded runs (each row's sample and command are in its JSON) without running anything.
+A sanity run that fails prints the end of the tests' report.
+
 The score leaves both out: killed / (mutants - equivalent - data); ``raw`` counts the
 data mutants as survivors: killed / (mutants - equivalent).
 """
@@ -55,6 +62,7 @@ import json
 import os
 import random
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -90,6 +98,16 @@ PACKAGES: dict[str, tuple[list[str], list[str]]] = {
     "tune": (["cranectl/tune/tuner.py"], ["tests/tune/test_checkpoint.py",
                                           "tests/tune/test_tuner.py"]),
     "io": (["cranectl/_io.py"], ["tests/cli/test_out_rule.py", "tests/cli/test_outputs.py"]),
+    # the real-time loop, the rig, its server and client: the fast unit tests first (-x
+    # stops at the first failure), the runs in real time after
+    "realtime": (["cranectl/realtime/supervisor.py", "cranectl/realtime/wrappers.py",
+                  "cranectl/realtime/state.py", "cranectl/realtime/rig.py",
+                  "cranectl/realtime/server.py", "cranectl/realtime/client.py",
+                  "cranectl/realtime/loop.py"],
+                 ["tests/realtime/test_supervisor.py", "tests/realtime/test_rig.py",
+                  "tests/realtime/test_rig_access.py", "tests/cli/test_small_refusals.py",
+                  "tests/realtime/test_modbus.py", "tests/realtime/test_loop.py",
+                  "tests/realtime/test_rig_faults.py", "tests/realtime/test_cli_run.py"]),
 }
 
 SWAP_BIN = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult,
@@ -201,24 +219,101 @@ def _relocate(m: dict) -> int:
     return -1
 
 
-def run_tests(src_root: Path, tests: list[str], timeout: float) -> tuple[str, float]:
+def run_tests(src_root: Path, tests: list[str], timeout: float,
+              report: list | None = None) -> tuple[str, float]:
+    """Run ``tests`` against ``src_root``: ("passed" | "failed" | "timeout" | "error ...",
+    seconds). With ``report`` (a list), the end of pytest's output is appended to it."""
     tests = [t for t in tests if (ROOT / t).exists()]
     env = dict(os.environ, PYTHONPATH=str(src_root), MPLBACKEND="Agg",
                NUMBA_CACHE_DIR=str(src_root.parent / "numba-cache"))
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
            "-o", f"pythonpath={src_root}", "-o", "addopts=", *tests]
     t0 = time.perf_counter()
+    # a session of its own: on a timeout the whole group goes (servers, pools the tests
+    # started would otherwise hold the pipes open and the machine's cores)
+    p = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
-        p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
-                           timeout=timeout, check=False)
+        out, _ = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        p.communicate()
         return "timeout", time.perf_counter() - t0
     dt = time.perf_counter() - t0
+    if report is not None:
+        report.append("\n".join(out.splitlines()[-40:]))
     if p.returncode == 0:
         return "passed", dt
     if p.returncode == 1:
         return "failed", dt
-    return f"error {p.returncode}: {p.stdout[-300:]}", dt
+    return f"error {p.returncode}: {out[-300:]}", dt
+
+
+def write_table(md: Path, files: list[Path], equivalent: dict) -> None:
+    """The table per package of recorded mutants (``--out`` files), with the command that
+    samples and runs each package, the equivalent and data mutants with their reasons,
+    and the survivors left, written to ``md``."""
+    rows: dict[str, list[dict]] = {}
+    where: dict[str, Path] = {}
+    for f in files:
+        for m in json.loads(f.read_text()):
+            rows.setdefault(m["package"], []).append(m)
+            where[m["package"]] = f
+    head = ["package", "modules", "mutants", "killed", "survived", "equivalent", "data",
+            "score", "command"]
+    out = ["# Mutation testing", "",
+           "Written by `tools/mutation.py --table` from the recorded runs; do not edit by "
+           "hand. Each package's modules are mutated one change at a time (operators, "
+           "comparisons, constants; see the tool's docstring) and its own tests are run "
+           "against the copy with `-x` and a timeout of three times the clean run; a mutant "
+           "is killed when a test fails or the run times out. The score is killed / (mutants "
+           "- equivalent - data); survivors judged by reading are listed below with the "
+           "reason (`tools/mutation_equivalent.json`).", "",
+           "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    judged_rows, left = [], []
+    for pkg in [p for p in PACKAGES if p in rows] + sorted(set(rows) - set(PACKAGES)):
+        ms = rows[pkg]
+        k = sum(m["killed"] for m in ms)
+        cls = []
+        for m in ms:
+            if m["killed"]:
+                continue
+            j = equivalent.get((m["module"], m["code"], m["change"]))
+            cls.append(j[0] if j else "survived")
+            (judged_rows if j else left).append((pkg, m, j))
+        e, d, sv = cls.count("equivalent"), cls.count("data"), cls.count("survived")
+        n = len(ms)
+        samples = {json.dumps(m["sample"], sort_keys=True) for m in ms if m.get("sample")}
+        smp = json.loads(samples.pop()) if len(samples) == 1 else None
+        rel = where[pkg].resolve()
+        rel = rel.relative_to(ROOT) if ROOT in rel.parents else rel
+        cmd = (f"`MPLBACKEND=Agg nice -n 10 python tools/mutation.py --only {pkg} "
+               f"--per-package {smp['per_package']} --seed {smp['seed']} --out {rel}`"
+               if smp else f"`python tools/mutation.py --keys {rel}`")
+        mods = ", ".join(f"`{m.removeprefix('cranectl/')}`" for m in PACKAGES.get(pkg, ([],))[0])
+        out.append(f"| {pkg} | {mods} | {n} | {k} | {sv} | {e} | {d} | "
+                   f"{100 * k / max(n - e - d, 1):.0f} % | {cmd} |")
+    out += ["", "Tests run per package: " + "; ".join(
+        f"{pkg}: " + ", ".join(f"`{t}`" for t in PACKAGES[pkg][1])
+        for pkg in PACKAGES if pkg in rows) + ".", "",
+        "A survivor killed by a test added later is run again with `--resume "
+        "--rerun-survivors` (same command); its row then records the new outcome.", ""]
+    out += ["## Equivalent and data mutants", ""]
+    if not judged_rows:
+        out.append("None.")
+    for pkg, m, j in judged_rows:
+        out.append(f"- {pkg}, `{m['module']}:{m['line']}` `{m['change']}` in "
+                   f"`{m['code'][:90]}`: {j[0]}, {j[1]}")
+    out += ["", "## Survivors left", ""]
+    if not left:
+        out.append("None.")
+    for pkg, m, _ in left:
+        out.append(f"- {pkg}, `{m['module']}:{m['line']}` `{m['change']}` in `{m['code'][:90]}`")
+    md.parent.mkdir(parents=True, exist_ok=True)
+    md.write_text("\n".join(out) + "\n")
 
 
 def main(argv=None) -> int:
@@ -232,14 +327,31 @@ def main(argv=None) -> int:
                     help="skip the mutants already recorded in --out and keep them")
     ap.add_argument("--equivalent", default=str(ROOT / "tools" / "mutation_equivalent.json"),
                     help="survivors judged equivalent, with the reason (JSON list)")
+    ap.add_argument("--rerun-survivors", action="store_true",
+                    help="with --resume: run again the recorded mutants that survived (after "
+                         "a test was added for them)")
+    ap.add_argument("--table", default=None, metavar="MD",
+                    help="run nothing: write the table per package of the --out files given "
+                         "by --results to MD (Markdown)")
+    ap.add_argument("--results", nargs="*", default=[], metavar="JSON",
+                    help="the --out files --table reads")
     a = ap.parse_args(argv)
     if a.resume and not a.out:
         ap.error("--resume needs --out FILE")
+    if a.rerun_survivors and not a.resume:
+        ap.error("--rerun-survivors needs --resume")
     equivalent = {}
     if a.equivalent and Path(a.equivalent).exists():
         for e in json.loads(Path(a.equivalent).read_text()):
             equivalent[(e["module"], e["code"], e["change"])] = (e.get("class", "equivalent"),
                                                                 e["reason"])
+    if a.table:
+        if not a.results:
+            ap.error("--table needs --results FILE ...")
+        write_table(Path(a.table), [Path(f) for f in a.results], equivalent)
+        print(f"wrote {a.table}")
+        return 0
+    sample = {"per_package": a.per_package, "seed": a.seed} if not a.keys else None
 
     work = Path(tempfile.mkdtemp(prefix="cranectl-mut-"))
     src_root = work / "src"
@@ -269,6 +381,11 @@ def main(argv=None) -> int:
     done = {}
     if a.resume and Path(a.out).exists():
         results = json.loads(Path(a.out).read_text())
+        if a.rerun_survivors:
+            again = [m for m in results if not m["killed"]
+                     and (m["module"], m["code"], m["change"]) not in equivalent]
+            print(f"running again {len(again)} recorded survivors", flush=True)
+            results = [m for m in results if m not in again]
         done = {(m["module"], m["code"], m["change"], m["line"]): m for m in results}
 
     def key_of(mod, index, kind):
@@ -293,9 +410,11 @@ def main(argv=None) -> int:
                 continue
             for mod in mods:  # the sanity run: re-written, unchanged modules pass
                 (src_root / mod).write_text(ast.unparse(ast.parse((SRC / mod).read_text())))
-            status, base = run_tests(src_root, tests, 1800)
+            why: list[str] = []
+            status, base = run_tests(src_root, tests, 1800, report=why)
             if status != "passed":
-                print(f"{pkg}: the unchanged modules do not pass ({status}); skipped")
+                print(f"{pkg}: the unchanged modules do not pass ({status}); skipped. "
+                      f"The end of the tests' report:\n{''.join(why)}", flush=True)
                 continue
             timeout = max(60.0, 3 * base)
             for mod, index, kind in todo:
@@ -312,7 +431,8 @@ def main(argv=None) -> int:
                 col = getattr(list(ast.walk(tree))[index], "col_offset", None)
                 results.append({"package": pkg, "module": mod, "index": index, "kind": kind,
                                 "line": line, "col": col, "change": desc, "status": status,
-                                "killed": dead, "code": src_line})
+                                "killed": dead, "code": src_line, "seconds": round(dt, 1),
+                                **({"sample": sample} if sample else {})})
                 judged = equivalent.get((mod, src_line, desc)) if not dead else None
                 verdict = "killed  " if dead else (f"{judged[0]:8s}" if judged else "SURVIVED")
                 print(f"  {pkg:10s} {verdict} {mod}:{line} {desc:22s}"

@@ -8,7 +8,11 @@ from pathlib import Path
 
 import pytest
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+import cranectl
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 
 
 def _cli(*args, cwd=None):

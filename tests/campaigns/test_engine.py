@@ -18,7 +18,11 @@ from cranectl.campaigns.engine import JOURNAL, local_executor, read_journal
 from cranectl.campaigns.report import read_table
 from cranectl.metrics import RUN_METRICS
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+import cranectl
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 
 # a small, fast campaign: short manoeuvres (time_scale) and cheap controllers
 SMALL = dict(controllers=("pd", "pid+antiswing"), reference="pid+antiswing", samples=3,
@@ -78,7 +82,9 @@ def test_killed_and_resumed_equals_uninterrupted_and_runs_no_cell_twice(tmp_path
     p = _driver(out, {**spec}, 2)
     journal = out / JOURNAL
     t0 = time.time()
-    while time.time() - t0 < 120:
+    # a guard against a hang only: with a cold compile cache on a loaded machine the
+    # driver and its pool may compile for minutes before the first cell is journaled
+    while time.time() - t0 < 900:
         if journal.exists() and len(journal.read_text().splitlines()) >= first:
             break
         if p.poll() is not None:

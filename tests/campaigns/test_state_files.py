@@ -14,7 +14,11 @@ import pytest
 from cranectl.campaigns import CampaignConfig, results, run_campaign
 from cranectl.campaigns.engine import CONFIG, JOURNAL, CampaignBusy, read_journal
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+import cranectl
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 SMALL = dict(controllers=("pd",), reference="pd", samples=3, seed=5, manoeuvres=("p2p-stop",),
              time_scale=0.25)
 HOLD = ("import sys; from pathlib import Path; from cranectl.campaigns.engine import _lock; "

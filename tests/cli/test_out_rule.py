@@ -12,7 +12,11 @@ import pytest
 from cranectl import _io
 from cranectl.cli import main
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+import cranectl
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 ENV = {**os.environ, "PYTHONPATH": SRC, "MPLBACKEND": "Agg"}
 RUN = ["run", "--rig", "sim", "--duration", "0.3", "--quiet", "--no-plot"]
 

@@ -11,7 +11,11 @@ import pytest
 from cranectl.control.config import (MAX_FILE_BYTES, MAX_MEMORY, ConfigError, NetworkConfig,
                                      load_config, loads)
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+import cranectl
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 
 
 def _refused(text, *needles):

@@ -11,7 +11,11 @@ import pytest
 
 from cranectl.sim import SimResult
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+import cranectl
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 ENV = {**os.environ, "PYTHONPATH": SRC, "MPLBACKEND": "Agg"}
 
 

@@ -18,8 +18,13 @@ from cranectl.realtime import Quantise, RealTimeLoop, RigMismatch, SimRig
 from cranectl.reference import Circle
 from cranectl.sim import SimResult, hanging_state
 
+import cranectl
+
 STRONG = dict(kp=(200.0, 200.0, 300.0), kd=(120.0, 60.0, 60.0), ki=(20.0, 20.0, 40.0))
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 P = preset("chapter")
 
 

@@ -28,7 +28,11 @@ from cranectl.realtime.server import regs_to_f32, stop_server_process  # noqa: E
 from cranectl.reference import Circle  # noqa: E402
 from cranectl.sim import SimResult  # noqa: E402
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+import cranectl  # noqa: E402
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 P = preset("chapter")
 TS = 0.01
 STRONG = dict(kp=(200.0, 200.0, 300.0), kd=(120.0, 60.0, 60.0), ki=(20.0, 20.0, 40.0))

@@ -21,7 +21,11 @@ from cranectl.realtime import RigError  # noqa: E402
 from cranectl.realtime.client import ModbusRig  # noqa: E402
 from cranectl.realtime.server import RigServer, RigState, stop_server_process  # noqa: E402
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+import cranectl  # noqa: E402
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 ENV = {**os.environ, "PYTHONPATH": SRC, "MPLBACKEND": "Agg"}
 
 

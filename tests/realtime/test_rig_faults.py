@@ -20,7 +20,11 @@ from cranectl.sim import SimResult
 
 pytest.importorskip("pymodbus")
 
-SRC = str(Path(__file__).resolve().parents[2] / "src")
+import cranectl  # noqa: E402
+
+# the source tree of the cranectl imported here, for the subprocesses: the same code
+# (a mutated copy under tools/mutation.py)
+SRC = str(Path(cranectl.__file__).resolve().parents[1])
 ENV = {**os.environ, "PYTHONPATH": SRC, "MPLBACKEND": "Agg"}
 RUN_FILES = ("run.npz", "run.csv", "run.json", "timing.json", "faults.log", "summary.json")
 
