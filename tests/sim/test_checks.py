@@ -331,3 +331,71 @@ def test_progress_goes_from_0_to_1_in_order():
     assert r.ok and got[-1] == 1.0
     assert all(0.0 <= g <= 1.0 for g in got) and got == sorted(got)
     assert len(got) >= 5 and 0.15 < got[1] < 0.25  # every 200 samples of 1000
+
+
+@pytest.mark.parametrize("shape", [(10, 1), (1, 10), (2, 5)])
+def test_an_initial_state_of_another_shape_is_refused_in_one_line_naming_it(shape):
+    """x0 is refused, not reshaped, as every array argument of the wrong shape is; the
+    message is one line (not the array's rows) and names the shape."""
+    x0 = np.zeros(shape)
+    x0.flat[4] = 0.6  # a valid state, only in the wrong shape
+    with pytest.raises(ValueError) as e:
+        simulate(CraneModel("chapter"), PD(), Circle(R_d=0.6), 0.05, x0=x0)
+    msg = str(e.value)
+    assert "\n" not in msg and "x0" in msg and f"shape {shape}" in msg, msg
+
+
+def test_an_initial_state_with_a_non_finite_entry_names_it():
+    x0 = np.zeros(10)
+    x0[4], x0[7] = 0.6, np.nan
+    with pytest.raises(ValueError, match=r"x0 .* alpha_dot=nan \(x0\[7\]\)"):
+        simulate(CraneModel("chapter"), PD(), Circle(R_d=0.6), 0.05, x0=x0)
+
+
+class _Far(Reference):
+    """The chapter's circle, with x_w at ``far`` from ``t_far`` on."""
+
+    def __init__(self, far, t_far=0.0):
+        self.c, self.far, self.t_far = Circle(R_d=0.6), far, t_far
+
+    def __call__(self, t):
+        s = self.c(t)
+        if t >= self.t_far - 1e-12:
+            s.q[0] = self.far
+        return s
+
+
+def test_a_reference_far_beyond_the_crane_is_refused_at_the_start_naming_it():
+    with pytest.raises(ValueError, match=r"x_w=1e\+300 .*beyond the crane's range") as e:
+        simulate(CraneModel("chapter"), PD(), _Far(1e300), 1.0)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+@pytest.mark.parametrize("far", [1e300, -1e300, 3.0])
+def test_a_reference_beyond_the_crane_mid_run_stops_it_naming_the_value(engine, far):
+    """Not "ok": the run stops at the first sample asking for a position the crane cannot
+    reach (beyond its travel and the margin), keeping what came before."""
+    m = CraneModel("chapter")
+    lim = m.params.limits
+    x0 = np.zeros(10)
+    x0[:5] = Circle(R_d=0.6)(0.0).q
+    r = simulate(m, PD(), _Far(far, t_far=0.3), 1.0, x0=x0, engine=engine)
+    assert not r.ok
+    assert r.status.startswith(f"reference asks for x_w={far:.4g} outside "
+                               f"[{lim.x[0] - lim.margin:.4g}, {lim.x[1] + lim.margin:.4g}] "
+                               f"at t=0.300 s"), r.status
+    assert len(r) == 31 and np.all(np.isfinite(r.states))
+    assert np.isnan(r["x_w_ref"][-1]) and np.all(np.isfinite(r["x_w_ref"][:-1]))
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_a_reference_at_the_edge_of_the_range_runs(engine):
+    """Up to the travel plus the margin is the crane's range: a run to it is not refused."""
+    m = CraneModel("chapter")
+    lim = m.params.limits
+    x0 = np.zeros(10)
+    x0[:5] = Circle(R_d=0.6)(0.0).q
+    r = simulate(m, PD(), _Far(lim.x[1] + 0.99 * lim.margin, t_far=0.3), 0.5, x0=x0,
+                 engine=engine)
+    assert not r.status.startswith("reference"), r.status

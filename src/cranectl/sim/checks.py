@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._layout import IR, IX, IY, NX
+from .._layout import IR, IX, IY, NX, STATE_NAMES
 
 #: At most this many RK4 substeps per control sample (ts / h).
 MAX_SUBSTEPS = 100_000
@@ -141,22 +141,49 @@ def plan_run(duration: float, ts: float, h: float, n_log: int = DEFAULT_LOG_ENTR
     return RunPlan(N, n_sub, ts / n_sub, steps, int(need))
 
 
+def _one_line(v, limit: int = 120) -> str:
+    """``repr(v)`` on one line and at most ``limit`` characters (an array of more than
+    one dimension by its shape: its rows would take a line each)."""
+    if isinstance(v, np.ndarray) and v.ndim > 1:
+        return f"an array of shape {v.shape}"
+    r = " ".join(repr(v).split())
+    return r if len(r) <= limit else r[:limit - 3] + "..."
+
+
 def check_x0(x0) -> np.ndarray:
-    """The initial state as a float array; errors name the bad value."""
+    """The initial state as a float array of shape ``(NX,)`` (one of shape (10, 1) or
+    (1, 10) is refused, as every array argument of the wrong shape is: not reshaped);
+    errors are one line naming the bad value."""
     try:
         x = np.array(x0, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"x0 must be {NX} finite numbers, got {x0!r}") from None
-    if x.shape != (NX,) or not np.all(np.isfinite(x)):
-        raise ValueError(f"x0 must be {NX} finite numbers, got {x0!r}")
+        raise ValueError(f"x0 must be {NX} finite numbers, got {_one_line(x0)}") from None
+    if x.shape != (NX,):
+        raise ValueError(f"x0 must be {NX} finite numbers, shape ({NX},), got shape {x.shape}: "
+                         f"{_one_line(x0)}")
+    if not np.all(np.isfinite(x)):
+        i = int(np.argmin(np.isfinite(x)))
+        raise ValueError(f"x0 must be {NX} finite numbers, got {STATE_NAMES[i]}={float(x[i])!r} "
+                         f"(x0[{i}])")
     if x[IR] <= 0:
         raise ValueError(f"initial line length R must be > 0, got {x[IR]!r}")
     return x
 
 
-def check_reference_sample(ref, t: float) -> str | None:
-    """None if the reference sample at ``t`` is three arrays of five finite numbers, else
-    the status that says what was wrong with it."""
+def reference_beyond_range(q, t: float, lim) -> str | None:
+    """None if the reference positions ``q`` (five) are within the crane's range ``lim``
+    (travel, line and swing, with the margin beyond which a run counts as diverged: the
+    bounds of :func:`out_of_range`), else the status naming the value asked for."""
+    bad = out_of_range(q, lim)
+    if bad is None:
+        return None
+    return f"reference asks for {bad} at t={t:.3f} s, beyond the crane's range"
+
+
+def check_reference_sample(ref, t: float, lim=None) -> str | None:
+    """None if the reference sample at ``t`` is three arrays of five finite numbers (and,
+    with the crane's limits ``lim``, positions within its range:
+    :func:`reference_beyond_range`), else the status that says what was wrong with it."""
     try:
         q, qd, qdd = (np.asarray(v, dtype=float) for v in ref)
     except (TypeError, ValueError):
@@ -166,7 +193,7 @@ def check_reference_sample(ref, t: float) -> str | None:
             return f"reference {name} has shape {v.shape}, not (5,), at t={t:.3f} s"
         if not np.all(np.isfinite(v)):
             return f"reference returned non-finite {name} {v!r} at t={t:.3f} s"
-    return None
+    return None if lim is None else reference_beyond_range(q, t, lim)
 
 
 def check_reference(reference, times) -> None:
@@ -271,4 +298,5 @@ def classify_stop(model, X, U, k: int, ts: float, n_sub: int, status: str,
 
 __all__ = ["MAX_STEPS", "MAX_SUBSTEPS", "RunPlan", "RunTooLarge", "available_memory", "check_reference",
            "check_reference_sample", "check_steps", "check_x0", "classify_stop",
-           "out_of_range", "plan_run", "reference_out_of_range", "sample_step_error"]
+           "out_of_range", "plan_run", "reference_beyond_range", "reference_out_of_range",
+           "sample_step_error"]

@@ -18,7 +18,8 @@ from ..control._base import check_sample_time
 from ..plant import CraneModel
 from ..reference import Reference
 from . import _fast
-from .checks import check_reference_sample, check_x0, classify_stop, out_of_range, plan_run
+from .checks import (check_reference_sample, check_x0, classify_stop, out_of_range, plan_run,
+                     reference_beyond_range)
 from .result import SimResult, controller_units, default_units
 from .sensors import COMPILED_SENSORS, Quantizer  # noqa: F401  (Quantizer: cranectl.sim's)
 
@@ -154,7 +155,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
 
     if x0 is None:
         first = reference(0.0)
-        bad = check_reference_sample(first, 0.0)
+        bad = check_reference_sample(first, 0.0, lim)
         if bad:  # the start is where the reference starts: it must be a sample
             raise ValueError(bad)
         x = hanging_state(np.asarray(first[0], dtype=float))
@@ -194,7 +195,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         t = k * ts
         ref = reference(t)
         T[k], X[k] = t, x
-        bad_ref = check_reference_sample(ref, t)
+        bad_ref = check_reference_sample(ref, t, lim)  # a position beyond the range too
         if bad_ref:
             REF[k] = np.nan
             status = bad_ref
@@ -259,6 +260,13 @@ def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub,
     u_max = np.asarray(lim.u_max, dtype=float)
     RQ, RQD, RQDD, n_ref, bad_ref = _fast.reference_table(reference, N, ts,
                                                           check_reference_sample)
+    # a position beyond the crane's range stops the run there too, as in the per-sample loop
+    B = _bounds(lim)
+    Q = RQ[:n_ref, _fast.CHECKED_IDX]
+    beyond = np.flatnonzero(((Q < B[:, 0]) | (Q > B[:, 1])).any(axis=1))
+    if beyond.size:
+        n_ref = int(beyond[0])
+        bad_ref = reference_beyond_range(RQ[n_ref], n_ref * ts, lim)
     # a reference sample that is not finite stops the run at that sample
     N_run = N if bad_ref is None else n_ref
     X, U, UC, LOG, k, code, phis, TT, ss = _fast.run(pl, model, RQ, RQD, RQDD, x, N_run, n_sub,
