@@ -183,14 +183,38 @@ def test_saturation_held_for_seconds_is_an_overload(rig, tmp_path):
     assert np.all(res["sat_x"][held] == 1)  # held, logged every sample, not hidden
 
 
+def _held(rig):
+    """The rig reset and its load held at rest at home (the hoist's PWM balancing the
+    payload's weight, what the rig's watchdog also applies) until the loop's first write:
+    every run starts from the same state, however long the loop takes to start (without
+    it the load falls freely from the reset on, for as long as compiling and connecting
+    take, and the hoist's transient, with it the forces the test compares, depends on
+    that time)."""
+    rig.inject(reset=1)
+    rig.write(np.array([0.0, 0.0, P.M_c * P.g / rig.info.full_scale[2]]))
+
+
 def test_payload_mass_change_is_absorbed_without_a_fault(rig, tmp_path):
-    r = _run(rig, tmp_path, 2.5, at=100, mass=2.0)
+    runs = {}
+    for mass in (2.0, 0.0):  # 0: the mass unchanged, the same run otherwise
+        _held(rig)
+        runs[mass] = _run(rig, tmp_path / f"m{mass}", 2.5, at=100, mass=mass)
+    r, same = runs[2.0], runs[0.0]
     res = r.result
     assert r.status == "ok" and r.events == []
+    assert same.status == "ok" and same.events == []
+    assert abs(res["R"][0] - 0.6) < 1e-3 and abs(same.result["R"][0] - 0.6) < 1e-3  # held
     before = res.window(0.5, 1.0)["F_R"].mean()
     after = res.window(2.0)["F_R"].mean()
     # the hoist now holds 2.0 kg instead of 1.3 kg (F_R is negative when holding)
-    assert after < before - 0.6 * 0.7 * 9.81, (before, after)
+    dW = 0.7 * P.g
+    assert after < before - 0.6 * dW, (before, after)
+    # and that is the heavier payload, not the hoist's own transient (its integral still
+    # winding up): against the run with the mass unchanged, the same until the change
+    b0 = same.result.window(0.5, 1.0)["F_R"].mean()
+    a0 = same.result.window(2.0)["F_R"].mean()
+    assert abs(before - b0) < 0.05 * dW, (before, b0)
+    assert 0.5 * dW < a0 - after < dW, (after, a0)
     assert np.max(np.abs(res["R"] - res["R_ref"])) < 0.05
 
 
