@@ -93,7 +93,9 @@ PACKAGES: dict[str, tuple[list[str], list[str]]] = {
                                                      "tests/experiments/test_lap_window.py"]),
     # the state-file and output surfaces: their own fast tests (the real-time loop's
     # end-to-end tests take minutes a run, too long for a sample of mutants)
-    "campaigns": (["cranectl/campaigns/engine.py"], ["tests/campaigns/test_state_files.py",
+    "campaigns": (["cranectl/campaigns/engine.py"], ["tests/campaigns/test_engine_rules.py",
+                                                   "tests/campaigns/test_configs.py",
+                                                   "tests/campaigns/test_state_files.py",
                                                    "tests/campaigns/test_engine.py"]),
     "tune": (["cranectl/tune/tuner.py"], ["tests/tune/test_checkpoint.py",
                                           "tests/tune/test_tuner.py"]),
