@@ -97,7 +97,8 @@ PACKAGES: dict[str, tuple[list[str], list[str]]] = {
                                                    "tests/campaigns/test_configs.py",
                                                    "tests/campaigns/test_state_files.py",
                                                    "tests/campaigns/test_engine.py"]),
-    "tune": (["cranectl/tune/tuner.py"], ["tests/tune/test_checkpoint.py",
+    "tune": (["cranectl/tune/tuner.py"], ["tests/tune/test_tuner_rules.py",
+                                          "tests/tune/test_checkpoint.py",
                                           "tests/tune/test_tuner.py"]),
     "io": (["cranectl/_io.py"], ["tests/cli/test_out_rule.py", "tests/cli/test_outputs.py"]),
     # the real-time loop, the rig, its server and client: the fast unit tests first (-x

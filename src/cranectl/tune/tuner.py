@@ -303,6 +303,8 @@ def _load_checkpoint(path: Path, spec: TuneSpec) -> dict:
         if path.stat().st_size > CHECKPOINT_MAX_BYTES:
             raise bad(f"is larger than {CHECKPOINT_MAX_BYTES >> 20} MB")
         d = json.loads(path.read_text(encoding="utf-8"))
+    except CheckpointError:  # not a regular file, too large: said as is, not as "not JSON"
+        raise
     except OSError as e:
         raise bad(f"cannot be read ({e.strerror or e})") from None
     except (ValueError, RecursionError) as e:  # not JSON, not UTF-8, truncated
