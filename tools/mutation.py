@@ -100,7 +100,8 @@ PACKAGES: dict[str, tuple[list[str], list[str]]] = {
     "tune": (["cranectl/tune/tuner.py"], ["tests/tune/test_tuner_rules.py",
                                           "tests/tune/test_checkpoint.py",
                                           "tests/tune/test_tuner.py"]),
-    "io": (["cranectl/_io.py"], ["tests/cli/test_out_rule.py", "tests/cli/test_outputs.py"]),
+    "io": (["cranectl/_io.py"], ["tests/cli/test_io_rules.py", "tests/cli/test_out_rule.py",
+                                 "tests/cli/test_outputs.py"]),
     # the real-time loop, the rig, its server and client: the fast unit tests first (-x
     # stops at the first failure), the runs in real time after
     "realtime": (["cranectl/realtime/supervisor.py", "cranectl/realtime/wrappers.py",

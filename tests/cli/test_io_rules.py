@@ -1,0 +1,62 @@
+"""The output rules' smaller parts: the permissions a kept file gets, how many names a
+refusal lists, and a manifest that is not one."""
+
+import json
+import os
+import stat
+
+import pytest
+
+from cranectl import _io
+from cranectl._io import MANIFEST, OutputError, atomic_write, check_output_dir, claim_output_dir
+
+
+@pytest.fixture
+def umask_022():
+    old = os.umask(0o022)
+    try:
+        yield
+    finally:
+        os.umask(old)
+
+
+def test_a_file_written_atomically_gets_the_permissions_of_an_ordinary_one(tmp_path, umask_022):
+    p = tmp_path / "a.txt"
+    atomic_write(p, lambda fh: fh.write("x"))  # through a 0600 temporary file
+    assert stat.S_IMODE(p.stat().st_mode) == 0o644  # what open() gives under umask 022
+    assert _io.default_mode(directory=True) == 0o755
+
+
+def _mine(out, job, names):
+    out.mkdir()
+    for n in names:
+        (out / n).write_text(n)
+
+
+def test_a_refusal_names_three_files_and_counts_the_others(tmp_path):
+    out = tmp_path / "o"
+    _mine(out, "simulate", [f"f{i}.txt" for i in range(5)])  # a user's folder
+    with pytest.raises(OutputError) as e:
+        claim_output_dir(out, "run", ("run.csv",))
+    assert "(f0.txt, f1.txt, f2.txt and 2 more)" in str(e.value)
+    _io.write_manifest(out, "report", files=["f0.txt"])  # cranectl wrote one of them
+    with pytest.raises(OutputError) as e:
+        check_output_dir(out, "report", overwrite=True)
+    assert "(f1.txt, f2.txt, f3.txt and 1 more)" in str(e.value)
+
+
+def test_a_refusal_of_three_files_names_them_all(tmp_path):
+    out = tmp_path / "o"
+    _mine(out, "simulate", ["a", "b", "c"])
+    with pytest.raises(OutputError) as e:
+        claim_output_dir(out, "run", ("run.csv",))
+    assert "(a, b, c);" in str(e.value) and "more" not in str(e.value)
+
+
+@pytest.mark.parametrize("text", ['[1, 2]', '{"job": 1, "files": []}', '{"job": "run"}',
+                                  '{"job": "run", "files": "run.csv"}', '"run"'])
+def test_a_manifest_that_is_not_one_counts_as_none(tmp_path, text):
+    (tmp_path / MANIFEST).write_text(text)
+    assert _io.read_manifest(tmp_path) is None
+    (tmp_path / MANIFEST).write_text(json.dumps({"job": "run", "files": ["run.csv"]}))
+    assert _io.read_manifest(tmp_path) == {"job": "run", "files": ["run.csv"]}
