@@ -267,7 +267,7 @@ def write_table(md: Path, files: list[Path], equivalent: dict) -> None:
             rows.setdefault(m["package"], []).append(m)
             where[m["package"]] = f
     head = ["package", "modules", "mutants", "killed", "survived", "equivalent", "data",
-            "score", "command"]
+            "score", "runs [min]", "command"]
     out = ["# Mutation testing", "",
            "Written by `tools/mutation.py --table` from the recorded runs; do not edit by "
            "hand. Each package's modules are mutated one change at a time (operators, "
@@ -275,7 +275,8 @@ def write_table(md: Path, files: list[Path], equivalent: dict) -> None:
            "against the copy with `-x` and a timeout of three times the clean run; a mutant "
            "is killed when a test fails or the run times out. The score is killed / (mutants "
            "- equivalent - data); survivors judged by reading are listed below with the "
-           "reason (`tools/mutation_equivalent.json`).", "",
+           "reason (`tools/mutation_equivalent.json`). \"runs\": the time of the mutants' "
+           "test runs on the shared two-core machine, niced.", "",
            "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     judged_rows, left = [], []
     for pkg in [p for p in PACKAGES if p in rows] + sorted(set(rows) - set(PACKAGES)):
@@ -299,7 +300,8 @@ def write_table(md: Path, files: list[Path], equivalent: dict) -> None:
                if smp else f"`python tools/mutation.py --keys {rel}`")
         mods = ", ".join(f"`{m.removeprefix('cranectl/')}`" for m in PACKAGES.get(pkg, ([],))[0])
         out.append(f"| {pkg} | {mods} | {n} | {k} | {sv} | {e} | {d} | "
-                   f"{100 * k / max(n - e - d, 1):.0f} % | {cmd} |")
+                   f"{100 * k / max(n - e - d, 1):.0f} % | "
+                   f"{sum(m.get('seconds', 0.0) for m in ms) / 60:.0f} | {cmd} |")
     out += ["", "Tests run per package: " + "; ".join(
         f"{pkg}: " + ", ".join(f"`{t}`" for t in PACKAGES[pkg][1])
         for pkg in PACKAGES if pkg in rows) + ".", "",
