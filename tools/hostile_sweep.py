@@ -473,7 +473,8 @@ for kw, needle in [({"ts": 0.0}, "ts"), ({"ts": -0.01}, "ts"), ({"ts": "0.01"}, 
                       raises(lambda tmp, kw=kw: _sim(**kw), needle)))
 for x0, needle in [([0] * 9, "x0"), ([np.nan] * 10, "x0"), ("abc", "abc"),
                    ([0, 0, 0, 0, 0, 0, 0, 0, 0, 0], "R"), ([0, 0, 0, 0, -1, 0, 0, 0, 0, 0], "R"),
-                   ([[0] * 10], "x0"), (None if False else {"a": 1}, "x0")]:
+                   ([[0] * 10], "x0"), (None if False else {"a": 1}, "x0"),
+                   (np.full((10, 1), 0.6), "shape (10, 1)")]:
     CASES.append(Case("api simulate arguments", f"x0={x0!r}"[:60],
                       raises(lambda tmp, x0=x0: _sim(x0=x0), needle)))
 CASES.append(Case("api simulate arguments", "duration=1e12",
@@ -569,6 +570,9 @@ for name, fn, needle in [
     ("returns 2 arrays", lambda s, t: (s.q, s.qd), "reference"),
     ("short arrays", lambda s, t: (s.q[:3], s.qd, s.qdd), "reference"),
     ("strings", lambda s, t: ("a", "b", "c"), "reference"),
+    ("positions at 1e300", lambda s, t: s._replace(q=s.q + 1e300), "beyond the crane's range"),
+    ("x_w at 1e300 after 0.05 s", lambda s, t: s._replace(q=s.q + [1e300 * (t > 0.05), 0, 0, 0, 0]),
+     "x_w=1e+300"),
 ]:
     for engine in ("auto", "python"):
         def go(tmp, fn=fn, engine=engine):
