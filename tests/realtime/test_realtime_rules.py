@@ -97,3 +97,32 @@ def test_a_reset_puts_the_crane_at_its_home():
     s.measure()
     x, y, _, _, R = s.q_meas
     assert (x, y, R) == pytest.approx(home, abs=1e-5)  # to an encoder step
+
+
+@pytest.mark.parametrize("stop_within", [0.05, 0.15])
+def test_a_fault_ends_the_run_stop_within_seconds_later_at_the_latest(stop_within):
+    """The safe state is held, then the run ends: once the crane rests for 0.2 s, or
+    ``stop_within`` after the fault, whichever comes first (here the latter)."""
+    from cranectl.control import PID, AntiSwingPID, Composite
+    from cranectl.plant import preset
+    from cranectl.realtime import Quantise, RealTimeLoop, SimRig
+    from cranectl.reference import Circle
+    from cranectl.sim import hanging_state
+
+    P = preset("chapter")
+    ref = Circle(R_d=0.6, ramp_in=1.0)
+    rig = Quantise(SimRig(P, ts=TS, x0=hanging_state(ref(0.0).q)))
+    ctrl = Composite(PID(ts=TS, u_max=P.limits.u_max, kp=(200.0, 200.0, 300.0),
+                         kd=(120.0, 60.0, 60.0), ki=(20.0, 20.0, 40.0)), AntiSwingPID(ts=TS))
+    at = []
+
+    def hook(loop, k, t):
+        if k >= 30 and not at:
+            at.append(t)
+            loop.supervisor.fault(t, "a test's fault")
+
+    r = RealTimeLoop(rig, ctrl, ref, TS, 2.0, params=P, hook=hook, stop_within=stop_within,
+                     handle_signals=False).run()
+    assert r.status.startswith("fault: a test's fault"), r.status
+    end = r.result.time[-1]
+    assert at[0] + stop_within - 1e-9 <= end < at[0] + stop_within + 0.1, (at, end)
