@@ -165,6 +165,10 @@ def check_output_dir(out, job: str, overwrite: bool = False, files=None) -> Path
     out = Path(out)
     shown = repr(str(out))
     here = Path.cwd().resolve()
+    try:
+        out.exists()  # a name the system refuses (too long): said here, not as a traceback
+    except OSError as e:
+        raise OutputError(f"output {shown} cannot be used: {e.strerror or e}") from None
     if out.exists() and not out.is_dir():
         raise OutputError(f"output {shown} is a file, not a folder; choose a folder for --out")
     full = out.resolve()

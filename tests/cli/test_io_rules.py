@@ -60,3 +60,29 @@ def test_a_manifest_that_is_not_one_counts_as_none(tmp_path, text):
     assert _io.read_manifest(tmp_path) is None
     (tmp_path / MANIFEST).write_text(json.dumps({"job": "run", "files": ["run.csv"]}))
     assert _io.read_manifest(tmp_path) == {"job": "run", "files": ["run.csv"]}
+
+
+def test_three_files_cranectl_did_not_write_are_all_named(tmp_path):
+    out = tmp_path / "o"
+    _mine(out, "report", ["mine.txt", "a", "b", "c"])
+    _io.write_manifest(out, "report", files=["mine.txt"])
+    with pytest.raises(OutputError) as e:
+        check_output_dir(out, "report", overwrite=True)
+    assert "(a, b, c);" in str(e.value) and "more" not in str(e.value)
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs /proc")
+def test_a_folder_that_cannot_be_written_is_named_with_the_reason_in_words():
+    with pytest.raises(OutputError) as e:
+        check_output_dir("/proc/cranectl-test/o", "run", files=("run.csv",))
+    msg = str(e.value)
+    assert "'/proc' is not writable (" in msg and "[Errno" not in msg and "\n" not in msg, msg
+
+
+@pytest.mark.parametrize("files", [None, ("run.csv",)])
+def test_a_name_too_long_for_the_system_is_refused_in_one_line(tmp_path, files):
+    out = tmp_path / ("a" * 300)  # longer than a file name may be
+    with pytest.raises(OutputError) as e:
+        check_output_dir(out, "run", files=files)
+    msg = str(e.value)
+    assert msg.endswith("cannot be used: File name too long") and "\n" not in msg, msg
