@@ -74,3 +74,4 @@ nav:
       - Compensator structures: measurements/structure.md
       - Real-time loop: measurements/realtime.md
       - Realistic conditions: measurements/realistic.md
+      - Mutation testing: measurements/mutation.md
