@@ -126,3 +126,24 @@ def test_a_fault_ends_the_run_stop_within_seconds_later_at_the_latest(stop_withi
     assert r.status.startswith("fault: a test's fault"), r.status
     end = r.result.time[-1]
     assert at[0] + stop_within - 1e-9 <= end < at[0] + stop_within + 0.1, (at, end)
+
+
+def test_a_run_records_the_reference_it_followed_positions_and_velocities():
+    from cranectl._layout import COORD_NAMES
+    from cranectl.control import PD
+    from cranectl.plant import preset
+    from cranectl.realtime import RealTimeLoop, SimRig
+    from cranectl.reference import Circle
+    from cranectl.sim import hanging_state
+
+    P = preset("chapter")
+    ref = Circle(R_d=0.6, ramp_in=0.2)  # every coordinate's velocity differs from the others
+    rig = SimRig(P, ts=TS, x0=hanging_state(ref(0.0).q))
+    r = RealTimeLoop(rig, PD(ts=TS), ref, TS, 0.6, params=P, handle_signals=False).run()
+    res = r.result
+    q = np.array([ref(float(t)).q for t in res.time])
+    qd = np.array([ref(float(t)).qd for t in res.time])
+    assert np.ptp(qd[:, 0]) > 0 and np.ptp(qd[:, 1]) > 0
+    for i, name in enumerate(COORD_NAMES):
+        np.testing.assert_allclose(res[name + "_ref"], q[:, i], atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(res[name + "_dot_ref"], qd[:, i], atol=1e-12, err_msg=name)
