@@ -147,3 +147,24 @@ def test_a_run_records_the_reference_it_followed_positions_and_velocities():
     for i, name in enumerate(COORD_NAMES):
         np.testing.assert_allclose(res[name + "_ref"], q[:, i], atol=1e-12, err_msg=name)
         np.testing.assert_allclose(res[name + "_dot_ref"], qd[:, i], atol=1e-12, err_msg=name)
+
+
+def test_during_a_dropout_the_rig_serves_no_new_sample():
+    """The encoders' registers hold the last sample (its time stamp too) until the
+    dropout ends; the status says so meanwhile."""
+    from cranectl.realtime.server import DROPOUT, STATUS_DROPOUT
+
+    now = [0.0]
+    s = RigState("chapter", faults=True, clock=lambda: now[0])
+    s.restart()
+    now[0] = 0.1
+    s.measure()
+    assert s.t_meas == pytest.approx(0.1)
+    s.inject(DROPOUT, 50)  # ms, from now on
+    for t in (0.12, 0.14):
+        now[0] = t
+        s.measure()
+        assert s.t_meas == pytest.approx(0.1) and s.status() & STATUS_DROPOUT
+    now[0] = 0.2
+    s.measure()
+    assert s.t_meas == pytest.approx(0.2) and not s.status() & STATUS_DROPOUT
