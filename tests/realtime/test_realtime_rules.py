@@ -168,3 +168,14 @@ def test_during_a_dropout_the_rig_serves_no_new_sample():
     now[0] = 0.2
     s.measure()
     assert s.t_meas == pytest.approx(0.2) and not s.status() & STATUS_DROPOUT
+
+
+@pytest.mark.parametrize("window", [1.0, 2.0])
+def test_a_stuck_swing_encoder_is_caught_as_soon_as_its_window_is_full(window):
+    """Frozen while the trolley speeds up: the fault comes at the first sample whose
+    window (stuck_window s of samples) is full, not a sample later."""
+    from tests.realtime.test_supervisor import _accelerate, _sup
+
+    sup, log, _ = _sup(stuck_window=window, stuck_dv=0.1)
+    t = _accelerate(sup, 0.2, 0.01)
+    assert t == pytest.approx(window, abs=0.5 * TS) and "alpha encoder stuck" in log[-1].cause
