@@ -86,3 +86,55 @@ def test_a_name_too_long_for_the_system_is_refused_in_one_line(tmp_path, files):
         check_output_dir(out, "run", files=files)
     msg = str(e.value)
     assert msg.endswith("cannot be used: File name too long") and "\n" not in msg, msg
+
+
+def test_a_refusal_of_four_files_names_three_and_counts_one(tmp_path):
+    out = tmp_path / "o"
+    _mine(out, "simulate", ["a", "b", "c", "d"])
+    with pytest.raises(OutputError) as e:
+        claim_output_dir(out, "run", ("run.csv",))
+    assert "(a, b, c and 1 more);" in str(e.value)
+
+
+def _unwritable(monkeypatch, folder):
+    """mkstemp in ``folder`` fails as in a folder the user may not write (the tests may
+    run as root, who may write everywhere)."""
+    real = _io.tempfile.mkstemp
+
+    def mkstemp(*a, dir=None, **k):
+        if dir is not None and os.path.abspath(dir) == os.path.abspath(folder):
+            raise PermissionError(13, "Permission denied")
+        return real(*a, dir=dir, **k)
+
+    monkeypatch.setattr(_io.tempfile, "mkstemp", mkstemp)
+
+
+def test_a_folder_replaced_whole_needs_its_parent_writable(tmp_path, monkeypatch):
+    """The replacement is built beside it (in its parent) and renamed into place; a job
+    writing into the folder needs only the folder."""
+    out = tmp_path / "o"
+    out.mkdir()
+    _unwritable(monkeypatch, tmp_path)
+    with pytest.raises(OutputError, match=r"is not writable \(Permission denied\)") as e:
+        check_output_dir(out, "report")
+    assert str(tmp_path) in str(e.value)
+    assert check_output_dir(out, "run", files=("run.csv",)) == out
+
+
+def test_a_folder_that_cannot_be_made_says_why_in_words(tmp_path, monkeypatch):
+    import errno
+    import pathlib
+
+    out = tmp_path / "o"
+    real = pathlib.Path.mkdir
+
+    def mkdir(self, *a, **k):
+        if self == out:
+            raise OSError(errno.EDQUOT, "Disk quota exceeded")
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(pathlib.Path, "mkdir", mkdir)
+    with pytest.raises(OutputError) as e:
+        claim_output_dir(out, "run", ("run.csv",))
+    msg = str(e.value)
+    assert msg.endswith("cannot be created: Disk quota exceeded") and "[Errno" not in msg, msg
