@@ -88,7 +88,8 @@ PACKAGES: dict[str, tuple[list[str], list[str]]] = {
                                          "tests/campaigns/test_run_metrics.py"]),
     "reference": (["cranectl/reference.py"], ["tests/sim/test_loop.py",
                                              "tests/sim/test_reference.py"]),
-    "judging": (["cranectl/experiments/judging.py"], ["tests/experiments/test_judging.py",
+    "judging": (["cranectl/experiments/judging.py"], ["tests/experiments/test_judging_rules.py",
+                                                     "tests/experiments/test_judging.py",
                                                      "tests/experiments/test_chapter_job.py",
                                                      "tests/experiments/test_lap_window.py"]),
     # the state-file and output surfaces: their own fast tests (the real-time loop's
