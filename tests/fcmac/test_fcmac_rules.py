@@ -37,3 +37,4 @@ def test_a_width_of_zero_is_refused():
     with pytest.raises(ValueError, match=r"sigma must be > 0, got min .*0\.0"):
         FCMACParams(W=p.W, c=p.c, sigma=sigma).check(net.config)
     FCMACParams(W=p.W, c=p.c, sigma=p.sigma).check(net.config)  # positive widths pass
+
