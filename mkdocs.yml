@@ -76,3 +76,4 @@ nav:
       - Real-time loop: measurements/realtime.md
       - Realistic conditions: measurements/realistic.md
       - A learned policy: measurements/learned.md
+      - Mutation testing: measurements/mutation.md
