@@ -140,7 +140,11 @@ def plant_from_args(a):
     from .plant import PRESETS, resolve_plant
 
     text = a.plant
-    if not text.endswith(".toml") and not Path(text).is_file():
+    try:
+        is_file = Path(text).is_file()
+    except OSError:  # a name the system refuses as a path (too long): not a file
+        is_file = False
+    if not text.endswith(".toml") and not is_file:
         check_name(text, PRESETS, "preset", "--plant")
     try:
         return resolve_plant(text)

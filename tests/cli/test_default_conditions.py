@@ -32,3 +32,12 @@ def test_simulate_runs_under_the_default_and_says_so(tmp_path, capsys):
         assert runs[name].meta["conditions"] == want
     np.testing.assert_array_equal(runs["auto"]["F_x_cmd"], runs["lab"]["F_x_cmd"])
     assert not np.array_equal(runs["auto"]["F_x_cmd"], runs["ideal"]["F_x_cmd"])
+
+
+def test_a_plant_name_too_long_for_a_path_is_an_unknown_preset(tmp_path, capsys):
+    name = "x" * 400  # longer than a file name may be: the path check itself fails
+    assert main(["simulate", "--plant", name, "--duration", "1", "--quiet", "--out",
+                 str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown preset" in err and "--plant" in err and err.count("\n") == 1
+    assert "Traceback" not in err and not (tmp_path / "o").exists()
