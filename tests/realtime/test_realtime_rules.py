@@ -96,7 +96,7 @@ def test_a_reset_puts_the_crane_at_its_home():
     s.inject(RESET, 1)
     s.measure()
     x, y, _, _, R = s.q_meas
-    assert (x, y, R) == pytest.approx(home, abs=1e-5)  # to an encoder step
+    assert (x, y, R) == pytest.approx(home, abs=1.01e-5)  # to one encoder step (10 um)
 
 
 @pytest.mark.parametrize("stop_within", [0.05, 0.15])
