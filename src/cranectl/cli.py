@@ -305,6 +305,30 @@ def _add_realtime_commands(sub, names, ctrl_help) -> None:
     g.set_defaults(func=lambda a: (g.print_help(), 2)[1])
 
 
+def _out_file(a) -> Path:
+    """``--out FILE`` of a command that writes one file: refused if it exists, unless
+    ``--overwrite``."""
+    out = Path(a.out)
+    if out.exists() and not a.overwrite:
+        raise UserError(f"--out {str(out)!r} exists; pass --overwrite to replace it")
+    return out
+
+
+def _write_out(out: Path, write) -> None:
+    """``write()`` (which writes ``out``), a system's refusal one line naming the file."""
+    try:
+        write()
+    except OSError as e:
+        raise UserError(f"cannot write {str(out)!r}: {e.strerror or e}") from None
+
+
+def _add_out_file(parser, default: str, what: str) -> None:
+    parser.add_argument("--out", default=default,
+                        help=f"{what}, never over an existing file unless --overwrite "
+                             "(default %(default)s)")
+    parser.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+
+
 def cmd_plant_show(a) -> int:
     """Print a crane as a crane file (``cranectl plant show PRESET|FILE``)."""
     from .plant import PRESETS, dumps_plant, resolve_plant
@@ -322,13 +346,8 @@ def cmd_plant_show(a) -> int:
     if a.out != "-":
         from ._io import atomic_write
 
-        out = Path(a.out)
-        if out.exists() and not a.overwrite:
-            raise UserError(f"--out {str(out)!r} exists; pass --overwrite to replace it")
-        try:
-            atomic_write(out, lambda fh: fh.write(text))
-        except OSError as e:
-            raise UserError(f"cannot write {str(out)!r}: {e.strerror or e}") from None
+        out = _out_file(a)
+        _write_out(out, lambda: atomic_write(out, lambda fh: fh.write(text)))
         print(f"wrote {out}")
     else:
         sys.stdout.write(text)
@@ -391,9 +410,7 @@ def cmd_config_adapt(a) -> int:
         if source is None:
             raise UserError(f"say which crane config {a.config!r} was made for: --from "
                             "PRESET|FILE")
-    out = Path(a.out)
-    if out.exists() and not a.overwrite:
-        raise UserError(f"--out {str(out)!r} exists; pass --overwrite to replace it")
+    out = _out_file(a)
     new = adapt_config(cfg, source, target)
     found = check_fit(new, target, a.ts)
     if errors(found):
@@ -405,10 +422,7 @@ def cmd_config_adapt(a) -> int:
               f"onto crane {target.name!r}:\nforces and limits scaled with the drives, gains "
               f"with the moved mass, ranges with the travel, the line prior with the payload's "
               f"weight\n(the rule: cranectl.control.fit.adapt_config)")
-    try:
-        new.save(out, header=header)
-    except OSError as e:
-        raise UserError(f"cannot write {str(out)!r}: {e.strerror or e}") from None
+    _write_out(out, lambda: new.save(out, header=header))
     for m in found:
         print(f"cranectl: warning: {m}", file=sys.stderr)
     print(f"wrote {out}: {new.name}, for crane {target.name!r}")
@@ -421,17 +435,12 @@ def cmd_config_baseline(a) -> int:
 
     check_name(a.name, list(registry.CONFIG_BASELINES), "baseline", "NAME")
     params = plant_from_args(a)
-    out = Path(a.out)
-    if out.exists() and not a.overwrite:
-        raise UserError(f"--out {str(out)!r} exists; pass --overwrite to replace it")
+    out = _out_file(a)
     cfg = registry.baseline_config(a.name, params)
     header = (f"the registry's {a.name} on crane {params.name!r}, written by cranectl config "
               f"baseline\n(cranectl.control.registry.baseline_config); edit it, then "
               f"simulate --config FILE")
-    try:
-        cfg.save(out, header=header)
-    except OSError as e:
-        raise UserError(f"cannot write {str(out)!r}: {e.strerror or e}") from None
+    _write_out(out, lambda: cfg.save(out, header=header))
     print(f"wrote {out}: {a.name} for crane {params.name!r}")
     return 0
 
@@ -462,10 +471,7 @@ def _add_config_commands(sub) -> None:
     ad.add_argument("--from", dest="source", default=None, metavar="PRESET|FILE",
                     help="the crane the config was made for (default: for a packaged config, "
                          "the preset its name begins with)")
-    ad.add_argument("--out", default="adapted.toml",
-                    help="the adapted config, never over an existing file unless --overwrite "
-                         "(default %(default)s)")
-    ad.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    _add_out_file(ad, "adapted.toml", "the adapted config")
     from .control.registry import CONFIG_BASELINES
 
     bl = gs.add_parser("baseline", help="write a baseline as a config for a crane",
@@ -474,10 +480,7 @@ def _add_config_commands(sub) -> None:
                                    "--config (kinds: " + ", ".join(CONFIG_BASELINES) + ").")
     bl.add_argument("name", metavar="NAME", help=", ".join(CONFIG_BASELINES))
     add_plant_option(bl)
-    bl.add_argument("--out", default="baseline.toml",
-                    help="the config, never over an existing file unless --overwrite "
-                         "(default %(default)s)")
-    bl.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    _add_out_file(bl, "baseline.toml", "the config")
     ck.set_defaults(func=cmd_config_check)
     ad.set_defaults(func=cmd_config_adapt)
     bl.set_defaults(func=cmd_config_baseline)
