@@ -1,24 +1,20 @@
 """The learning example runs end to end on a tiny budget, and its policy is the same on a
 batch as on each observation."""
 
-import importlib.util
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.interop.examples import load_example
+
 pytest.importorskip("gymnasium")
 pytest.importorskip("cma")
 
-PATH = Path(__file__).resolve().parents[2] / "examples" / "learn_policy.py"
 
 
 def _example():
-    spec = importlib.util.spec_from_file_location("learn_policy", PATH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_example("learn_policy")
 
 
 @pytest.fixture

@@ -1,24 +1,20 @@
 """examples/learn_rl.py: its glue (the features, the campaign entry of a saved policy, the
 page) runs without torch; the training and the export, only with the ``rl`` extra."""
 
-import importlib.util
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.interop.examples import load_example
+
 pytest.importorskip("gymnasium")
 
-PATH = Path(__file__).resolve().parents[2] / "examples" / "learn_rl.py"
 
 
 def _example():
-    spec = importlib.util.spec_from_file_location("learn_rl", PATH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_example("learn_rl")
 
 
 def _sb3():
