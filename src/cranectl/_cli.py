@@ -134,22 +134,27 @@ def _param_overrides(params, items):
     return replace(params, **changes) if changes else params
 
 
-def plant_from_args(a):
-    """The crane of ``--plant FILE|PRESET`` (``--preset`` is the same option): a preset's
-    parameters or a validated crane file's (:func:`cranectl.plant.resolve_plant`)."""
+def crane_from_text(text: str, option: str):
+    """The crane ``text`` names, for the option ``option``: a preset's parameters or a
+    validated crane file's (:func:`cranectl.plant.resolve_plant`); a mistake is one line
+    naming the option."""
     from .plant import PRESETS, resolve_plant
 
-    text = a.plant
     try:
         is_file = Path(text).is_file()
     except OSError:  # a name the system refuses as a path (too long): not a file
         is_file = False
     if not text.endswith(".toml") and not is_file:
-        check_name(text, PRESETS, "preset", "--plant")
+        check_name(text, PRESETS, "preset", option)
     try:
         return resolve_plant(text)
     except ValueError as e:
-        raise UserError(f"--plant: {e}") from None
+        raise UserError(f"{option}: {e}") from None
+
+
+def plant_from_args(a):
+    """The crane of ``--plant FILE|PRESET`` (``--preset`` is the same option)."""
+    return crane_from_text(a.plant, "--plant")
 
 
 def add_plant_option(parser) -> None:

@@ -35,6 +35,7 @@ from ._cli import (  # noqa: F401 (check_name, INTERRUPTS, UserError: offered he
     check_config_fits,
     check_name,
     config_from_arg,
+    crane_from_text,
     plant_from_args,
 )
 
@@ -354,17 +355,6 @@ def cmd_plant_show(a) -> int:
     return 0
 
 
-def _crane_for(text: str, option: str):
-    from .plant import PRESETS, resolve_plant
-
-    if not text.endswith(".toml") and not Path(text).is_file():
-        check_name(text, PRESETS, "preset", option)
-    try:
-        return resolve_plant(text)
-    except ValueError as e:
-        raise UserError(f"{option}: {e}") from None
-
-
 def _check_ts(ts: float) -> None:
     if not (math.isfinite(ts) and ts > 0):
         raise UserError(f"--ts must be a sample time > 0 s, got {ts!r}")
@@ -403,7 +393,7 @@ def cmd_config_adapt(a) -> int:
     cfg = config_from_arg(a.config, "CONFIG")
     target = plant_from_args(a)
     if a.source is not None:
-        source = _crane_for(a.source, "--from")
+        source = crane_from_text(a.source, "--from")
     else:
         source = None if (a.config.endswith(".toml") or Path(a.config).is_file()) \
             else config_source(a.config)

@@ -41,3 +41,11 @@ def test_a_plant_name_too_long_for_a_path_is_an_unknown_preset(tmp_path, capsys)
     err = capsys.readouterr().err
     assert "unknown preset" in err and "--plant" in err and err.count("\n") == 1
     assert "Traceback" not in err and not (tmp_path / "o").exists()
+
+
+def test_a_source_crane_name_too_long_for_a_path_is_an_unknown_preset(tmp_path, capsys):
+    assert main(["config", "adapt", "chapter-drive", "--plant", "workshop", "--from",
+                 "y" * 400, "--out", str(tmp_path / "a.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown preset" in err and "--from" in err and err.count("\n") == 1
+    assert not (tmp_path / "a.toml").exists()
