@@ -168,3 +168,15 @@ def test_the_prior_in_a_config_round_trips_and_one_beyond_the_drive_is_named():
                                                          m0=(8.6, 1e6, 1.3))), ts=TS)
     with pytest.raises(ConfigError, match="fc0"):
         AdaptiveFFConfig(fc0=(1.0, float("nan"), 0.0))
+
+
+def test_a_prior_outside_the_box_is_refused_naming_the_term_and_axis():
+    gamma, _ = adaptation_gains((KD,) * 3, (0.5,) * 3, (0.5,) * 3, t_acc=1.0)
+    th = np.zeros((3, 4))
+    th[1, 2] = 3.0  # the Coulomb term on y, beyond a box of 2
+    with pytest.raises(ValueError, match="fc on y, 3, is outside the box"):
+        AdaptiveFeedforward(PD((KP,) * 3, (KD,) * 3, ts=TS), (KP,) * 3, (KD,) * 3, gamma,
+                            np.full((3, 4), 2.0), ts=TS, theta0=th)
+    th[1, 2] = 2.0  # on the box's edge: inside
+    AdaptiveFeedforward(PD((KP,) * 3, (KD,) * 3, ts=TS), (KP,) * 3, (KD,) * 3, gamma,
+                        np.full((3, 4), 2.0), ts=TS, theta0=th)

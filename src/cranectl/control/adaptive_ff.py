@@ -75,6 +75,13 @@ def adaptation_gains(kd, tau, v_s, t_acc: float):
     return rate[:, None] / s ** 2, s
 
 
+def prior_outside(theta0, theta_max):
+    """``(axis, term)`` of the first prior estimate outside the projection's box
+    ``|theta| <= theta_max`` (both (3, 4)), or None when the prior is inside it."""
+    out = np.abs(np.asarray(theta0, float)) > np.asarray(theta_max, float) * (1 + 1e-12)
+    return tuple(map(int, np.argwhere(out)[0])) if out.any() else None
+
+
 class AdaptiveFeedforward:
     """``u = inner(t, x, ref) + theta_hat . Y_d`` with ``theta_hat_dot = -Gamma Y_d r``,
     projected on ``|theta_hat| <= theta_max`` (the module docstring has the derivation).
@@ -114,9 +121,9 @@ class AdaptiveFeedforward:
         if self.theta0.shape != (3, 4) or not np.all(np.isfinite(self.theta0)):
             raise ValueError(f"AdaptiveFeedforward: theta0 must be a finite (3, 4) array, got "
                              f"{theta0!r}")
-        out = np.abs(self.theta0) > self.theta_max * (1 + 1e-12)
-        if out.any():
-            i, j = map(int, np.argwhere(out)[0])
+        bad = prior_outside(self.theta0, self.theta_max)
+        if bad is not None:
+            i, j = bad
             raise ValueError(f"AdaptiveFeedforward: the prior's {TERMS[j]} on {AXES[i]}, "
                              f"{self.theta0[i, j]:g}, is outside the box |theta| <= "
                              f"{self.theta_max[i, j]:g} the drive's force limit allows")
@@ -211,4 +218,4 @@ class AdaptiveFeedforward:
         return u
 
 
-__all__ = ["AdaptiveFeedforward", "adaptation_gains"]
+__all__ = ["AdaptiveFeedforward", "adaptation_gains", "prior_outside"]

@@ -898,14 +898,16 @@ def build_controller(cfg: ControllerConfig, ts: float = DEFAULT_TS, warn: bool =
                         record=record, inputs=[tuple(s._idx) for s in sels])
         pos = ConfiguredFCMAC(inner, sels)
     if cfg.adaptive_ff.active:  # on the reference the position law tracks
-        from .adaptive_ff import AdaptiveFeedforward, adaptation_gains
+        from .adaptive_ff import AdaptiveFeedforward, adaptation_gains, prior_outside
 
         f = cfg.adaptive_ff
         gamma, s = adaptation_gains(p.kd, f.tau, cfg.limits.v_max, f.t_acc)
         u_lim = np.maximum(np.abs(cfg.limits.u_min), np.abs(cfg.limits.u_max))
         box = u_lim[:, None] / s
         th0 = f.theta0
-        for i, j in np.argwhere(np.abs(th0) > box * (1 + 1e-12))[:1]:
+        bad = prior_outside(th0, box)
+        if bad is not None:
+            i, j = bad
             key = ("m0", "fv0", "fc0", "b0")[j]
             raise ConfigError(f"adaptive_ff.{key}[{i}] = {th0[i, j]:g} is outside what the "
                               f"drive's force limit allows, |{key}[{i}]| <= {box[i, j]:g}")
