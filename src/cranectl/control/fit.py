@@ -262,8 +262,8 @@ def adapt_config(cfg, source, target):
                    max_shift=shift)
     aff = cfg.adaptive_ff
     sf, tf = source.friction, target.friction
-    fv_r = [t / s if s > 0 else 1.0 for t, s in zip(tf.viscous, sf.viscous)]
-    fc_r = [t / s if s > 0 else 1.0 for t, s in zip(tf.coulomb, sf.coulomb)]
+    fv_r = [b / a if a > 0 else 1.0 for b, a in zip(tf.viscous, sf.viscous)]
+    fc_r = [b / a if a > 0 else 1.0 for b, a in zip(tf.coulomb, sf.coulomb)]
     aff = replace(aff, v_eps=aff.v_eps * min(v), m0=mul(aff.m0, r), fv0=mul(aff.fv0, fv_r),
                   fc0=mul(aff.fc0, fc_r), b0=mul(aff.b0, f))
     extra = {}
