@@ -360,6 +360,36 @@ def _check_ts(ts: float) -> None:
         raise UserError(f"--ts must be a sample time > 0 s, got {ts!r}")
 
 
+def _conditions_for(text: str, params):
+    """The conditions ``--conditions`` names, ``auto`` the crane's default
+    (:func:`cranectl.sim.conditions.default_for`)."""
+    from .sim.conditions import conditions as _conditions
+    from .sim.conditions import default_for
+
+    try:
+        return _conditions(default_for(params) if text == "auto" else text)
+    except ValueError as e:
+        raise UserError(f"--conditions: {e}") from None
+
+
+def _margin_warnings(cfg, params, ts, cond) -> list[str]:
+    """The margins ``cfg`` misses on ``params`` under ``cond`` as warning lines (none for
+    a baseline kind, whose margins are not worked out)."""
+    from .margins import TARGETS, shortfalls
+
+    if cfg.is_baseline:
+        return []
+    miss = shortfalls(cfg, params, ts, cond)
+    if not miss:
+        return []
+    g, p, d = TARGETS
+    return [f"margins under the {cond.name} conditions ({g:g} dB, {p:g} deg, {d:g} samples "
+            f"of delay over the conditions' own, at the shortest, middle and longest line; "
+            f"small-signal, adaptation frozen) missed {len(miss)} times: "
+            + "; ".join(miss[:3]) + ("; ..." if len(miss) > 3 else "")
+            + f" (each line: cranectl margins --config CONFIG --plant {params.name} --R-d LINE)"]
+
+
 def cmd_config_check(a) -> int:
     """Say whether a config fits a crane (``cranectl config check``)."""
     from .control.fit import check_fit, errors
@@ -370,9 +400,14 @@ def cmd_config_check(a) -> int:
     found = check_fit(cfg, params, a.ts)
     for m in found:
         print(f"{m.level}: {m}")
+    cond = _conditions_for(a.conditions, params)
+    margin = _margin_warnings(cfg, params, a.ts, cond)
+    for w in margin:
+        print(f"warning: {w}")
     n = len(errors(found))
     print(f"config {cfg.name!r} on crane {params.name!r} at ts = {a.ts:g} s: "
-          + ("fits" if not found else f"{n} errors, {len(found) - n} warnings"
+          + ("fits" if not found and not margin else f"{n} errors, "
+             f"{len(found) - n + len(margin)} warnings"
              + ("; refused by simulate and run" if n else "")))
     return 1 if n else 0
 
@@ -401,6 +436,7 @@ def cmd_config_adapt(a) -> int:
             raise UserError(f"say which crane config {a.config!r} was made for: --from "
                             "PRESET|FILE")
     out = _out_file(a)
+    cond = _conditions_for(a.conditions, target)
     new = adapt_config(cfg, source, target)
     found = check_fit(new, target, a.ts)
     if errors(found):
@@ -415,7 +451,15 @@ def cmd_config_adapt(a) -> int:
     _write_out(out, lambda: new.save(out, header=header))
     for m in found:
         print(f"cranectl: warning: {m}", file=sys.stderr)
-    print(f"wrote {out}: {new.name}, for crane {target.name!r}")
+    margin = _margin_warnings(new, target, a.ts, cond)
+    for w in margin:
+        print(f"cranectl: warning: the adapted config's {w}; the rule carries the gains "
+              f"for the same bandwidth, which this crane's conditions may not allow: tune it "
+              f"from here with cranectl tune --plant {a.plant or target.name} --base {out}",
+              file=sys.stderr)
+    print(f"wrote {out}: {new.name}, for crane {target.name!r}"
+          + ("" if cfg.is_baseline else f"; margins under {cond.name}: "
+             + ("missed" if margin else "kept")))
     return 0
 
 
@@ -458,6 +502,11 @@ def _add_config_commands(sub) -> None:
         add_plant_option(q)
         q.add_argument("--ts", type=float, default=0.01,
                        help="sample time it will run at [s] (default %(default)s)")
+        q.add_argument("--conditions", default="auto",
+                       help="the conditions the margins are read under (cranectl margins; "
+                            "default auto: the crane's default, as simulate takes it); a "
+                            "config that misses 6 dB, 30 deg or 3 samples of delay margin at "
+                            "the crane's shortest, middle or longest line is warned about")
     ad.add_argument("--from", dest="source", default=None, metavar="PRESET|FILE",
                     help="the crane the config was made for (default: for a packaged config, "
                          "the preset its name begins with)")

@@ -184,3 +184,62 @@ def meets(ms: list[Margins], gain_db: float = 6.0, phase_deg: float = 30.0,
     """True when every axis has at least these margins."""
     return all(m.gain_db >= gain_db and m.phase_deg >= phase_deg
                and m.delay_samples >= delay_samples for m in ms)
+
+
+#: The margins a loop should keep: gain [dB], phase [deg], delay [samples] (the tuner's
+#: ``--margins`` default and what ``cranectl margins`` reports against).
+TARGETS = (6.0, 30.0, 3.0)
+
+
+def split_delay(conditions, targets=TARGETS):
+    """``(conditions, targets)`` with the command delay taken out of the loop and put into
+    the delay target, which becomes at least one sample over that delay: a loop that keeps
+    ``d + 1`` samples of delay margin without the delay keeps one with it, and its gain
+    and phase margins are read on the loop without the delay's phase. The conditions are
+    a name, a :class:`~cranectl.sim.conditions.Conditions` or None (ideal)."""
+    from dataclasses import replace
+
+    from .sim.conditions import conditions as _conditions
+
+    cond = _conditions(conditions)
+    g, p, d = targets
+    if cond.drive is not None and cond.drive.delay:
+        delay = cond.drive.delay
+        cond = replace(cond, drive=replace(cond.drive, delay=0),
+                       name=f"{cond.name} without its delay")
+        d = max(d, delay + 1.0)
+    return cond, (g, p, d)
+
+
+def operating_lines(params) -> tuple[float, ...]:
+    """The shortest, the middle and the longest line of the crane's line range [m]: the
+    lines the margins are read at for the whole range (the swing's frequency is highest at
+    the shortest, the loop's coupling to it strongest where the pendulum nears the
+    crossover)."""
+    lo, hi = params.limits.R
+    return tuple(sorted({float(lo), 0.5 * (lo + hi), float(hi)}))
+
+
+def shortfalls(cfg, params, ts: float = DEFAULT_TS, conditions=None, targets=TARGETS,
+               lines=None, n: int = 1000) -> list[str]:
+    """The margins ``cfg`` misses on crane ``params`` under ``conditions``, read at
+    ``lines`` (default :func:`operating_lines`) with the delay handled by
+    :func:`split_delay`: one line per (line, axis) that misses a target, naming the
+    margins; empty when every axis keeps them at every line. Small-signal margins about the
+    hanging payload with the adaptation frozen: a loop that misses them may still run
+    (the drives' saturation and the learning are not in them), one that keeps them is not
+    proven to (see the module docstring)."""
+    cond, (g, p, d) = split_delay(conditions, targets)
+    out = []
+    for R in (operating_lines(params) if lines is None else lines):
+        for m in margins(cfg, params, R, ts, cond, n=n):
+            miss = []
+            if not m.gain_db >= g:
+                miss.append(f"gain {m.gain_db:.2f} dB < {g:g}")
+            if not m.phase_deg >= p:
+                miss.append(f"phase {m.phase_deg:.2f} deg < {p:g}")
+            if not m.delay_samples >= d:
+                miss.append(f"delay {m.delay_samples:.2f} samples < {d:g}")
+            if miss:
+                out.append(f"{m.axis} at a {R:g} m line: " + ", ".join(miss))
+    return out

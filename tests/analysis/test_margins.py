@@ -115,3 +115,36 @@ def test_other_antiswing_laws_are_in_the_loop(kind):
     m0 = margins(none, preset("chapter"), 0.6, 0.01, "ideal")
     assert abs(m[0].phase_deg - m0[0].phase_deg) > 0.5  # the swing terms change x_w's loop
     assert m[2] == m0[2]  # and not the line's
+
+
+def test_split_delay_moves_the_command_delay_into_the_delay_target():
+    from cranectl.margins import TARGETS, split_delay
+
+    cond, (g, p, d) = split_delay("noisy-delay")  # a 2-sample delay
+    assert cond.drive.delay == 0 and (g, p) == TARGETS[:2] and d == 3.0
+    _, (_, _, d5) = split_delay(Conditions("c", EXACT_ENCODERS, Drive(delay=5)))
+    assert d5 == 6.0  # one sample over the delay
+    lab, targets = split_delay("lab")  # no delay: as they are
+    assert targets == TARGETS and lab.drive is None
+
+
+def test_shortfalls_are_the_axes_and_lines_that_miss_the_margins():
+    from cranectl.margins import TARGETS, operating_lines, shortfalls, split_delay
+
+    p = preset("chapter")
+    assert operating_lines(p) == (0.05, 0.775, 1.5)
+    good = load_config(CONFIGS / "chapter-drive.toml")
+    # designed for 0.15 m to 1 m of line; at the crane's shortest, 5 cm, it misses them
+    assert shortfalls(good, p, 0.01, "lab", lines=(0.15, 0.6, 1.0)) == []
+    assert [m.split(":")[0] for m in shortfalls(good, p, 0.01, "lab")] == ["x_w at a 0.05 m line"]
+    wind = preset("workshop")
+    cfg = load_config(CONFIGS / "industrial-tuned.toml")
+    miss = shortfalls(cfg, wind, 0.01, "industrial")
+    # checked against the margins themselves, read line by line
+    cond, (g, ph, d) = split_delay("industrial", TARGETS)
+    expect = [(R, m.axis) for R in operating_lines(wind)
+              for m in margins(cfg, wind, R, 0.01, cond, n=1000)
+              if not (m.gain_db >= g and m.phase_deg >= ph and m.delay_samples >= d)]
+    assert expect and len(miss) == len(expect)
+    for (R, axis), line in zip(expect, miss):
+        assert line.startswith(f"{axis} at a {R:g} m line: ")

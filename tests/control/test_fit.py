@@ -198,3 +198,30 @@ def test_the_feedforward_prior_moves_with_the_crane_and_a_far_one_is_warned_abou
     assert not any("adaptive_ff.m0" in str(m) for m in check_fit(new, b))
     msgs = [str(m) for m in check_fit(cfg, b)]  # the chapter's prior on the industrial crane
     assert any("adaptive_ff.m0[0] = 8.6 kg" in m for m in msgs), msgs
+
+
+def test_config_adapt_and_check_warn_about_margins_the_target_crane_does_not_keep(tmp_path,
+                                                                                 capsys):
+    out = tmp_path / "a.toml"
+    assert main(["config", "adapt", "chapter-tuned", "--plant", "workshop", "--out",
+                 str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "margins under industrial: missed" in cap.out and out.exists()
+    assert "industrial conditions" in cap.err and f"--base {out}" in cap.err
+    assert main(["config", "check", str(out), "--plant", "workshop"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert any(x.startswith("warning: margins under the industrial") for x in lines)
+    assert "0 errors" in lines[-1]
+    # the config made for the industrial crane keeps them there
+    assert main(["config", "check", "industrial-drive", "--plant", "industrial"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("fits")
+
+
+def test_config_commands_refuse_unknown_conditions_in_one_line(tmp_path, capsys):
+    for cmd in (["config", "check", "chapter-drive", "--plant", "chapter"],
+                ["config", "adapt", "chapter-drive", "--plant", "workshop", "--out",
+                 str(tmp_path / "a.toml")]):
+        assert main([*cmd, "--conditions", "windy"]) == 2
+        err = capsys.readouterr().err
+        assert "windy" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "a.toml").exists()

@@ -242,23 +242,17 @@ def margin_setup(spec: TuneSpec):
     """``(lines, conditions, targets)`` of the margins term: the shortest, the middle and
     the longest training line, the training conditions without their command delay, and
     the targets with the delay target at least one sample over that delay (module
-    docstring)."""
-    from dataclasses import replace
-
+    docstring, :func:`cranectl.margins.split_delay`)."""
+    from ..margins import TARGETS, split_delay
     from ..sim.conditions import conditions
 
     cond = conditions(spec.conditions)
     if spec.conditions is None and spec.sensor == "encoders":
         cond = conditions("lab")
-    delay = 0
-    if cond.drive is not None and cond.drive.delay:
-        delay = cond.drive.delay
-        cond = replace(cond, drive=replace(cond.drive, delay=0),
-                       name=f"{cond.name} without its delay")
-    g, p, d = spec.weights.margins or (6.0, 30.0, 3.0)
+    cond, targets = split_delay(cond, spec.weights.margins or TARGETS)
     Rs = [sc.R_d for sc in spec.train]
     lines = tuple(sorted({float(min(Rs)), float(np.median(Rs)), float(max(Rs))}))
-    return lines, cond, (g, p, max(d, delay + 1.0))
+    return lines, cond, targets
 
 
 def margin_penalty(cfg, spec: TuneSpec) -> float:
