@@ -76,4 +76,5 @@ nav:
       - Real-time loop: measurements/realtime.md
       - Realistic conditions: measurements/realistic.md
       - A learned policy: measurements/learned.md
+      - Packaged configs on another crane: measurements/adapted.md
       - Mutation testing: measurements/mutation.md

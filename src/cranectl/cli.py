@@ -312,6 +312,8 @@ def _out_file(a) -> Path:
     out = Path(a.out)
     if out.exists() and not a.overwrite:
         raise UserError(f"--out {str(out)!r} exists; pass --overwrite to replace it")
+    if not out.parent.is_dir():  # said before any work, not after it
+        raise UserError(f"cannot write {str(out)!r}: folder {str(out.parent)!r} does not exist")
     return out
 
 
@@ -444,19 +446,31 @@ def cmd_config_adapt(a) -> int:
 
         raise UserError("the adapted config still does not fit: "
                         + fit_message(new, target, found))
+    changes = []
+    if not a.keep_gains and not new.is_baseline:
+        from .margins import stabilise
+
+        if not a.quiet:
+            print(f"cranectl: reading the adapted loops' margins on crane {target.name!r} "
+                  f"under the {cond.name} conditions (lowering an unstable one's gains)",
+                  file=sys.stderr)
+        new, changes = stabilise(new, target, a.ts, cond)
     header = (f"adapted by cranectl config adapt from {a.config} (made for crane {source.name!r}) "
               f"onto crane {target.name!r}:\nforces and limits scaled with the drives, gains "
               f"with the moved mass, ranges with the travel, the line prior with the payload's "
-              f"weight\n(the rule: cranectl.control.fit.adapt_config)")
+              f"weight\n(the rule: cranectl.control.fit.adapt_config)"
+              + "".join(f"\nlowered where unstable (cranectl.margins.stabilise): {c}"
+                        for c in changes))
     _write_out(out, lambda: new.save(out, header=header))
     for m in found:
         print(f"cranectl: warning: {m}", file=sys.stderr)
+    for c in changes:
+        print(f"cranectl: lowered {c}", file=sys.stderr)
     margin = _margin_warnings(new, target, a.ts, cond)
     for w in margin:
-        print(f"cranectl: warning: the adapted config's {w}; the rule carries the gains "
-              f"for the same bandwidth, which this crane's conditions may not allow: tune it "
-              f"from here with cranectl tune --plant {a.plant or target.name} --base {out}",
-              file=sys.stderr)
+        print(f"cranectl: warning: the adapted config's {w}; a stable start, not a tuned "
+              f"one: tune it from here with cranectl tune --plant {a.plant or target.name} "
+              f"--base {out}", file=sys.stderr)
     print(f"wrote {out}: {new.name}, for crane {target.name!r}"
           + ("" if cfg.is_baseline else f"; margins under {cond.name}: "
              + ("missed" if margin else "kept")))
@@ -492,7 +506,9 @@ def _add_config_commands(sub) -> None:
     ad = gs.add_parser("adapt", help="carry a config onto another crane",
                        description="Carry CONFIG, made for the crane --from, onto the crane "
                                    "--plant: force limits the same fraction of the drives, "
-                                   "gains scaled with the moved mass (the same bandwidth), "
+                                   "gains scaled with the moved mass (the same bandwidth and "
+                                   "damping, then lowered on a loop that is unstable on the "
+                                   "crane under --conditions), "
                                    "input ranges from the travel, line range and speeds, the "
                                    "line network's prior from the payload's weight. The rule "
                                    "in full: the guide 'Configs and tuning'.")
@@ -507,6 +523,11 @@ def _add_config_commands(sub) -> None:
                             "default auto: the crane's default, as simulate takes it); a "
                             "config that misses 6 dB, 30 deg or 3 samples of delay margin at "
                             "the crane's shortest, middle or longest line is warned about")
+    ad.add_argument("--keep-gains", action="store_true",
+                    help="carry the gains by the rule only: do not lower the gains of a loop "
+                         "that is unstable on the crane under --conditions "
+                         "(cranectl.margins.stabilise)")
+    ad.add_argument("--quiet", action="store_true", help="no progress message")
     ad.add_argument("--from", dest="source", default=None, metavar="PRESET|FILE",
                     help="the crane the config was made for (default: for a packaged config, "
                          "the preset its name begins with)")

@@ -32,6 +32,7 @@ the loop the config starts with, small signals about the nominal.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -63,6 +64,20 @@ def _lin_plant(params, R_d: float, ts: float):
     A, B = lin.linearize(x0, lin.hanging_force())
     sysc = control.ss(A, B, np.eye(10), np.zeros((10, 3)))
     return control.c2d(sysc, ts, method="zoh")
+
+
+@functools.lru_cache(maxsize=64)
+def _plant_response(params, R_d: float, ts: float, n: int):
+    """``(omega, z, G(z))`` of the sampled plant at ``n`` frequencies up to Nyquist (read
+    only; kept for the next config on the same crane and line, as a search asks)."""
+    G = _lin_plant(params, R_d, ts)
+    w = np.logspace(-2, math.log10(math.pi / ts), n)
+    w[-1] = math.pi / ts * (1 - 1e-9)
+    z = np.exp(1j * w * ts)
+    Gz = np.moveaxis(G(z), -1, 0)  # (n, 10, 3)
+    for a in (w, z, Gz):
+        a.flags.writeable = False
+    return w, z, Gz
 
 
 def _controller_response(cfg, params, R_d, ts, sensing, z):
@@ -124,11 +139,7 @@ def loop_responses(cfg, params, R_d: float = 0.6, ts: float = DEFAULT_TS,
         raise ValueError(f"the margins are worked out for a composite config; {cfg.name!r} is "
                          f"of kind {cfg.kind!r}")
     cond = _conditions(conditions)
-    G = _lin_plant(params, R_d, ts)
-    w = np.logspace(-2, math.log10(math.pi / ts), n)
-    w[-1] = math.pi / ts * (1 - 1e-9)
-    z = np.exp(1j * w * ts)
-    Gz = np.moveaxis(G(z), -1, 0)  # (n, 10, 3)
+    w, z, Gz = _plant_response(params, float(R_d), float(ts), int(n))
     K = _controller_response(cfg, params, R_d, ts, cond.sensing, z)
     Dly = np.ones(len(z), dtype=complex)
     d = cond.drive
@@ -243,3 +254,101 @@ def shortfalls(cfg, params, ts: float = DEFAULT_TS, conditions=None, targets=TAR
             if miss:
                 out.append(f"{m.axis} at a {R:g} m line: " + ", ".join(miss))
     return out
+
+
+#: The margins :func:`stabilise` gives a loop it retunes: gain [dB], phase [deg], delay
+#: [samples over the conditions' own]; a stable loop with a little room, not the
+#: :data:`TARGETS` a tuned loop should keep.
+STABLE = (2.0, 10.0, 1.0)
+
+
+def stabilise(cfg, params, ts: float = DEFAULT_TS, conditions=None, targets=STABLE,
+              lines=None, n: int = 300):
+    """``(config, changes)``: ``cfg`` with the position gains lowered on every axis whose
+    loop is unstable on crane ``params`` under ``conditions`` at some line of ``lines``
+    (default :func:`operating_lines`), until it keeps ``targets`` there; ``changes`` says
+    what moved, one line per axis (empty: every loop was stable, the config is as it was).
+
+    An axis's loop is unstable when its gain or phase margin is not above 0 or its delay
+    margin (without the conditions' delay) is under that delay. Its gains are read as a
+    natural frequency and a damping ratio on the mass ``m`` its drive moves, the drive's
+    viscous friction ``b`` included: ``w = sqrt(K_p / m)``, ``zeta = (K_d + b) / (2 sqrt(K_p
+    m))``. They are lowered along ``w x 0.85^i`` (i = 0, 1, ...), and at each ``w`` the
+    damping tried at ``zeta``, then at most 1, then at most 0.7 (a loop damped hard through
+    an estimated rate is a stiff loop above the estimate's bandwidth), the first that keeps
+    the targets taken: ``K_p = m w^2``, ``K_d = max(2 zeta m w - b, 2 zeta m w / 20)``,
+    ``K_i x (w / w_0)^3``. The axes are lowered together, one step at a time each while it
+    misses, since each loop's margins are read with the other two closed. Composite
+    configs only (the margins are worked out for them)."""
+    from dataclasses import replace
+
+    from .control.fit import moved_masses
+
+    if getattr(cfg, "is_baseline", False):
+        return cfg, []
+    from .sim.conditions import conditions as _conditions
+
+    given = _conditions(conditions)
+    delay = float(given.drive.delay) if given.drive is not None else 0.0
+    cond, (g, p, d) = split_delay(given, targets)
+    lines = operating_lines(params) if lines is None else tuple(lines)
+    m = moved_masses(params)
+    b = tuple(float(v) for v in params.friction.viscous)
+    pos = cfg.position
+    w0 = [math.sqrt(k / mk) for k, mk in zip(pos.kp, m)]
+    z0 = [(kd + bk) / (2 * math.sqrt(kp * mk)) for kp, kd, bk, mk in zip(pos.kp, pos.kd, b, m)]
+    cands = [[(0.85 ** i, z) for i in range(60)
+              for z in sorted({z0[k], min(z0[k], 1.0), min(z0[k], 0.7)}, reverse=True)]
+             for k in range(3)]
+
+    def design(idx):
+        kp, kd, ki = [], [], []
+        for k in range(3):
+            if idx[k] == 0:  # as it was, exactly
+                kp.append(pos.kp[k])
+                kd.append(pos.kd[k])
+                ki.append(pos.ki[k])
+                continue
+            s, z = cands[k][idx[k]]
+            w = w0[k] * s
+            kp.append(m[k] * w * w)
+            kd.append(max(2 * z * m[k] * w - b[k], 2 * z * m[k] * w / 20))
+            ki.append(pos.ki[k] * s ** 3)
+        return replace(cfg, position=replace(pos, kp=tuple(kp), kd=tuple(kd), ki=tuple(ki)))
+
+    def missing(c, gm, pm, dm, strict):
+        out = set()
+        for R in lines:
+            for k, mg in enumerate(margins(c, params, R, ts, cond, n=n)):
+                if strict:
+                    ok = mg.gain_db >= gm and mg.phase_deg >= pm and mg.delay_samples >= dm
+                else:
+                    ok = mg.gain_db > gm and mg.phase_deg > pm and mg.delay_samples >= dm
+                if not ok:
+                    out.add(k)
+        return out
+
+    idx = [0, 0, 0]
+    need = missing(cfg, 0.0, 0.0, delay, strict=False)
+    if not need:
+        return cfg, []
+    new = design(idx)
+    while True:
+        short = missing(new, g, p, d, strict=True) & need
+        movable = {k for k in short if idx[k] < len(cands[k]) - 1}
+        if not movable:
+            break
+        for k in movable:
+            idx[k] += 1
+        new = design(idx)
+    changes = []
+    for k in sorted(need):
+        s, z = cands[k][idx[k]]
+        changes.append(f"{AXES[k]}: unstable under the {given.name} "
+                       f"conditions; natural frequency {w0[k]:.3g} -> {w0[k] * s:.3g} rad/s, "
+                       f"damping ratio {z0[k]:.3g} -> {z:.3g} (K_p {pos.kp[k]:.4g} -> "
+                       f"{new.position.kp[k]:.4g} N/m, K_d {pos.kd[k]:.4g} -> "
+                       f"{new.position.kd[k]:.4g} N s/m)"
+                       + ("" if not short or k not in short else
+                          "; still short of the margins at the lowest step"))
+    return new, changes

@@ -148,3 +148,73 @@ def test_shortfalls_are_the_axes_and_lines_that_miss_the_margins():
     assert expect and len(miss) == len(expect)
     for (R, axis), line in zip(expect, miss):
         assert line.startswith(f"{axis} at a {R:g} m line: ")
+
+
+def _adapted(name, source, target):
+    from cranectl.control.config import packaged_config
+    from cranectl.control.fit import adapt_config
+
+    return adapt_config(packaged_config(name), preset(source), preset(target))
+
+
+def test_stabilise_leaves_a_stable_config_as_it_is():
+    from cranectl.margins import stabilise
+
+    cfg = _adapted("industrial-drive", "industrial", "workshop")
+    new, changes = stabilise(cfg, preset("workshop"), 0.01, "industrial")
+    assert changes == [] and new == cfg
+
+
+def test_stabilise_lowers_only_the_unstable_loop_until_it_keeps_its_margins():
+    from cranectl.control.fit import moved_masses
+    from cranectl.margins import STABLE, operating_lines, split_delay, stabilise
+
+    wp = preset("workshop")
+    cfg = _adapted("industrial-tuned", "industrial", "workshop")
+    cond, (g, ph, d) = split_delay("industrial", STABLE)
+
+    def axes_read(c):
+        return [margins(c, wp, R, 0.01, cond, n=1000) for R in operating_lines(wp)]
+
+    before = axes_read(cfg)
+    # y_w unstable with the conditions' 2-sample delay: no margin, or less delay margin
+    assert any(ms[1].gain_db <= 0 or ms[1].phase_deg <= 0 or ms[1].delay_samples < 2
+               for ms in before)
+    new, changes = stabilise(cfg, wp, 0.01, "industrial")
+    assert len(changes) == 1 and changes[0].startswith("y_w: unstable")
+    for ms in axes_read(new):  # read again, at a finer frequency grid than the search's
+        y = ms[1]
+        assert y.gain_db >= g and y.phase_deg >= ph and y.delay_samples >= d
+    p, q = cfg.position, new.position
+    assert (q.kp[0], q.kd[0], q.kp[2], q.kd[2]) == (p.kp[0], p.kd[0], p.kp[2], p.kd[2])
+    m, b = moved_masses(wp)[1], wp.friction.viscous[1]
+    w0, w = math.sqrt(p.kp[1] / m), math.sqrt(q.kp[1] / m)
+    zeta0, zeta = (p.kd[1] + b) / (2 * math.sqrt(p.kp[1] * m)), (q.kd[1] + b) / (
+        2 * math.sqrt(q.kp[1] * m))
+    assert w < w0 and zeta <= zeta0 + 1e-9
+    assert f"{w0:.3g} -> {w:.3g} rad/s" in changes[0]
+
+
+def test_the_stabilised_loop_no_longer_chatters_at_the_shortest_line():
+    """What the margins predict, in the simulated crane: the adapted config's cart loop,
+    unstable at a 1 m line under the industrial conditions (rates estimated over 0.1 s,
+    delay, drive lag), runs into a limit cycle between the drive's limits; the stabilised
+    one holds still."""
+    from cranectl.control.builder import controller_for
+    from cranectl.margins import stabilise
+    from cranectl.tune import Manoeuvre
+
+    wp = preset("workshop")
+    cfg = _adapted("industrial-tuned", "industrial", "workshop")
+    new, _ = stabilise(cfg, wp, 0.01, "industrial")
+    man = Manoeuvre(kind="p2p", duration=20, hold=12, distance=10, hoist=0.0)
+    spread = []
+    for c in (cfg, new):
+        r = simulate(CraneModel(wp), controller_for(c, wp, 0.01, seed=1, warn=False),
+                     man.reference(wp, 1.0), man.length(wp, 1.0), ts=0.01,
+                     conditions="industrial", seed=1)
+        last = r.time > r.time[-1] - 5
+        spread.append(float(np.ptp(r["F_y"][last])))
+    limit = wp.limits.u_max[1]
+    assert spread[0] > limit  # the force swings across more than half its range
+    assert spread[1] < 0.05 * limit

@@ -78,6 +78,13 @@ def test_adapting_makes_a_config_that_fits_and_adapting_back_restores_it(name, t
     assert not errors(check_fit(new, PRESETS[target]))
     back = adapt_config(new, PRESETS[target], source)
     assert back.position.kp == pytest.approx(cfg.position.kp, rel=1e-9)
+    clamped = [d == pytest.approx(r * k / 20) for d, k, r in zip(
+        new.position.kd, cfg.position.kd,
+        (t / s for t, s in zip(moved_masses(PRESETS[target]), moved_masses(source))))]
+    for k in range(3):
+        if not clamped[k]:  # the damping floor was not needed: there and back is exact
+            assert back.position.kd[k] == pytest.approx(cfg.position.kd[k], rel=1e-9)
+    assert back.adaptive_ff.tau == pytest.approx(cfg.adaptive_ff.tau, rel=1e-9)
     assert back.limits.u_min == pytest.approx(cfg.limits.u_min, rel=1e-9)
     for a in ("x", "y", "R"):
         n, m = getattr(back.compensator, a), getattr(cfg.compensator, a)
@@ -87,16 +94,25 @@ def test_adapting_makes_a_config_that_fits_and_adapting_back_restores_it(name, t
         assert n.w_init == pytest.approx(m.w_init, rel=1e-9)
 
 
-def test_adapting_keeps_the_bandwidth_and_the_share_of_the_drive():
+def test_adapting_keeps_the_bandwidth_the_damping_and_the_share_of_the_drive():
     cfg, a, b = packaged_config("chapter-tuned"), PRESETS["chapter"], PRESETS["industrial"]
     new = adapt_config(cfg, a, b)
+    zeta = lambda kp, kd, fv, m: (kd + fv) / (2 * math.sqrt(kp * m))  # noqa: E731
     for k, (ma, mb) in enumerate(zip(moved_masses(a), moved_masses(b))):
         assert math.sqrt(new.position.kp[k] / mb) == pytest.approx(
             math.sqrt(cfg.position.kp[k] / ma))
+        # the damping ratio with the drive's own viscous friction, the same on both cranes
+        assert zeta(new.position.kp[k], new.position.kd[k], b.friction.viscous[k], mb) == \
+            pytest.approx(zeta(cfg.position.kp[k], cfg.position.kd[k], a.friction.viscous[k],
+                               ma))
         assert new.limits.u_max[k] / b.limits.u_max[k] == pytest.approx(
             cfg.limits.u_max[k] / a.limits.u_max[k])
     assert new.compensator.R.w_init == pytest.approx(
         cfg.compensator.R.w_init * b.M_c / a.M_c)
+    # the feed-forward's adaptation times keep their share of the swing's period
+    period = lambda p: 2 * math.pi * math.sqrt(sum(p.limits.R) / 2 / p.g)  # noqa: E731
+    assert [t / period(b) for t in new.adaptive_ff.tau] == pytest.approx(
+        [t / period(a) for t in cfg.adaptive_ff.tau])
     assert (new.limits.x, new.limits.R, new.limits.v_max) == (b.limits.x, b.limits.R,
                                                               b.limits.v_max)
 
@@ -204,9 +220,10 @@ def test_config_adapt_and_check_warn_about_margins_the_target_crane_does_not_kee
                                                                                  capsys):
     out = tmp_path / "a.toml"
     assert main(["config", "adapt", "chapter-tuned", "--plant", "workshop", "--out",
-                 str(out)]) == 0
+                 str(out), "--keep-gains"]) == 0
     cap = capsys.readouterr()
     assert "margins under industrial: missed" in cap.out and out.exists()
+    assert "lowered" not in cap.err and "reading the adapted loops" not in cap.err
     assert "industrial conditions" in cap.err and f"--base {out}" in cap.err
     assert main(["config", "check", str(out), "--plant", "workshop"]) == 0
     lines = capsys.readouterr().out.splitlines()
@@ -225,3 +242,21 @@ def test_config_commands_refuse_unknown_conditions_in_one_line(tmp_path, capsys)
         err = capsys.readouterr().err
         assert "windy" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "a.toml").exists()
+
+
+def test_config_adapt_lowers_the_gains_of_a_loop_unstable_on_the_crane(tmp_path, capsys):
+    from cranectl.margins import stabilise
+
+    out, kept = tmp_path / "a.toml", tmp_path / "k.toml"
+    args = ["config", "adapt", "industrial-tuned", "--plant", "workshop"]
+    assert main([*args, "--out", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "cranectl: lowered y_w: unstable under the industrial conditions" in err
+    assert "reading the adapted loops" not in err  # --quiet
+    assert "# lowered where unstable (cranectl.margins.stabilise): y_w" in out.read_text()
+    assert main([*args, "--out", str(kept), "--keep-gains"]) == 0
+    rule = adapt_config(packaged_config("industrial-tuned"), PRESETS["industrial"],
+                        PRESETS["workshop"])
+    assert load_config(kept).position == rule.position  # the rule's gains, as they are
+    assert load_config(out).position == stabilise(rule, PRESETS["workshop"], 0.01,
+                                                  "industrial")[0].position

@@ -175,9 +175,12 @@ def adapt_config(cfg, source, target):
     - *limits from the drives*: force limits the same fraction of the drive as before
       (``u x f_k``), force-rate limits ``x f_k`` (the same time to full force); the
       travel, line range and speeds the target's;
-    - *gains scaled by moved mass, for the same bandwidth*: ``K_p, K_d, K_i x r_k`` (the
-      same ``sqrt(K_p / m)`` and damping), the chapter anti-swing law's gains ``x r``
-      of its axis, the constant feed-forward ``x f_k``;
+    - *gains scaled by moved mass, for the same bandwidth and damping*: ``K_p, K_i x r_k``
+      (the same ``sqrt(K_p / m)``), ``K_d -> r_k (K_d + b_k) - b'_k`` with ``b, b'`` the
+      source's and the target's viscous friction on that axis (the loop's damping ratio
+      ``(K_d + b) / (2 sqrt(K_p m))``, the drive's own friction included, the same; never
+      under ``r_k K_d / 20``), the chapter anti-swing law's gains ``x r`` of its axis, the
+      constant feed-forward ``x f_k``;
     - *ranges from the travel and line range*: a position input (x_w, y_w, R) mapped
       affinely from the source's travel onto the target's, a speed input ``x v_k``, an
       error input ``x L_k``, swing angles as they are and their rates ``x`` the ratio of
@@ -190,6 +193,10 @@ def adapt_config(cfg, source, target):
     - the adaptive feed-forward's prior (``adaptive_ff.m0, fv0, fc0, b0``): the masses
       ``x r_k``, the friction ``x`` the ratio of the cranes' friction coefficients on
       that axis (as they are where the source has none), the constant force ``x f_k``;
+      its adaptation times ``tau x T``, ``T`` the ratio of the swing periods at the
+      middle of the line ranges (``1 / w`` below): the law's regressor has no swing in
+      it, so the swing is what it must not chase, and the times keep their share of
+      the swing's period;
     - the damper's damping ratios and times as they are, its ``max_shift x`` the travel
       ratio; the name gets ``-on-<target>``.
 
@@ -225,7 +232,9 @@ def adapt_config(cfg, source, target):
         return tuple(float(a) * b for a, b in zip(vals, fac))
 
     p = cfg.position
-    pos = replace(p, kp=mul(p.kp, r), kd=mul(p.kd, r), ki=mul(p.ki, r),
+    b_s, b_t = source.friction.viscous, target.friction.viscous
+    kd = tuple(max(rk * d / 20, rk * (d + bs) - bt) for rk, d, bs, bt in zip(r, p.kd, b_s, b_t))
+    pos = replace(p, kp=mul(p.kp, r), kd=kd, ki=mul(p.ki, r),
                   feedforward=mul(p.feedforward, f))
     lim = cfg.limits
     limits = LimitsConfig(u_min=mul(lim.u_min, f), u_max=mul(lim.u_max, f),
@@ -265,7 +274,8 @@ def adapt_config(cfg, source, target):
     fv_r = [b / a if a > 0 else 1.0 for b, a in zip(tf.viscous, sf.viscous)]
     fc_r = [b / a if a > 0 else 1.0 for b, a in zip(tf.coulomb, sf.coulomb)]
     aff = replace(aff, v_eps=aff.v_eps * min(v), m0=mul(aff.m0, r), fv0=mul(aff.fv0, fv_r),
-                  fc0=mul(aff.fc0, fc_r), b0=mul(aff.b0, f))
+                  fc0=mul(aff.fc0, fc_r), b0=mul(aff.b0, f),
+                  tau=tuple(t / w_swing for t in aff.tau))
     extra = {}
     if cfg.kind == "lqr+i":
         from ..campaigns.baselines import lqi_tolerances
