@@ -84,7 +84,11 @@ def test_adapting_makes_a_config_that_fits_and_adapting_back_restores_it(name, t
     for k in range(3):
         if not clamped[k]:  # the damping floor was not needed: there and back is exact
             assert back.position.kd[k] == pytest.approx(cfg.position.kd[k], rel=1e-9)
-    assert back.adaptive_ff.tau == pytest.approx(cfg.adaptive_ff.tau, rel=1e-9)
+    # the adaptation times lengthened with the slower swing, one way, kept the other way
+    period = lambda p: math.sqrt(sum(p.limits.R) / p.g)  # noqa: E731
+    T = period(PRESETS[target]) / period(source)
+    assert back.adaptive_ff.tau == pytest.approx(
+        tuple(t * max(T, 1 / T) for t in cfg.adaptive_ff.tau), rel=1e-9)
     assert back.limits.u_min == pytest.approx(cfg.limits.u_min, rel=1e-9)
     for a in ("x", "y", "R"):
         n, m = getattr(back.compensator, a), getattr(cfg.compensator, a)
@@ -109,10 +113,15 @@ def test_adapting_keeps_the_bandwidth_the_damping_and_the_share_of_the_drive():
             cfg.limits.u_max[k] / a.limits.u_max[k])
     assert new.compensator.R.w_init == pytest.approx(
         cfg.compensator.R.w_init * b.M_c / a.M_c)
-    # the feed-forward's adaptation times keep their share of the swing's period
+    # the feed-forward's adaptation times keep their share of a slower swing's period
     period = lambda p: 2 * math.pi * math.sqrt(sum(p.limits.R) / 2 / p.g)  # noqa: E731
+    assert period(b) > period(a)
     assert [t / period(b) for t in new.adaptive_ff.tau] == pytest.approx(
         [t / period(a) for t in cfg.adaptive_ff.tau])
+    # and as they are on a crane with a faster swing
+    down = adapt_config(packaged_config("industrial-tuned-aff"), b, PRESETS["workshop"])
+    assert period(PRESETS["workshop"]) < period(b)
+    assert down.adaptive_ff.tau == packaged_config("industrial-tuned-aff").adaptive_ff.tau
     assert (new.limits.x, new.limits.R, new.limits.v_max) == (b.limits.x, b.limits.R,
                                                               b.limits.v_max)
 

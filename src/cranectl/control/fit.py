@@ -193,10 +193,13 @@ def adapt_config(cfg, source, target):
     - the adaptive feed-forward's prior (``adaptive_ff.m0, fv0, fc0, b0``): the masses
       ``x r_k``, the friction ``x`` the ratio of the cranes' friction coefficients on
       that axis (as they are where the source has none), the constant force ``x f_k``;
-      its adaptation times ``tau x T``, ``T`` the ratio of the swing periods at the
-      middle of the line ranges (``1 / w`` below): the law's regressor has no swing in
-      it, so the swing is what it must not chase, and the times keep their share of
-      the swing's period;
+      its adaptation times ``tau x max(1, T)``, ``T`` the ratio of the swing periods at
+      the middle of the line ranges (``1 / w`` below): the law's regressor has no swing
+      in it, so the swing is what it must not chase, and its times must stay long beside
+      the swing's period. On a crane with a slower swing they are lengthened with it; on
+      one with a faster swing they stay as they are. That they then could be shorter is
+      the tuner's to find, not the rule's (so adapting there and back lengthens them by
+      the larger of the two ratios);
     - the damper's damping ratios and times as they are, its ``max_shift x`` the travel
       ratio; the name gets ``-on-<target>``.
 
@@ -275,7 +278,7 @@ def adapt_config(cfg, source, target):
     fc_r = [b / a if a > 0 else 1.0 for b, a in zip(tf.coulomb, sf.coulomb)]
     aff = replace(aff, v_eps=aff.v_eps * min(v), m0=mul(aff.m0, r), fv0=mul(aff.fv0, fv_r),
                   fc0=mul(aff.fc0, fc_r), b0=mul(aff.b0, f),
-                  tau=tuple(t / w_swing for t in aff.tau))
+                  tau=tuple(t * max(1.0, 1.0 / w_swing) for t in aff.tau))
     extra = {}
     if cfg.kind == "lqr+i":
         from ..campaigns.baselines import lqi_tolerances
