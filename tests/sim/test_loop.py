@@ -200,3 +200,81 @@ def test_after_a_compiled_run_the_controller_holds_what_the_per_sample_loop_leav
         assert a.log[k] == pytest.approx(b.log[k], rel=1e-9, abs=1e-12), k
     for k, v in a.state_dict().items():
         np.testing.assert_allclose(v, b.state_dict()[k], rtol=1e-9, atol=1e-12)
+
+
+class _Returning:
+    """A PD whose forces are replaced by ``bad`` from its 11th sample on (a plain
+    Python controller: the per-sample loop runs it)."""
+
+    def __init__(self, bad):
+        self.inner, self.bad = PD(), bad
+        self.ts, self.learning, self.learned_keys = self.inner.ts, False, ()
+        self.log = {}
+
+    def reset(self):
+        self.inner.reset()
+        self.n = 0
+
+    def __call__(self, t, x, ref):
+        self.n += 1
+        u = self.inner(t, x, ref)
+        return u if self.n <= 10 else self.bad
+
+
+@pytest.mark.parametrize("bad", [
+    np.array([0.0, np.nan, 0.0]),  # the right shape, not finite
+    np.array([1.0, 2.0]),  # finite, the wrong shape
+    np.zeros((3, 1)),
+])
+def test_a_controller_returning_bad_forces_stops_the_run_naming_them(bad):
+    """Either fault alone stops the run at the sample it came, with the forces in the
+    status, and keeps what was computed before."""
+    r = simulate(CraneModel("chapter"), _Returning(bad), Circle(R_d=0.6), 1.0,
+                 engine="python")
+    assert r.status.startswith("controller returned non-finite or ill-shaped forces"), r.status
+    assert "at t=0.100 s" in r.status and "\n" not in r.status  # one line, whatever the shape
+    assert ("an array of shape (3, 1)" if bad.ndim > 1 else " ".join(repr(bad).split())) \
+        in r.status
+    assert len(r) == 11 and np.all(np.isfinite(r.states)) and np.all(np.isfinite(r.inputs))
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_a_run_ends_at_its_duration_with_the_state_it_reached(engine):
+    """N samples of ts make N + 1 rows, from 0 to the duration; the last state is the one
+    the last held force leads to (the per-sample loop and the compiled one alike)."""
+    m = CraneModel("chapter")
+    r = simulate(m, PD(), Circle(R_d=0.6), 0.5, engine=engine)
+    assert r.ok and len(r) == 51
+    assert r.time[0] == 0.0 and r.time[-1] == pytest.approx(0.5)
+    np.testing.assert_allclose(r.states[-1], m.step(r.states[-2], r.inputs[-2], 1e-3, 10),
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_a_per_sample_run_that_diverges_keeps_the_reference_at_the_stop():
+    """The row of the stop holds the state out of range and the reference there."""
+    ref = Circle(R_d=0.8)
+    r = simulate(CraneModel("chapter"), PD(), ref, 100.0, engine="python")  # line runs out
+    assert r.status.startswith("diverged: R="), r.status
+    t = r.time[-1]
+    assert r["R_ref"][-1] == ref(t).q[4] and r["x_w_ref"][-1] == ref(t).q[0]
+    assert r["x_w_dot_ref"][-1] == ref(t).qd[0]
+
+
+def test_auto_says_why_a_run_takes_the_per_sample_loop():
+    """The reason in the result names what stood in the way, not another cause."""
+    from cranectl.plant import COMPILED
+    from cranectl.plant._kernels import KERNELS
+
+    if not COMPILED:
+        pytest.skip("Numba is off: every run takes the per-sample loop for that reason")
+    r = simulate(CraneModel("chapter"), _Returning(np.zeros(3)), Circle(R_d=0.6), 0.05)
+    assert r.meta["engine_reason"] == "controller '_Returning' (_Returning) has no compiled form"
+
+    class Own:  # the same kernels, as an object of their own
+        def __getattr__(self, name):
+            return getattr(KERNELS, name)
+
+    r = simulate(CraneModel("chapter", kernels=Own()), PD(), Circle(R_d=0.6), 0.05)
+    assert r.meta["engine_reason"] == "the plant model has kernels of its own"
+    assert "engine_reason" not in simulate(CraneModel("chapter"), PD(), Circle(R_d=0.6),
+                                           0.05).meta

@@ -19,7 +19,7 @@ from ..plant import CraneModel
 from ..reference import Reference
 from . import _fast
 from .checks import (check_reference_sample, check_x0, classify_stop, out_of_range, plan_run,
-                     reference_beyond_range)
+                     reference_beyond_range, _one_line)
 from .result import SimResult, controller_units, default_units
 from .sensors import COMPILED_SENSORS, Quantizer  # noqa: F401  (Quantizer: cranectl.sim's)
 
@@ -212,7 +212,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
             status = f"controller raised {type(e).__name__}: {e} at t={t:.3f} s"
             break
         if u_cmd.shape != (3,) or not np.all(np.isfinite(u_cmd)):
-            status = f"controller returned non-finite or ill-shaped forces {u_cmd!r} at t={t:.3f} s"
+            status = f"controller returned non-finite or ill-shaped forces {_one_line(u_cmd)} at t={t:.3f} s"
             break
         u = np.clip(u_cmd, -u_max, u_max) if saturate else u_cmd.copy()
         if drive is not None:
