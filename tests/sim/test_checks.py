@@ -13,7 +13,7 @@ from cranectl.plant import CraneModel
 from cranectl.reference import Circle, Reference
 from cranectl.sim import simulate
 from cranectl.sim.batch import RunSpec, run_spec
-from cranectl.sim.checks import BYTES_PER_SAMPLE, plan_run
+from cranectl.sim.checks import BYTES_PER_SAMPLE, DEFAULT_LOG_ENTRIES, check_x0, plan_run
 
 STRONG = dict(kp=(200.0, 200.0, 300.0), kd=(120.0, 60.0, 60.0), ki=(20.0, 20.0, 40.0))
 
@@ -149,6 +149,8 @@ def test_every_channel_has_a_unit(name):
     r = run_spec(RunSpec(name, duration=0.05))
     missing = sorted(k for k in r.channels if r.units.get(k) in (None, "", "?"))
     assert not missing, missing
+    # the memory estimate's count of log entries, before a controller says, covers it
+    assert sum(k.startswith("ctrl.") for k in r.channels) <= DEFAULT_LOG_ENTRIES
     assert r.units["sat_x"] == "1"
 
 
@@ -390,12 +392,83 @@ def test_a_reference_beyond_the_crane_mid_run_stops_it_naming_the_value(engine, 
 
 
 @pytest.mark.parametrize("engine", ["python", "compiled"])
-def test_a_reference_at_the_edge_of_the_range_runs(engine):
-    """Up to the travel plus the margin is the crane's range: a run to it is not refused."""
+@pytest.mark.parametrize("edge", ["near", "upper", "lower"])
+def test_a_reference_at_the_edge_of_the_range_runs(engine, edge):
+    """Up to the travel plus the margin is the crane's range: a run to it is not refused,
+    on either bound itself included (as :func:`out_of_range` counts it)."""
     m = CraneModel("chapter")
     lim = m.params.limits
     x0 = np.zeros(10)
     x0[:5] = Circle(R_d=0.6)(0.0).q
-    r = simulate(m, PD(), _Far(lim.x[1] + 0.99 * lim.margin, t_far=0.3), 0.5, x0=x0,
-                 engine=engine)
+    far = {"near": lim.x[1] + 0.99 * lim.margin, "upper": lim.x[1] + lim.margin,
+           "lower": lim.x[0] - lim.margin}[edge]
+    r = simulate(m, PD(), _Far(far, t_far=0.3), 0.5, x0=x0, engine=engine)
     assert not r.status.startswith("reference"), r.status
+
+
+def _result_bytes(r) -> int:
+    return r.time.nbytes + sum(np.asarray(v).nbytes for v in r.channels.values())
+
+
+@pytest.mark.parametrize("duration", [0.01, 0.02, 2.0])
+@pytest.mark.parametrize("make", [PD, _pid], ids=["pd", "pid+antiswing"])
+def test_memory_estimate_is_within_a_factor_of_what_a_run_holds(make, duration):
+    """Measured: the estimate for a run, with the count of what its controller logs, is
+    at least the bytes of the result it returns (every channel of every sample, the
+    first one included) and at most 5 times them (the loop's working arrays and the
+    saved copy are the rest; about 2x for PD, which logs nothing, 4x for PID with its
+    anti-swing part). One sample is a run of two rows."""
+    r = simulate(CraneModel("chapter"), make(), Circle(R_d=0.6), duration)
+    assert r.ok and len(r) == round(duration / 0.01) + 1
+    n_log = sum(k.startswith("ctrl.") for k in r.channels)
+    need = plan_run(duration, 0.01, 1e-3, n_log=n_log, memory=10**12).bytes_needed
+    assert 1.0 <= need / _result_bytes(r) <= 5.0, (need, _result_bytes(r))
+
+
+def test_work_bound_names_the_integration_step():
+    with pytest.raises(ValueError, match=r"duration=10 s at h=0\.001 s is 1e\+04 RK4 steps"):
+        plan_run(10.0, 0.01, 1e-3, max_steps=5000, memory=10**12)
+    with pytest.raises(ValueError, match=r"at h=0\.0025 s is 4e\+03 RK4 steps"):
+        plan_run(10.0, 0.01, 2.5e-3, max_steps=1000, memory=10**12)
+
+
+def test_an_initial_state_of_the_wrong_length_is_named_by_its_values():
+    """A vector is short enough to quote (on one line); an array of rows by its shape."""
+    with pytest.raises(ValueError, match=r"shape \(3,\): array\(\[0\., 1\., 2\.\]\)$"):
+        check_x0(np.arange(3.0))
+    with pytest.raises(ValueError, match=r"shape \(2, 5\): an array of shape \(2, 5\)$"):
+        check_x0(np.zeros((2, 5)))
+
+
+class _EdgeThenNaN(Reference):
+    """The chapter's circle with x_w at ``x`` from 0.3 s on and NaN from 0.6 s on."""
+
+    def __init__(self, x):
+        self.c, self.x = Circle(R_d=0.6), x
+
+    def __call__(self, t):
+        s = self.c(t)
+        if t >= 0.3 - 1e-12:
+            s.q[0] = self.x if t < 0.6 - 1e-12 else np.nan
+        return s
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+@pytest.mark.parametrize("beyond", [False, True])
+def test_a_reference_stops_the_run_at_its_first_bad_sample(engine, beyond):
+    """On the bound of the range and then not a number: the run goes on to the NaN and
+    stops there, blamed on the reference; beyond the range first, it stops there."""
+    m = CraneModel("chapter")
+    lim = m.params.limits
+    x0 = np.zeros(10)
+    x0[:5] = Circle(R_d=0.6)(0.0).q
+    edge = lim.x[0] - lim.margin
+    r = simulate(m, PD(), _EdgeThenNaN(edge - 0.01 if beyond else edge), 1.0, x0=x0,
+                 engine=engine)
+    if beyond:
+        assert r.status.startswith("reference asks for x_w=") and "t=0.300 s" in r.status
+        assert len(r) == 31
+    else:
+        assert r.status.startswith("reference returned non-finite q"), r.status
+        assert "t=0.600 s" in r.status and len(r) == 61
+    assert np.all(np.isfinite(r.states))

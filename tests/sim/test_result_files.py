@@ -164,3 +164,36 @@ def test_empty_mat_file_is_refused_naming_it(tmp_path):
     p = tmp_path / "run.mat"
     p.write_bytes(b"")
     _refused(p, "not a MATLAB file or truncated")
+
+
+def _rewritten(path, out, version):
+    """The archive at ``path`` with every member written again in .npy format
+    ``version`` (the same arrays, so the same checksums)."""
+    import io
+
+    with zipfile.ZipFile(path) as z, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as w:
+        for zi in z.infolist():
+            a = np.lib.format.read_array(io.BytesIO(z.read(zi)), allow_pickle=False)
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, a, version=version, allow_pickle=False)
+            w.writestr(zi.filename, buf.getvalue())
+    return out
+
+
+@pytest.mark.parametrize("version", [(1, 0), (2, 0)])
+def test_npz_members_of_either_format_numpy_writes_are_read(tmp_path, result, version):
+    """NumPy writes .npy version 1.0, and 2.0 when a header outgrows 1.0's 64 kB: a
+    result whose members are in either loads as saved."""
+    path = _rewritten(result.save(tmp_path / "run.npz"), tmp_path / "v.npz", version)
+    with zipfile.ZipFile(path) as z:  # the members really are in that version
+        with z.open(z.infolist()[0]) as f:
+            assert np.lib.format.read_magic(f) == version
+    back = SimResult.load(path)
+    np.testing.assert_array_equal(back.time, result.time)
+    for k, v in result.channels.items():
+        np.testing.assert_array_equal(back[k], v)
+
+
+def test_npz_member_of_another_format_version_is_refused_naming_it(tmp_path, result):
+    path = _rewritten(result.save(tmp_path / "run.npz"), tmp_path / "v3.npz", (3, 0))
+    _refused(path, "format version (3, 0)", "not one cranectl writes")
