@@ -55,6 +55,20 @@ def test_shift_moves_the_rail_towards_the_payload_and_returns():
     assert r.q[4] == ref.q[4] and r.qd[4] == 0.0  # the line is not touched
 
 
+def test_the_logged_shift_and_swing_are_the_ones_applied_on_each_axis():
+    """shift_x, shift_y are the offsets of this sample's reference (x_w, y_w), theta_a,
+    theta_b the swing it damps, c_a, c_b the rate gains: each channel its own axis."""
+    d = SwingDamper(zeta=(0.5, 0.3), t_return=2.0, ts=0.01)
+    ref = _ref()
+    for _ in range(3):  # a shift that has grown, differently on the two axes
+        r = d.shift_reference(_state(alpha=0.05, beta=-0.02), ref)
+    lg = d.log
+    assert lg["shift_x"] == r.q[0] - ref.q[0] > 0 > lg["shift_y"] == r.q[1] - ref.q[1]
+    assert (lg["theta_a"], lg["theta_b"]) == (0.05, -0.02)
+    c = damper_rate_gain(np.array([0.5, 0.3]), 0.6, 0.0)
+    assert (lg["c_a"], lg["c_b"]) == pytest.approx(tuple(c), rel=1e-12)
+
+
 def test_lean_from_reference_acceleration_is_not_fed_back():
     """In steady acceleration the payload leans alpha = -a/g: that is not swing."""
     a = (0.4, -0.3)
