@@ -396,13 +396,15 @@ def main(argv=None) -> int:
                      and (m["module"], m["code"], m["change"]) not in equivalent]
             print(f"running again {len(again)} recorded survivors", flush=True)
             results = [m for m in results if m not in again]
-        done = {(m["module"], m["code"], m["change"], m["line"]): m for m in results}
+        # the column tells apart the same change at two places of one line
+        done = {(m["module"], m["code"], m["change"], m["line"], m.get("col")): m
+                for m in results}
 
     def key_of(mod, index, kind):
         tree = ast.parse((SRC / mod).read_text())
         _, line, desc = mutate(tree, index, kind)
         code = (SRC / mod).read_text().splitlines()[line - 1].strip() if line else ""
-        return (mod, code, desc, line)
+        return (mod, code, desc, line, getattr(list(ast.walk(tree))[index], "col_offset", None))
 
     summary = {}
     try:
