@@ -95,6 +95,17 @@ def test_force_composition_has_positive_angle_and_negative_rate_gain():
                                [2.0 - 5.0, 2.0 - 16.0, 0.0])
 
 
+@pytest.mark.parametrize("R_dot", [0.3, -0.2])
+def test_force_composition_gain_follows_the_line_speed(R_dot):
+    """The force law's gains scale with the rate gain at this line length and speed
+    (2 zeta sqrt(g R) - 2 R_dot): a line paying out damps less, one winding in more."""
+    d = SwingDamper(zeta=0.7, composition="force", kp=(400, 400), kd=(80, 80))
+    f = d(0.0, _state(alpha=0.01, beta=-0.02, R_dot=R_dot), _ref())
+    c = damper_rate_gain(np.array([0.7, 0.7]), 0.6, R_dot)
+    assert c[0] != damper_rate_gain(np.array([0.7, 0.7]), 0.6, 0.0)[0]
+    np.testing.assert_allclose(f[:2], [80 * c[0] * 0.01, -80 * c[1] * 0.02], rtol=1e-12)
+
+
 def test_bad_options_name_the_value():
     for kw, word in ((dict(zeta=-0.1), "zeta"), (dict(composition="sum"), "composition"),
                      (dict(t_return=0.0), "t_return"), (dict(p_gain=(1, 1)), "p_gain"),
