@@ -223,3 +223,22 @@ def test_a_copy_continues_like_the_original():
     assert all(n._bound[0] is d._flat for n in d.nets)  # still the fast path
     assert all(np.array_equal(p, q) for a, b in zip(_net_state(c), _net_state(d))
                for p, q in zip(a, b))
+
+
+@pytest.mark.parametrize("tilings", [8, 128, 129])
+def test_albus_networks_run_fused_up_to_the_most_tilings_the_kernel_takes(tilings):
+    """Three Albus CMACs run as one compiled law with up to ALBUS_MAX_TILINGS (128)
+    tilings, and beyond it on the networks' own path; either way the forces are the ones
+    the networks give on the generic path (record on)."""
+    from cranectl.fcmac._kernels import ALBUS_MAX_TILINGS
+
+    def build(record):
+        nets = make_networks(kind="albus", k_w=5.0, seed=2, memory_size=4096,
+                             n_tilings=tilings)
+        return PDFCMAC(networks=nets, record=record)
+
+    c, generic = build(False), build(True)
+    assert c.fused is (tilings <= ALBUS_MAX_TILINGS) and not generic.fused
+    for k, x in enumerate(_states(5)):
+        np.testing.assert_allclose(c(k * 0.01, x, REF(k * 0.01)),
+                                   generic(k * 0.01, x, REF(k * 0.01)), rtol=1e-12, atol=1e-12)
