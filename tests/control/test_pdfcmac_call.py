@@ -242,3 +242,20 @@ def test_albus_networks_run_fused_up_to_the_most_tilings_the_kernel_takes(tiling
     for k, x in enumerate(_states(5)):
         np.testing.assert_allclose(c(k * 0.01, x, REF(k * 0.01)),
                                    generic(k * 0.01, x, REF(k * 0.01)), rtol=1e-12, atol=1e-12)
+
+
+def test_what_was_learned_stays_when_learning_stops():
+    """Learning switched off after some samples freezes the networks at what they had
+    learned: the following calls change none of their parameters (and the forces still
+    come from them)."""
+    c = _ctrl()
+    xs = _states(12, seed=5)
+    for k in range(6):
+        c(k * 0.01, xs[k], REF(k * 0.01))
+    learned = {k: np.array(v) for k, v in c.state_dict().items()}
+    assert any(np.any(v != _ctrl().state_dict()[k]) for k, v in learned.items())  # it learned
+    c.learning = False
+    for k in range(6, 12):
+        c(k * 0.01, xs[k], REF(k * 0.01))
+    for k in c.learned_keys:
+        np.testing.assert_array_equal(c.state_dict()[k], learned[k], err_msg=k)
