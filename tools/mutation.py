@@ -232,8 +232,13 @@ def run_tests(src_root: Path, tests: list[str], timeout: float,
     """Run ``tests`` against ``src_root``: ("passed" | "failed" | "timeout" | "error ...",
     seconds). With ``report`` (a list), the end of pytest's output is appended to it."""
     tests = [t for t in tests if (ROOT / t).exists()]
+    # a cold Numba cache for every run: a cached kernel that calls a function of another
+    # module (the laws' dispatch, the compiled loop) is not recompiled when that function
+    # changes, and would run the unmutated code
+    cache = src_root.parent / "numba-cache"
+    shutil.rmtree(cache, ignore_errors=True)
     env = dict(os.environ, PYTHONPATH=str(src_root), MPLBACKEND="Agg",
-               NUMBA_CACHE_DIR=str(src_root.parent / "numba-cache"))
+               NUMBA_CACHE_DIR=str(cache))
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
            "-o", f"pythonpath={src_root}", "-o", "addopts=", *tests]
     t0 = time.perf_counter()
