@@ -289,7 +289,7 @@ def _simulate_compiled(pl, model, controller, reference, duration, ts, h, n_sub,
                 raise ValueError(msg)
             status = f"controller raised ValueError: {msg} at t={k * ts:.3f} s"
         else:
-            status = (f"controller returned non-finite or ill-shaped forces {UC[k].copy()!r} "
+            status = (f"controller returned non-finite or ill-shaped forces {_one_line(UC[k])} "
                       f"at t={k * ts:.3f} s")
         UC[k] = U[k] = 0.0
     else:
