@@ -55,6 +55,20 @@ def test_shift_moves_the_rail_towards_the_payload_and_returns():
     assert r.q[4] == ref.q[4] and r.qd[4] == 0.0  # the line is not touched
 
 
+def test_the_logged_shift_and_swing_are_the_ones_applied_on_each_axis():
+    """shift_x, shift_y are the offsets of this sample's reference (x_w, y_w), theta_a,
+    theta_b the swing it damps, c_a, c_b the rate gains: each channel its own axis."""
+    d = SwingDamper(zeta=(0.5, 0.3), t_return=2.0, ts=0.01)
+    ref = _ref()
+    for _ in range(3):  # a shift that has grown, differently on the two axes
+        r = d.shift_reference(_state(alpha=0.05, beta=-0.02), ref)
+    lg = d.log
+    assert lg["shift_x"] == r.q[0] - ref.q[0] > 0 > lg["shift_y"] == r.q[1] - ref.q[1]
+    assert (lg["theta_a"], lg["theta_b"]) == (0.05, -0.02)
+    c = damper_rate_gain(np.array([0.5, 0.3]), 0.6, 0.0)
+    assert (lg["c_a"], lg["c_b"]) == pytest.approx(tuple(c), rel=1e-12)
+
+
 def test_lean_from_reference_acceleration_is_not_fed_back():
     """In steady acceleration the payload leans alpha = -a/g: that is not swing."""
     a = (0.4, -0.3)
@@ -79,6 +93,17 @@ def test_force_composition_has_positive_angle_and_negative_rate_gain():
     fixed = SwingDamper(composition="force", p_gain=(200, 100), d_gain=(-50, -80))
     np.testing.assert_allclose(fixed(0.0, _state(0.01, 0.02, rates=(0.1, 0.2)), _ref()),
                                [2.0 - 5.0, 2.0 - 16.0, 0.0])
+
+
+@pytest.mark.parametrize("R_dot", [0.3, -0.2])
+def test_force_composition_gain_follows_the_line_speed(R_dot):
+    """The force law's gains scale with the rate gain at this line length and speed
+    (2 zeta sqrt(g R) - 2 R_dot): a line paying out damps less, one winding in more."""
+    d = SwingDamper(zeta=0.7, composition="force", kp=(400, 400), kd=(80, 80))
+    f = d(0.0, _state(alpha=0.01, beta=-0.02, R_dot=R_dot), _ref())
+    c = damper_rate_gain(np.array([0.7, 0.7]), 0.6, R_dot)
+    assert c[0] != damper_rate_gain(np.array([0.7, 0.7]), 0.6, 0.0)[0]
+    np.testing.assert_allclose(f[:2], [80 * c[0] * 0.01, -80 * c[1] * 0.02], rtol=1e-12)
 
 
 def test_bad_options_name_the_value():
