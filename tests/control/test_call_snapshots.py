@@ -148,3 +148,4 @@ def test_a_candidate_put_in_anothers_place_is_the_one_that_runs():
         assert c.log == fresh.log
     for k, v in fresh.state_dict().items():
         np.testing.assert_array_equal(c.state_dict()[k], v)
+
