@@ -259,6 +259,24 @@ for argv, needle in [
     CASES.append(Case("cli sizes and ranges", " ".join(argv[5:])[:70], refused(argv, needle)))
 
 
+ADAPT = ["config", "adapt", "industrial-tuned", "--plant", "workshop", "--quiet"]
+for argv, needle, before in [
+    ([*ADAPT, "--conditions", "windy", "--out", "a.toml"], "windy", None),
+    ([*ADAPT, "--conditions", "", "--out", "a.toml"], "--conditions", None),
+    ([*ADAPT, "--out", "a.toml"], "--overwrite", _mkfile("a.toml")),
+    ([*ADAPT, "--out", "no/such/a.toml"], "no/such", None),
+    ([*ADAPT, "--out", "/proc/a.toml"], "/proc/a.toml", None),
+    ([*ADAPT, "--ts", "nan", "--out", "a.toml"], "nan", None),
+    ([*ADAPT, "--from", "moon", "--out", "a.toml"], "moon", None),
+    (["config", "check", "industrial-tuned", "--plant", "workshop", "--conditions", "x" * 300],
+     "--conditions", None),
+    (["config", "check", "industrial-tuned", "--plant", "workshop", "--ts", "-1"], "-1", None),
+    (["margins", "--config", "chapter-drive", "--conditions", "windy"], "windy", None),
+]:
+    CASES.append(Case("cli config commands", " ".join(argv[2:])[:70],
+                      refused(argv, needle, before)))
+
+
 def _cfg(text):
     return lambda tmp: (tmp / "c.toml").write_text(text) if isinstance(text, str) else \
         (tmp / "c.toml").write_bytes(text)
