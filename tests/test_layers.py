@@ -196,3 +196,12 @@ def test_the_command_line_runs_no_job_itself():
         assert not g[face] & {"cranectl.sim", "cranectl.sim.loop", "cranectl.sim._fast",
                               "cranectl.realtime", "cranectl.realtime.loop",
                               "cranectl.realtime.client", "cranectl.metrics"}, face
+
+
+def test_the_rig_client_takes_the_register_map_not_the_server():
+    """The client and the server of the Modbus rig share the register map's module; the
+    client does not import the server (its asyncio server, its simulated crane)."""
+    g = imports()
+    assert "cranectl.realtime.registers" in g["cranectl.realtime.client"]
+    assert "cranectl.realtime.registers" in g["cranectl.realtime.server"]
+    assert "cranectl.realtime.server" not in g["cranectl.realtime.client"]

@@ -1,5 +1,6 @@
-"""The client side of the Modbus TCP rig (:mod:`cranectl.realtime.server` has the
-register map): a :class:`~cranectl.realtime.rig.Rig` for the real-time loop.
+"""The client side of the Modbus TCP rig (:mod:`cranectl.realtime.server` is the rig,
+:mod:`cranectl.realtime.registers` the register map both speak): a
+:class:`~cranectl.realtime.rig.Rig` for the real-time loop.
 
 Per control period it sends two requests: a read of the measurement block (time stamp,
 five coordinates, status) at the start of the period, and a write of the PWM command
@@ -18,7 +19,7 @@ from urllib.parse import urlparse
 
 import numpy as np
 
-from . import server as M
+from . import registers as M
 from .rig import PROTOCOL_VERSION, Measurement, Rig, RigError, RigInfo, RigMismatch
 
 

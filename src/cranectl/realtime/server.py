@@ -96,18 +96,47 @@ import numpy as np
 
 from .._layout import NX
 from ..plant import preset as _preset
+from .registers import (
+    CMD_END,
+    DRIVE,
+    DROPOUT,
+    FIELDS,
+    HOME,
+    INJECT_END,
+    INJECT_FIELDS,
+    MASS,
+    MEAS_END,
+    MODE,
+    NAN_COUNT,
+    NAN_MASK,
+    PUSH,
+    PWM,
+    Q,
+    RESET,
+    SEQ,
+    SPIKE_COUNT,
+    SPIKE_MASK,
+    SPIKE_SIZE,
+    STATUS,
+    STATUS_DROPOUT,
+    STATUS_INJECTED,
+    STATUS_SAFE,
+    STATUS_WATCHDOG,
+    STUCK_MASK,
+    T,
+    T_FAULT,
+    T_SAFE,
+    WRITABLE,
+    f32_to_regs,
+    f64_to_regs,
+    regs_to_f32,
+    regs_to_f64,
+    regs_to_str,
+    str_to_regs,
+)
 from .rig import PROTOCOL_VERSION, SimCrane
 
-# ---- the register map (shared with the client) ------------------------------------
-PROTOCOL, PRESET, TS, FULL_SCALE, FAULTS = 0, 1, 9, 11, 17
-CONFIG_END = 18
-T, Q, STATUS, SEQ, T_FAULT, T_SAFE = 100, 104, 114, 115, 116, 120
-MEAS_END = 124
-PWM, MODE = 200, 206
-CMD_END = 207
-DROPOUT, NAN_MASK, NAN_COUNT, SPIKE_MASK, SPIKE_COUNT, SPIKE_SIZE = 300, 301, 302, 303, 304, 305
-STUCK_MASK, MASS, PUSH, DRIVE, RESET, HOME = 307, 308, 310, 316, 319, 320
-INJECT_END = 326
+# ---- the protocol's limits (the register map: :mod:`cranectl.realtime.registers`) ----
 MAX_FRAME = 260  # bytes, the Modbus TCP ADU limit
 #: The function codes the map documents: read holding / input registers, write
 #: multiple registers, read/write multiple registers (the last two write).
@@ -116,20 +145,6 @@ WRITE_FUNCTIONS = (16, 23)
 #: Connections served at once; a connection closed after this long without a frame [s].
 MAX_CONNECTIONS = 8
 IDLE_TIMEOUT = 60.0
-
-#: fields: address -> (registers, kind); kind: u16, f32, f64, str
-FIELDS = {
-    PROTOCOL: (1, "u16"), PRESET: (8, "str"), TS: (2, "f32"), FULL_SCALE: (6, "f32"),
-    FAULTS: (1, "u16"), T: (4, "f64"), Q: (10, "f32"), STATUS: (1, "u16"), SEQ: (1, "u16"),
-    T_FAULT: (4, "f64"), T_SAFE: (4, "f64"), PWM: (6, "f32"), MODE: (1, "u16"),
-}
-INJECT_FIELDS = {
-    DROPOUT: (1, "u16"), NAN_MASK: (1, "u16"), NAN_COUNT: (1, "u16"), SPIKE_MASK: (1, "u16"),
-    SPIKE_COUNT: (1, "u16"), SPIKE_SIZE: (2, "f32"), STUCK_MASK: (1, "u16"), MASS: (2, "f32"),
-    PUSH: (6, "f32"), DRIVE: (3, "u16"), RESET: (1, "u16"), HOME: (6, "f32"),
-}
-WRITABLE = {PWM, MODE} | set(INJECT_FIELDS)
-STATUS_SAFE, STATUS_WATCHDOG, STATUS_INJECTED, STATUS_DROPOUT = 1, 2, 4, 8
 
 
 def stop_server_process(p, timeout: float = 5.0) -> None:
@@ -148,31 +163,6 @@ def stop_server_process(p, timeout: float = 5.0) -> None:
     for f in (p.stdin, p.stdout, p.stderr):
         if f is not None:
             f.close()
-
-
-def f32_to_regs(vals) -> list[int]:
-    return np.asarray(vals, dtype=">f4").view(">u2").astype(int).tolist()
-
-
-def f64_to_regs(vals) -> list[int]:
-    return np.asarray(vals, dtype=">f8").view(">u2").astype(int).tolist()
-
-
-def regs_to_f32(regs) -> np.ndarray:
-    return np.asarray(regs, dtype=">u2").view(">f4").astype(float)
-
-
-def regs_to_f64(regs) -> np.ndarray:
-    return np.asarray(regs, dtype=">u2").view(">f8").astype(float)
-
-
-def str_to_regs(s: str, n: int) -> list[int]:
-    b = s.encode("ascii")[: 2 * n].ljust(2 * n, b"\0")
-    return np.frombuffer(b, dtype=">u2").astype(int).tolist()
-
-
-def regs_to_str(regs) -> str:
-    return np.asarray(regs, dtype=">u2").tobytes().rstrip(b"\0").decode("ascii", "replace")
 
 
 class RigState:
