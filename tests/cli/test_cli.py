@@ -1,19 +1,13 @@
 """The command line: working defaults, and one-line errors for a user's mistakes."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from cranectl.cli import main
 from cranectl.sim import SimResult
-
-
-def run(*args):
-    p = subprocess.run([sys.executable, "-m", "cranectl", *args], capture_output=True, text=True)
-    return p.returncode, p.stdout, p.stderr
+from tests.in_process import cli as run
 
 
 def test_help_lists_controllers_and_presets():
