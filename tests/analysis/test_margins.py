@@ -2,8 +2,6 @@
 with a delay in its drive, stops settling; the CLI prints them."""
 
 import math
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,6 +14,7 @@ from cranectl.plant import CraneModel, preset
 from cranectl.reference import PointToPoint
 from cranectl.sim.conditions import Conditions, Drive, Sensing
 from cranectl.sim.loop import simulate
+from tests.in_process import cli
 
 CONFIGS = Path(__file__).resolve().parents[2] / "src" / "cranectl" / "configs"
 EXACT_ENCODERS = Sensing(position_step=0.0, angle_step=0.0)  # estimated rates, no rounding
@@ -88,21 +87,17 @@ def test_packaged_drive_config_meets_the_margins_and_the_stiff_one_does_not():
 
 
 def test_cli_prints_the_margins_and_refuses_bad_values(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "cranectl", "margins", "--config",
-                        str(CONFIGS / "chapter-drive.toml")], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
-    assert "delay margin [samples]" in p.stdout and "x_w" in p.stdout
-    assert "line 0.775 m" in p.stdout  # the middle of the chapter crane's 0.05-1.5 m
-    ind = subprocess.run([sys.executable, "-m", "cranectl", "margins", "--config",
-                          str(CONFIGS / "industrial-drive.toml"), "--plant", "industrial"],
-                         capture_output=True, text=True)
-    assert ind.returncode == 0 and "line 7 m" in ind.stdout, ind.stderr
+    code, out, err = cli("margins", "--config", CONFIGS / "chapter-drive.toml")
+    assert code == 0, err
+    assert "delay margin [samples]" in out and "x_w" in out
+    assert "line 0.775 m" in out  # the middle of the chapter crane's 0.05-1.5 m
+    code, out, err = cli("margins", "--config", CONFIGS / "industrial-drive.toml",
+                         "--plant", "industrial")
+    assert code == 0 and "line 7 m" in out, err
     for bad in (["--R-d", "-1"], ["--conditions", "windy"], ["--R-d", "1.6"]):
-        q = subprocess.run([sys.executable, "-m", "cranectl", "margins", "--config",
-                            str(CONFIGS / "chapter-drive.toml"), *bad],
-                           capture_output=True, text=True)
-        assert q.returncode == 2 and "Traceback" not in q.stderr
-        assert bad[0] in q.stderr
+        code, _, err = cli("margins", "--config", CONFIGS / "chapter-drive.toml", *bad)
+        assert code == 2 and "Traceback" not in err
+        assert bad[0] in err
 
 
 @pytest.mark.parametrize("kind", ["chapter", "force"])

@@ -3,28 +3,15 @@
 is never written through, and everything is checked before the work starts."""
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from cranectl import _io
 from cranectl.cli import main
+from tests.in_process import cli as _cli
 
-import cranectl
-
-# the source tree of the cranectl imported here, for the subprocesses: the same code
-# (a mutated copy under tools/mutation.py)
-SRC = str(Path(cranectl.__file__).resolve().parents[1])
-ENV = {**os.environ, "PYTHONPATH": SRC, "MPLBACKEND": "Agg"}
 RUN = ["run", "--rig", "sim", "--duration", "0.3", "--quiet", "--no-plot"]
-
-
-def _cli(*args):
-    p = subprocess.run([sys.executable, "-m", "cranectl", *args], capture_output=True,
-                       text=True, env=ENV, timeout=300, check=False)
-    return p.returncode, p.stdout, p.stderr
 
 
 def _one_line(err, *needles):

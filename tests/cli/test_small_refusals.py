@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cranectl.cli import _install_hint
+from tests.in_process import cli
 
 import cranectl
 
@@ -54,8 +55,8 @@ def test_rig_serve_refuses_a_sample_time_the_wire_cannot_carry(ts):
 def test_run_refuses_a_crafted_state_file_naming_it(tmp_path, meta):
     f = tmp_path / "state.npz"
     np.savez(f, __cranectl_state__=np.array(meta))
-    code, err = _cli("run", "--rig", "sim", "--duration", "0.2", "--quiet", "--no-plot",
-                     "--out", str(tmp_path / "o"), "--load-state", str(f))
+    code, _, err = cli("run", "--rig", "sim", "--duration", "0.2", "--quiet", "--no-plot",
+                       "--out", str(tmp_path / "o"), "--load-state", str(f))
     assert code == 2
     _one_line(err, str(f))
 

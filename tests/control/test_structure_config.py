@@ -1,8 +1,6 @@
 """The compensator's structure in a controller configuration: a tiled network per axis
 and the switching ensemble, written, read back, built, conforming, run from the CLI."""
 
-import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -19,6 +17,7 @@ from cranectl.control.config import (
 )
 from cranectl.control.ensemble import PDSwitching
 from cranectl.fcmac import FCMAC, AlbusCMAC, TiledFCMAC
+from tests.in_process import cli
 
 
 def _tiled_x(cfg, **kw):
@@ -88,11 +87,10 @@ def test_cli_simulates_the_switching_config(tmp_path):
     cfg = ControllerConfig(name="switch", position=PositionConfig(kind="pd+switching"))
     path = tmp_path / "sw.toml"
     cfg.save(path)
-    p = subprocess.run([sys.executable, "-m", "cranectl", "simulate", "--config", str(path),
-                        "--duration", "1", "--quiet", "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, check=False)
-    assert p.returncode == 0, p.stderr
-    assert "switch on chapter" in p.stdout and ": ok" in p.stdout
+    code, out, err = cli("simulate", "--config", path, "--duration", "1", "--quiet",
+                         "--out", tmp_path / "o")
+    assert code == 0, err
+    assert "switch on chapter" in out and ": ok" in out
     import csv
 
     with open(tmp_path / "o" / "run.csv") as fh:
