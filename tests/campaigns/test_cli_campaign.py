@@ -1,24 +1,13 @@
 """`cranectl campaign`: a small run writes its results, summary and plots, a second run
 resumes (runs nothing), and mistakes end in one line with exit status 2."""
 
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 
-import cranectl
-
-# the source tree of the cranectl imported here, for the subprocesses: the same code
-# (a mutated copy under tools/mutation.py)
-SRC = str(Path(cranectl.__file__).resolve().parents[1])
+from tests.in_process import cli
 
 
-def _cli(*args, cwd=None):
-    env = {**os.environ, "PYTHONPATH": SRC, "MPLBACKEND": "Agg"}
-    return subprocess.run([sys.executable, "-m", "cranectl", "campaign", *args], env=env,
-                          capture_output=True, text=True, cwd=cwd, timeout=300)
+def _cli(*args):
+    return cli("campaign", *args)
 
 
 @pytest.mark.slow
@@ -27,15 +16,15 @@ def test_small_campaign_writes_and_resumes(tmp_path):
     args = ("--out", str(out), "--controllers", "pd,pid+antiswing", "--samples", "2",
             "--manoeuvres", "hoist", "--time-scale", "0.25", "--workers", "1", "--quiet",
             "--format", "csv")
-    r = _cli(*args)
-    assert r.returncode == 0, r.stderr
-    assert "4 runs now, 0 found done, of 4" in r.stdout
+    code, out_text, err = _cli(*args)
+    assert code == 0, err
+    assert "4 runs now, 0 found done, of 4" in out_text
     assert (out / "results.csv").exists() and (out / "samples.csv").exists()
     assert (out / "box_ise.png").stat().st_size > 1000
     text = (out / "summary.md").read_text()
     assert "Paired differences against `pd`" in text and "| pid+antiswing | ise [m^2 s] |" in text
-    r2 = _cli(*args)
-    assert r2.returncode == 0 and "0 runs now, 4 found done, of 4" in r2.stdout
+    code, out_text, _ = _cli(*args)
+    assert code == 0 and "0 runs now, 4 found done, of 4" in out_text
 
 
 @pytest.mark.parametrize("args, match", [
