@@ -74,3 +74,35 @@ def test_integrator_instability_is_reported_by_the_command(tmp_path):
     assert code == 1, err
     assert "integrator unstable: the RK4 step h=0.05 s is too large" in out
     assert "Traceback" not in err
+
+
+def test_simulate_plans_its_run_once(tmp_path, monkeypatch):
+    """The command checks the run before it builds anything, and the run takes that
+    plan: plan_run is called once."""
+    from cranectl.sim import checks, loop
+
+    calls, real = [], checks.plan_run
+
+    def counted(*a, **kw):
+        calls.append(a)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(checks, "plan_run", counted)
+    monkeypatch.setattr(loop, "plan_run", counted)
+    code, _, err = run("simulate", "--duration", "0.5", "--quiet", "--out", tmp_path / "o")
+    assert code == 0, err
+    assert len(calls) == 1
+
+
+def test_a_plan_for_another_run_is_refused():
+    from cranectl.control import registry
+    from cranectl.plant import CraneModel
+    from cranectl.reference import Circle
+    from cranectl.sim import plan_run, simulate
+
+    m, ctrl = CraneModel("chapter"), registry.build("pd", ts=0.01)
+    for plan in (plan_run(2.0, 0.01, 1e-3), plan_run(1.0, 0.02, 1e-3)):
+        with pytest.raises(ValueError, match="is not that of duration=1 s at ts=0.01 s"):
+            simulate(m, ctrl, Circle(R_d=0.6), 1.0, ts=0.01, plan=plan)
+    r = simulate(m, ctrl, Circle(R_d=0.6), 1.0, ts=0.01, plan=plan_run(1.0, 0.01, 1e-3))
+    assert r.ok and len(r.time) == 101

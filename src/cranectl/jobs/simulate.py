@@ -18,10 +18,10 @@ def simulate_job(params, ctrl, ref, out, *, duration: float, ts: float, h: float
                  conditions=None, seed: int = 0, meta=None, trajectory: str = "",
                  progress=None, interrupted=None, quiet: bool = False, say=print) -> int:
     """Run ``ctrl`` on the crane ``params`` along ``ref`` for ``duration`` s (``plan``:
-    the run's :func:`~cranectl.sim.checks.plan_run`), write the run into the folder
-    ``out`` (checked by the caller) and say what it gave. ``interrupted()`` is called
-    before anything is written (it raises to stop the job). Returns the exit status: 0
-    for a run that ended well, 1 otherwise."""
+    the run's :func:`~cranectl.sim.checks.plan_run`, which the run takes: planned once),
+    write the run into the folder ``out`` (checked by the caller) and say what it gave.
+    ``interrupted()`` is called before anything is written (it raises to stop the job).
+    Returns the exit status: 0 for a run that ended well, 1 otherwise."""
     from .._io import atomic_write, read_manifest, write_manifest
     from ..metrics import summary
     from ..plant import CraneModel
@@ -33,7 +33,7 @@ def simulate_job(params, ctrl, ref, out, *, duration: float, ts: float, h: float
               f"about {plan.bytes_needed / 1e6:.0f} MB; the bar shows the time left",
               file=sys.stderr)
     res = simulate(CraneModel(params), ctrl, ref, duration, ts=ts, h=h, progress=progress,
-                   meta=meta, conditions=conditions, seed=seed)
+                   meta=meta, conditions=conditions, seed=seed, plan=plan)
     if interrupted is not None:
         interrupted()
     try:

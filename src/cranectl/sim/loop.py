@@ -100,7 +100,7 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
              progress=None, meta: dict | None = None, payload_force=None,
              engine: str = "auto", max_steps: int | None = None,
              on_error: str = "stop", drive=None, conditions=None,
-             seed: int = 0) -> SimResult:
+             seed: int = 0, plan=None) -> SimResult:
     """Run ``controller`` against ``model`` following ``reference`` for ``duration`` s.
 
     ``x0`` defaults to the payload hanging at rest under the reference's start point.
@@ -128,13 +128,19 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
     sample that is not finite, or a controller that raises (``on_error="stop"``, the
     default; ``"raise"`` re-raises), stops the run with a status that says so and keeps
     what was computed. A divergence that finer integration steps do not show is reported
-    as the integrator's (``status`` starts with ``integrator unstable``).
+    as the integrator's (``status`` starts with ``integrator unstable``). ``plan``: the
+    run's plan when the caller made it already (the same ``duration``, ``ts`` and ``h``;
+    ``cranectl simulate`` checks the run before it builds anything), else it is made here.
     """
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
     if on_error not in ("stop", "raise"):
         raise ValueError(f"on_error must be 'stop' or 'raise', got {on_error!r}")
-    plan = plan_run(duration, ts, h, max_steps=max_steps)
+    if plan is None:
+        plan = plan_run(duration, ts, h, max_steps=max_steps)
+    elif plan.n_samples != int(round(duration / ts)) or abs(plan.n_sub * plan.h - ts) > 1e-9 * ts:
+        raise ValueError(f"the plan given ({plan.n_samples} samples of {plan.n_sub} x "
+                         f"{plan.h:g} s) is not that of duration={duration:g} s at ts={ts:g} s")
     n_sub, h, N = plan.n_sub, plan.h, plan.n_samples
     check_sample_time(controller, ts)
     if conditions is not None:
