@@ -18,8 +18,10 @@ from cranectl.sim import simulate
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n == "mpc" else n
                                   for n in registry.names()])  # the MPC: many seconds
 def test_every_registry_controller_conforms(name):
+    # the MPC solves a program per step: the same checks on a shorter probe (the state
+    # dict still taken mid-run, after 10 steps)
     check_controller(registry.build(name, u_max=(40.0, 40.0, 40.0), model=CraneModel("chapter"),
-                                    R_d=0.6))
+                                    R_d=0.6), n_steps=20 if name == "mpc" else 60)
 
 
 @pytest.mark.parametrize("ts", [0.005, 0.02])
