@@ -10,12 +10,12 @@ from cranectl.experiments import chapter
 VERDICTS = {"holds", "partly", "does not hold"}
 
 
+pytestmark = pytest.mark.xdist_group("chapter-quick")  # one quick job (conftest.py)
+
+
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp("job") / "chapter"
-    code = main(["chapter", "--quick", "--out", str(out), "--quiet"])
-    assert code == 0
-    return out
+def quick(quick_job):
+    return quick_job.out
 
 
 @pytest.mark.slow

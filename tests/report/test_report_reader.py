@@ -12,23 +12,14 @@ from cranectl.experiments import chapter
 from cranectl.report import chapter_report as cr
 
 
+pytestmark = pytest.mark.xdist_group("chapter-quick")  # one quick job (conftest.py)
+
+
 @pytest.fixture(scope="module")
-def job(tmp_path_factory):
-    """The quick job, run once, with the results object the report was written from."""
-    out = tmp_path_factory.mktemp("reader") / "chapter"
-    seen = {}
-    real = cr.write
-
-    def spy(dest, results, **kw):
-        seen["results"] = results
-        return real(dest, results, **kw)
-
-    cr.write = spy
-    try:
-        chapter.run_job(chapter.quick_setup(), out, animation=False)
-    finally:
-        cr.write = real
-    return SimpleNamespace(out=out, results=seen["results"],
+def job(quick_job):
+    """The quick job, with the results object the report was written from."""
+    out = quick_job.out
+    return SimpleNamespace(out=out, results=quick_job.results,
                            report=(out / "REPORT.md").read_text(),
                            doc=json.loads((out / "metrics.json").read_text()))
 
