@@ -21,3 +21,15 @@ def pytest_xdist_make_scheduler(config, log):
     from xdist.scheduler import LoadGroupScheduling
 
     return LoadGroupScheduling(config, log)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):
+    # the workers name each test's group for the scheduler above
+    if node.config.getoption("dist") == "load":
+        node.workerinput["xdist_groups"] = True
+
+
+def pytest_configure(config):
+    if getattr(config, "workerinput", {}).get("xdist_groups"):
+        config.option.loadgroup = True
