@@ -193,9 +193,11 @@ def test_simulate_never_overwrites_a_file_it_did_not_write(tmp_path, capsys):
 
 def test_closed_stdout_pipe_is_not_a_traceback(tmp_path):
     """`cranectl simulate | head -1`: the reader goes before the summary is printed."""
+    # the cranectl imported here (and its kernels' cache), not an installed copy
+    env = {**os.environ, "PYTHONPATH": str(Path(_io.__file__).resolve().parents[1])}
     p = subprocess.Popen([sys.executable, "-m", "cranectl", "simulate", "--quiet",
                           "--duration", "0.2", "--out", str(tmp_path / "o")],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     p.stdout.close()
     err = p.stderr.read()
     p.wait(timeout=120)
