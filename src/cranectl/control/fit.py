@@ -204,9 +204,10 @@ def adapt_config(cfg, source, target):
       ratio; the name gets ``-on-<target>``.
 
     The baseline kinds (:data:`cranectl.control.config.KINDS`) take the same rule where
-    it applies (limits; the PID's gains of ``pid+ff`` and the shapers ``x r_k``, which is
-    how :func:`cranectl.campaigns.baselines.pid_ff_gains` sets them on any crane; the
-    shaper's V as it is) and, for their own sections:
+    it applies (limits; the PID's gains of ``pid+ff`` and the shapers ``x r_k``, ``K_d``
+    too: their drive feed-forward cancels the nominal friction, so ``K_d`` alone damps the
+    loop; that is how :func:`cranectl.campaigns.baselines.pid_ff_gains` sets them on any
+    crane; the shaper's V as it is) and, for their own sections:
 
     - ``lqr+i``: each tolerance ``x`` Bryson's tolerance on the adapted limits over
       Bryson's on the config's own (:func:`cranectl.control.registry.lqi_tolerances`):
@@ -236,7 +237,11 @@ def adapt_config(cfg, source, target):
 
     p = cfg.position
     b_s, b_t = source.friction.viscous, target.friction.viscous
-    kd = tuple(max(rk * d / 20, rk * (d + bs) - bt) for rk, d, bs, bt in zip(r, p.kd, b_s, b_t))
+    if cfg.is_baseline:  # its feed-forward cancels the nominal friction: K_d is the damping
+        kd = mul(p.kd, r)
+    else:
+        kd = tuple(max(rk * d / 20, rk * (d + bs) - bt)
+                   for rk, d, bs, bt in zip(r, p.kd, b_s, b_t))
     pos = replace(p, kp=mul(p.kp, r), kd=kd, ki=mul(p.ki, r),
                   feedforward=mul(p.feedforward, f))
     lim = cfg.limits
