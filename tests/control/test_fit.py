@@ -173,7 +173,7 @@ def test_config_adapt_of_a_file_needs_its_crane(tmp_path, capsys):
                  str(tmp_path / "x.toml")]) == 2
     assert "--from" in capsys.readouterr().err and not (tmp_path / "x.toml").exists()
     assert main(["config", "adapt", str(path), "--plant", "industrial", "--from", "chapter",
-                 "--out", str(tmp_path / "x.toml")]) == 0
+                 "--out", str(tmp_path / "x.toml"), "--keep-gains"]) == 0
 
 
 def test_config_check_exits_1_on_errors(capsys):
