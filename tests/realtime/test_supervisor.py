@@ -217,6 +217,17 @@ def test_non_finite_controller_output_is_a_fault():
     assert sup.faulted and "non-finite" in log[-1].cause and np.all(np.isfinite(u))
 
 
+@pytest.mark.parametrize("bad, word", [(np.zeros((3, 1)), "shape (3, 1)"),
+                                       (np.zeros(4), "array([0., 0., 0., 0.])")])
+def test_ill_shaped_controller_output_is_a_fault_named_in_one_line(bad, word):
+    sup, log, _ = _sup()
+    _feed(sup, 2)
+    u = sup.command(0.02, bad, np.array([0, 0, 0, 0, 0.6]), np.zeros(5))
+    assert sup.faulted and np.all(np.isfinite(u))
+    cause = log[-1].cause
+    assert "\n" not in cause and word in cause, cause
+
+
 def test_limits_validate():
     with pytest.raises(ValueError, match="swing_max"):
         SafetyLimits(swing_max=-1.0)

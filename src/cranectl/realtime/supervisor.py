@@ -352,7 +352,10 @@ class Supervisor:
         if self.mode == self.RUN:
             uc = np.asarray(u_ctrl, dtype=float)
             if uc.shape != (3,) or not np.all(np.isfinite(uc)):
-                self.fault(t, f"controller returned non-finite or ill-shaped forces {uc!r}")
+                from ..sim.checks import _one_line
+
+                self.fault(t, "controller returned non-finite or ill-shaped forces "
+                              + _one_line(uc))
             else:
                 u[:] = uc
         if self.mode == self.SAFE:
