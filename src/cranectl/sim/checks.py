@@ -91,6 +91,18 @@ class RunPlan:
     steps: int
     bytes_needed: int
 
+    def check_for(self, duration: float, ts: float) -> None:
+        """Raise ValueError unless this is the plan of a run of ``duration`` s at ``ts``."""
+        if self.n_samples != _n_samples(duration, ts) or abs(self.n_sub * self.h - ts) > 1e-9 * ts:
+            raise ValueError(f"the plan given ({self.n_samples} samples of {self.n_sub} x "
+                             f"{self.h:g} s) is not that of duration={duration:g} s at "
+                             f"ts={ts:g} s")
+
+
+def _n_samples(duration: float, ts: float) -> int:
+    """How many control samples a run of ``duration`` s at ``ts`` takes (after the first)."""
+    return int(round(duration / ts))
+
 
 def check_steps(ts: float, h: float) -> int:
     """Number of RK4 substeps per sample; errors name the bad value."""
@@ -125,7 +137,7 @@ def plan_run(duration: float, ts: float, h: float, n_log: int = DEFAULT_LOG_ENTR
     if duration < ts * (1 - 1e-9):
         raise ValueError(f"duration={duration:g} s is shorter than one sample ts={ts:g} s: "
                          f"nothing would be simulated")
-    N = int(round(duration / ts))
+    N = _n_samples(duration, ts)
     need = (N + 1) * (BYTES_PER_SAMPLE + BYTES_PER_LOG_ENTRY * max(int(n_log), 0))
     avail = available_memory() if memory is None else memory
     if avail is not None and need > MEMORY_FRACTION * avail:

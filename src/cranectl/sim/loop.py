@@ -138,9 +138,8 @@ def simulate(model: CraneModel, controller, reference: Reference, duration: floa
         raise ValueError(f"on_error must be 'stop' or 'raise', got {on_error!r}")
     if plan is None:
         plan = plan_run(duration, ts, h, max_steps=max_steps)
-    elif plan.n_samples != int(round(duration / ts)) or abs(plan.n_sub * plan.h - ts) > 1e-9 * ts:
-        raise ValueError(f"the plan given ({plan.n_samples} samples of {plan.n_sub} x "
-                         f"{plan.h:g} s) is not that of duration={duration:g} s at ts={ts:g} s")
+    else:
+        plan.check_for(duration, ts)
     n_sub, h, N = plan.n_sub, plan.h, plan.n_samples
     check_sample_time(controller, ts)
     if conditions is not None:
