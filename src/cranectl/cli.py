@@ -48,7 +48,6 @@ def cmd_simulate(a) -> int:
     from .jobs.simulate import SIMULATE_FILES, simulate_job
     from .reference import TRAJECTORIES
     from .sim.checks import plan_run, reference_out_of_range
-    from .sim.conditions import conditions as _conditions
 
     _seed_given(a)
     params = _param_overrides(plant_from_args(a), a.param)
@@ -77,12 +76,7 @@ def cmd_simulate(a) -> int:
         gains[name] = (_floats(text, 3, "--" + name) if text is not None
                        else tuple(float(v) for v in base[name]))
     ctrl = _controller_from_args(a, params, gains)
-    from .sim.conditions import default_for
-
-    try:
-        cond = _conditions(default_for(params) if a.conditions == "auto" else a.conditions)
-    except ValueError as e:
-        raise UserError(f"--conditions: {e}") from None
+    cond = _conditions_for(a.conditions, params)
     return simulate_job(params, ctrl, ref, out, duration=a.duration, ts=a.ts, h=a.h, plan=plan,
                         conditions=cond, seed=a.seed, trajectory=a.trajectory,
                         meta={"trajectory": a.trajectory, "R_d": a.R_d, "seed": a.seed,
