@@ -316,25 +316,23 @@ def stabilise(cfg, params, ts: float = DEFAULT_TS, conditions=None, targets=STAB
             ki.append(pos.ki[k] * s ** 3)
         return replace(cfg, position=replace(pos, kp=tuple(kp), kd=tuple(kd), ki=tuple(ki)))
 
-    def missing(c, gm, pm, dm, strict):
-        out = set()
-        for R in lines:
-            for k, mg in enumerate(margins(c, params, R, ts, cond, n=n)):
-                if strict:
-                    ok = mg.gain_db >= gm and mg.phase_deg >= pm and mg.delay_samples >= dm
-                else:
-                    ok = mg.gain_db > gm and mg.phase_deg > pm and mg.delay_samples >= dm
-                if not ok:
-                    out.add(k)
-        return out
+    def axes(c, bad) -> set[int]:  # the axes where ``bad`` holds at some line
+        return {k for R in lines for k, mg in enumerate(margins(c, params, R, ts, cond, n=n))
+                if bad(mg)}
+
+    def unstable(mg):
+        return not (mg.gain_db > 0 and mg.phase_deg > 0 and mg.delay_samples >= delay)
+
+    def misses(mg):
+        return not meets([mg], g, p, d)
 
     idx = [0, 0, 0]
-    need = missing(cfg, 0.0, 0.0, delay, strict=False)
+    need = axes(cfg, unstable)
     if not need:
         return cfg, []
     new = design(idx)
     while True:
-        short = missing(new, g, p, d, strict=True) & need
+        short = axes(new, misses) & need
         movable = {k for k in short if idx[k] < len(cands[k]) - 1}
         if not movable:
             break
