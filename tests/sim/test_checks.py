@@ -14,6 +14,7 @@ from cranectl.reference import Circle, Reference
 from cranectl.sim import simulate
 from cranectl.sim.batch import RunSpec, run_spec
 from cranectl.sim.checks import BYTES_PER_SAMPLE, DEFAULT_LOG_ENTRIES, check_x0, plan_run
+from tests.sim.doubles import BreakingPD
 
 STRONG = dict(kp=(200.0, 200.0, 300.0), kd=(120.0, 60.0, 60.0), ki=(20.0, 20.0, 40.0))
 
@@ -90,36 +91,19 @@ def test_nan_reference_is_blamed_on_the_reference_and_data_kept():
     assert np.all(np.isfinite(r["x_w_ref"][:-1])) and np.isnan(r["x_w_ref"][-1])
 
 
-class _Raises:
-    """A PD that raises at its 31st sample."""
-
-    def __init__(self):
-        self.inner = PD()
-        self.ts, self.learning, self.learned_keys = self.inner.ts, False, ()
-        self.log = {}
-
-    def reset(self):
-        self.inner.reset()
-        self.n = 0
-
-    def __call__(self, t, x, ref):
-        self.n += 1
-        if self.n > 30:
-            raise ZeroDivisionError("boom")
-        u = self.inner(t, x, ref)
-        self.log = self.inner.log
-        return u
+def _raises(u):
+    raise ZeroDivisionError("boom")
 
 
 def test_controller_that_raises_keeps_the_data_so_far():
-    r = simulate(CraneModel("chapter"), _Raises(), Circle(), 2.0)
+    r = simulate(CraneModel("chapter"), BreakingPD(30, _raises), Circle(), 2.0)
     st = r.status  # what raised, its message and when, on one line
     assert st.startswith("controller raised") and "\n" not in st
     assert "ZeroDivisionError" in st and "boom" in st and "t=0.300 s" in st
     assert len(r) == 31 and r.time[-1] == pytest.approx(0.3)
     assert np.all(np.isfinite(r.states))
     with pytest.raises(ZeroDivisionError):
-        simulate(CraneModel("chapter"), _Raises(), Circle(), 2.0, on_error="raise")
+        simulate(CraneModel("chapter"), BreakingPD(30, _raises), Circle(), 2.0, on_error="raise")
     with pytest.raises(ValueError, match="on_error"):
         simulate(CraneModel("chapter"), PD(), Circle(), 1.0, on_error="ignore")
 

@@ -9,6 +9,7 @@ from cranectl.metrics import summary
 from cranectl.plant import CraneModel, preset
 from cranectl.reference import Circle, PointToPoint
 from cranectl.sim import SimResult, check_steps, simulate
+from tests.sim.doubles import BreakingPD
 
 STRONG = dict(kp=(200.0, 200.0, 300.0), kd=(120.0, 60.0, 60.0), ki=(20.0, 20.0, 40.0))
 
@@ -202,23 +203,9 @@ def test_after_a_compiled_run_the_controller_holds_what_the_per_sample_loop_leav
         np.testing.assert_allclose(v, b.state_dict()[k], rtol=1e-9, atol=1e-12)
 
 
-class _Returning:
-    """A PD whose forces are replaced by ``bad`` from its 11th sample on (a plain
-    Python controller: the per-sample loop runs it)."""
-
-    def __init__(self, bad):
-        self.inner, self.bad = PD(), bad
-        self.ts, self.learning, self.learned_keys = self.inner.ts, False, ()
-        self.log = {}
-
-    def reset(self):
-        self.inner.reset()
-        self.n = 0
-
-    def __call__(self, t, x, ref):
-        self.n += 1
-        u = self.inner(t, x, ref)
-        return u if self.n <= 10 else self.bad
+def _returning(bad):
+    """A PD whose forces are replaced by ``bad`` from its 11th sample on."""
+    return BreakingPD(10, lambda u: bad)
 
 
 @pytest.mark.parametrize("bad", [
@@ -229,7 +216,7 @@ class _Returning:
 def test_a_controller_returning_bad_forces_stops_the_run_naming_them(bad):
     """Either fault alone stops the run at the sample it came, with the forces in the
     status, and keeps what was computed before."""
-    r = simulate(CraneModel("chapter"), _Returning(bad), Circle(R_d=0.6), 1.0,
+    r = simulate(CraneModel("chapter"), _returning(bad), Circle(R_d=0.6), 1.0,
                  engine="python")
     assert r.status.startswith("controller returned non-finite or ill-shaped forces"), r.status
     assert "at t=0.100 s" in r.status and "\n" not in r.status  # one line, whatever the shape
@@ -267,8 +254,8 @@ def test_auto_says_why_a_run_takes_the_per_sample_loop():
 
     if not COMPILED:
         pytest.skip("Numba is off: every run takes the per-sample loop for that reason")
-    r = simulate(CraneModel("chapter"), _Returning(np.zeros(3)), Circle(R_d=0.6), 0.05)
-    assert r.meta["engine_reason"] == "controller '_Returning' (_Returning) has no compiled form"
+    r = simulate(CraneModel("chapter"), _returning(np.zeros(3)), Circle(R_d=0.6), 0.05)
+    assert r.meta["engine_reason"] == "controller 'BreakingPD' (BreakingPD) has no compiled form"
 
     class Own:  # the same kernels, as an object of their own
         def __getattr__(self, name):
