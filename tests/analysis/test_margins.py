@@ -137,12 +137,18 @@ def test_shortfalls_are_the_axes_and_lines_that_miss_the_margins():
     miss = shortfalls(cfg, wind, 0.01, "industrial")
     # checked against the margins themselves, read line by line
     cond, (g, ph, d) = split_delay("industrial", TARGETS)
-    expect = [(R, m.axis) for R in operating_lines(wind)
-              for m in margins(cfg, wind, R, 0.01, cond, n=1000)
-              if not (m.gain_db >= g and m.phase_deg >= ph and m.delay_samples >= d)]
+    expect = []
+    for R in operating_lines(wind):
+        for m in margins(cfg, wind, R, 0.01, cond, n=1000):
+            which = [w for w, ok in (("gain", m.gain_db >= g), ("phase", m.phase_deg >= ph),
+                                     ("delay", m.delay_samples >= d)) if not ok]
+            if which:
+                expect.append((R, m.axis, which))
     assert expect and len(miss) == len(expect)
-    for (R, axis), line in zip(expect, miss):
-        assert line.startswith(f"{axis} at a {R:g} m line: ")
+    for (R, axis, which), line in zip(expect, miss):
+        head, _, said = line.partition(": ")
+        assert head == f"{axis} at a {R:g} m line"
+        assert [part.split()[0] for part in said.split(", ")] == which  # each margin missed
 
 
 def _adapted(name, source, target):
@@ -188,6 +194,22 @@ def test_stabilise_lowers_only_the_unstable_loop_until_it_keeps_its_margins():
         2 * math.sqrt(q.kp[1] * m))
     assert w < w0 and zeta <= zeta0 + 1e-9
     assert f"{w0:.3g} -> {w:.3g} rad/s" in changes[0]
+
+    # the first step that keeps them: one step up in frequency, no damping tried keeps
+    # them, nor, at this frequency, a damping above the one taken
+    def y_at(wy, z):
+        kd = max(2 * z * m * wy - b, 2 * z * m * wy / 20)
+        return replace(new, position=replace(q, kp=(q.kp[0], m * wy * wy, q.kp[2]),
+                                             kd=(q.kd[0], kd, q.kd[2])))
+
+    def y_keeps(c):
+        return all(ms[1].gain_db >= g and ms[1].phase_deg >= ph and ms[1].delay_samples >= d
+                   for ms in axes_read(c))
+
+    tried = sorted({zeta0, min(zeta0, 1.0), min(zeta0, 0.7)}, reverse=True)
+    assert zeta == pytest.approx(next(z for z in tried if z <= zeta + 1e-9))
+    assert not any(y_keeps(y_at(w / 0.85, z)) for z in tried)
+    assert not any(y_keeps(y_at(w, z)) for z in tried if z > zeta + 1e-9)
 
 
 def test_the_stabilised_loop_no_longer_chatters_at_the_shortest_line():
