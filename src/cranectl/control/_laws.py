@@ -113,12 +113,14 @@ ENTRIES = {LAW_PD: _pd, LAW_PID: _pid, LAW_LQI: _lqi, LAW_FCMAC: _fcmac, LAW_SMC
 def signature():
     """The entries' Numba signature: int64 of (L, sel: int64 arrays; p, s, s_new, x, rq,
     rqd, rqdd: float64 arrays; learning, record: booleans; u, log, phis, work: float64
-    arrays, ``log`` of any layout, a slice of a log row)."""
+    arrays, ``log`` a slice of a log row). Every array is C-contiguous, as the Python
+    classes pass theirs: a law compiled for the loop is then the one they call, not a
+    second specialisation compiled again."""
     from numba import types
 
     i1, f1 = types.int64[::1], types.float64[::1]
     return types.int64(i1, i1, f1, f1, f1, f1, f1, f1, f1, types.boolean, types.boolean, f1,
-                       types.float64[:], f1, f1)
+                       f1, f1, f1)
 
 
 _compiled: dict = {}

@@ -16,8 +16,15 @@ from ._kernels import KERNELS
 from ._params import CraneParams, preset
 
 
+def _c(a) -> np.ndarray:
+    """``a`` as a C-contiguous, writable float64 array (a copy only when it is not one):
+    the kernels are compiled for that one array type, and a view of another layout, or a
+    read-only one, would compile each of them again."""
+    return np.require(a, dtype=np.float64, requirements=("C", "W"))
+
+
 def _u3(tau) -> np.ndarray:
-    tau = np.asarray(tau, dtype=float)
+    tau = _c(tau)
     if tau.shape == (3,):
         return tau
     if tau.shape == (5,):
@@ -30,7 +37,7 @@ def _u3(tau) -> np.ndarray:
 def _f3(f) -> np.ndarray:
     if f is None:
         return np.zeros(3)
-    f = np.asarray(f, dtype=float)
+    f = _c(f)
     if f.shape != (3,) or not np.all(np.isfinite(f)):
         raise ValueError(f"a payload force must be three finite numbers [N, X, Y, Z], got {f!r}")
     return f
@@ -49,24 +56,24 @@ class CraneModel:
         self._k = kernels if kernels is not None else KERNELS
 
     def mass_matrix(self, q) -> np.ndarray:
-        return self._k.mass_matrix_into(np.asarray(q, float), self._p, np.empty((5, 5)))
+        return self._k.mass_matrix_into(_c(q), self._p, np.empty((5, 5)))
 
     def coriolis_matrix(self, q, qd) -> np.ndarray:
         return self._k.coriolis_matrix_into(
-            np.asarray(q, float), np.asarray(qd, float), self._p, np.empty((5, 5))
+            _c(q), _c(qd), self._p, np.empty((5, 5))
         )
 
     def gravity(self, q) -> np.ndarray:
-        return self._k.gravity_into(np.asarray(q, float), self._p, np.empty(5))
+        return self._k.gravity_into(_c(q), self._p, np.empty(5))
 
     def friction(self, qd) -> np.ndarray:
         """Friction forces F(q_dot) (5-vector, zero on the angles) [N]."""
-        return self._k.friction_into(np.asarray(qd, float), self._fr, np.empty(5))
+        return self._k.friction_into(_c(qd), self._fr, np.empty(5))
 
     def energy(self, x) -> tuple[float, float]:
         """(kinetic, potential) energy [J] of state x; potential is zero at the
         suspension point's height."""
-        x = np.asarray(x, float)
+        x = _c(x)
         e = self._k.energy_into(x[:5], x[5:], self._p, np.empty(2))
         return float(e[0]), float(e[1])
 
@@ -75,19 +82,19 @@ class CraneModel:
 
     def payload(self, x) -> tuple[np.ndarray, np.ndarray]:
         """Payload position and velocity in the world frame [m, m/s] (Z up)."""
-        x = np.asarray(x, float)
+        x = _c(x)
         o = self._k.payload_into(x[:5], x[5:], np.empty(6))
         return o[:3].copy(), o[3:].copy()
 
     def payload_jacobian(self, q) -> np.ndarray:
         """J(q) = d(payload position)/dq (3 x 5); a world force F on the payload acts on
         the coordinates as the generalised force J^T F."""
-        return self._k.payload_jacobian_into(np.asarray(q, float), np.empty((3, 5)))
+        return self._k.payload_jacobian_into(_c(q), np.empty((3, 5)))
 
     def derivative(self, t: float, x, tau, payload_force=None) -> np.ndarray:
         """State derivative f(t, x, tau); tau is [F_x, F_y, F_R] or the 5-vector;
         ``payload_force`` an optional world force [N, X, Y, Z] on the payload."""
-        x = np.asarray(x, dtype=float)
+        x = _c(x)
         if x.shape != (NX,):
             raise ValueError(f"state must have shape ({NX},), got {x.shape}")
         return self._k.deriv_ext_into(x, _u3(tau), _f3(payload_force), self._p, self._fr,
@@ -99,9 +106,9 @@ class CraneModel:
         """Advance by n fixed RK4 steps of size h with u = [F_x, F_y, F_R] (and the
         payload force, if given) held."""
         if payload_force is None:
-            return self._k.rk4_hold(np.asarray(x, float), _u3(u), self._p, self._fr,
+            return self._k.rk4_hold(_c(x), _u3(u), self._p, self._fr,
                                     float(h), int(n))
-        return self._k.rk4_ext_into(np.asarray(x, float), _u3(u), _f3(payload_force), self._p,
+        return self._k.rk4_ext_into(_c(x), _u3(u), _f3(payload_force), self._p,
                                     self._fr, float(h), int(n), np.empty(NX))
 
     def linearize(self, x0, u0, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
