@@ -7,6 +7,8 @@ import re
 import shlex
 from pathlib import Path
 
+import pytest
+
 from cranectl.cli import main
 from cranectl.control.config import CONFIG_DIR, load_config, packaged_config
 from cranectl.control.fit import check_fit, errors
@@ -49,10 +51,9 @@ def test_the_guides_commands_run_as_written(tmp_path, monkeypatch, capsys):
     assert "ok" in capsys.readouterr().out
 
 
-def test_every_packaged_config_is_refused_on_the_workshop_crane_until_adapted(tmp_path):
-    for path in sorted(CONFIG_DIR.glob("*.toml")):
-        assert errors(check_fit(packaged_config(path.stem), WORKSHOP)), path.stem
-        out = tmp_path / f"{path.stem}.toml"
-        assert main(["config", "adapt", path.stem, "--plant", "workshop", "--out",
-                     str(out)]) == 0
-        assert not errors(check_fit(load_config(out), WORKSHOP))
+@pytest.mark.parametrize("name", sorted(p.stem for p in CONFIG_DIR.glob("*.toml")))
+def test_every_packaged_config_is_refused_on_the_workshop_crane_until_adapted(tmp_path, name):
+    assert errors(check_fit(packaged_config(name), WORKSHOP)), name
+    out = tmp_path / f"{name}.toml"
+    assert main(["config", "adapt", name, "--plant", "workshop", "--out", str(out)]) == 0
+    assert not errors(check_fit(load_config(out), WORKSHOP))

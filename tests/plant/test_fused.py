@@ -19,6 +19,9 @@ from cranectl.plant._kernels import KERNELS, PY_KERNELS
 
 from ._support import PRESET_NAMES, random_forces, random_states
 
+# one process compiles the array forms (kernels of these tests only) for every preset
+pytestmark = pytest.mark.xdist_group("fused-forms")
+
 BINDINGS = pytest.mark.parametrize("k", [KERNELS, PY_KERNELS], ids=["compiled", "python"])
 
 
