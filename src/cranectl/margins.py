@@ -163,11 +163,18 @@ def margins(cfg, params, R_d: float = 0.6, ts: float = DEFAULT_TS,
     """The gain, phase and delay margins of each axis (see the module docstring), read
     from the loop's response at ``n`` frequencies (1000 give the same margins to about
     1e-6 on the packaged configs, at a fifth of the cost)."""
+    return list(_margins_of(cfg, params, R_d, ts, conditions, n, range(len(AXES))).values())
+
+
+def _margins_of(cfg, params, R_d, ts, conditions, n, which) -> dict[int, Margins]:
+    """:func:`margins` of the axes ``which`` only (indices into :data:`AXES`), by index:
+    reading them is the cost (the loop's response is cheap), and a search that asks
+    about one axis need not read the others."""
     import control
 
     w, L = loop_responses(cfg, params, R_d, ts, conditions, n=n)
-    out = []
-    for i, axis in enumerate(AXES):
+    out = {}
+    for i in sorted(which):
         sys = control.frd(L[:, i], w, dt=ts)
         gm, pm, _sm, wpc, wgc, _wms = control.stability_margins(sys)
         gm_db = 20 * math.log10(gm) if gm is not None and np.isfinite(gm) and gm > 0 \
@@ -175,8 +182,8 @@ def margins(cfg, params, R_d: float = 0.6, ts: float = DEFAULT_TS,
         pm = float(pm) if pm is not None and np.isfinite(pm) else math.inf
         wgc = float(wgc) if wgc is not None and np.isfinite(wgc) else math.nan
         dm = math.radians(pm) / wgc / ts if math.isfinite(pm) and wgc > 0 else math.inf
-        out.append(Margins(axis, gm_db, pm, dm, float(wpc) if np.isfinite(wpc) else math.nan,
-                           wgc))
+        out[i] = Margins(AXES[i], gm_db, pm, dm, float(wpc) if np.isfinite(wpc) else math.nan,
+                         wgc)
     return out
 
 
@@ -316,9 +323,17 @@ def stabilise(cfg, params, ts: float = DEFAULT_TS, conditions=None, targets=STAB
             ki.append(pos.ki[k] * s ** 3)
         return replace(cfg, position=replace(pos, kp=tuple(kp), kd=tuple(kd), ki=tuple(ki)))
 
-    def axes(c, bad) -> set[int]:  # the axes where ``bad`` holds at some line
-        return {k for R in lines for k, mg in enumerate(margins(c, params, R, ts, cond, n=n))
-                if bad(mg)}
+    def axes(c, bad, among=range(3)) -> set[int]:
+        # the axes of ``among`` where ``bad`` holds at some line; an axis found is not
+        # read at the lines after (the answer is the same, for a third of the reading)
+        found, left = set(), set(among)
+        for R in lines:
+            if not left:
+                break
+            found |= {k for k, mg in _margins_of(c, params, R, ts, cond, n, left).items()
+                      if bad(mg)}
+            left -= found
+        return found
 
     def unstable(mg):
         return not (mg.gain_db > 0 and mg.phase_deg > 0 and mg.delay_samples >= delay)
@@ -332,7 +347,7 @@ def stabilise(cfg, params, ts: float = DEFAULT_TS, conditions=None, targets=STAB
         return cfg, []
     new = design(idx)
     while True:
-        short = axes(new, misses) & need
+        short = axes(new, misses, need)
         movable = {k for k in short if idx[k] < len(cands[k]) - 1}
         if not movable:
             break
