@@ -1,14 +1,31 @@
 """Collection of the source tree's doctests: the modules of an optional extra that is not
 installed are left out (their tests skip themselves); and how pytest-xdist spreads the
-tests."""
+tests, over how many processes."""
 
 import importlib.util
+import os
 
 import pytest
 
 collect_ignore = []
 if importlib.util.find_spec("gymnasium") is None:
     collect_ignore.append("src/cranectl/interop/gym_env.py")
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one process more than the cores this process may run on. The real-time
+    and rig tests spend much of their time waiting on the clock (a run of seconds is seconds
+    long), and the extra process keeps the cores busy meanwhile: on 2 cores the suite took
+    about 190 s with 3 processes against 225-240 s with 2, from an empty Numba cache. xdist's
+    ``PYTEST_XDIST_AUTO_NUM_WORKERS`` still sets the number."""
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None  # xdist's own reading of it
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return cores + 1
 
 
 @pytest.hookimpl(optionalhook=True)
