@@ -24,8 +24,11 @@ config, stated below in z, together with what the conditions put in the loop:
 The loop is broken at one drive's input with the other two closed: with ``M = -K G``
 (3 x 3; ``u = K y`` is the controller), ``L_i = M_ii + M_io (I - M_oo)^-1 M_oi``. The
 gain and phase margins are python-control's (:func:`control.stability_margins` on
-``L_i``'s frequency response up to the Nyquist frequency); the delay margin is the
-phase margin over its crossover frequency, in samples. Saturation, rate limits, the
+``L_i``'s frequency response up to the Nyquist frequency, read by its interpolating
+frequency-response method; :func:`frd_margins` does the same reading with the
+interpolant evaluated over the whole grid at once, and ``tests/analysis`` checks the two
+agree); the delay margin is the phase margin over its crossover frequency, in
+samples. Saturation, rate limits, the
 clip on the damper's shift and the learning are not in it: these are the margins of
 the loop the config starts with, small signals about the nominal.
 """
@@ -166,17 +169,67 @@ def margins(cfg, params, R_d: float = 0.6, ts: float = DEFAULT_TS,
     return list(_margins_of(cfg, params, R_d, ts, conditions, n, range(len(AXES))).values())
 
 
+def frd_margins(resp, omega) -> tuple[float, float, float, float]:
+    """``(gm, pm, w_pc, w_gc)`` of the SISO loop whose frequency response is ``resp`` at
+    the increasing frequencies ``omega``: the gain margin (a ratio) and the phase margin
+    [deg] with their crossover frequencies, as :func:`control.stability_margins` returns
+    them for ``control.frd(resp, omega, smooth=True)``, read the same way: the same
+    interpolating spline through the response's real and imaginary parts (scipy's
+    ``splprep``, the weights and degree of python-control's ``FRD``), the crossings'
+    brackets from the signs at the grid points, each crossing found by ``brentq`` on the
+    spline, the margin nearest 0 dB / 0 deg kept. python-control evaluates the spline one
+    frequency at a time; here the grid is evaluated in one call, about 20 times faster,
+    which the stabiliser and the tuner's margins term need. The stability margin (the
+    distance to -1), which nothing here reads, is not computed."""
+    from scipy.interpolate import splev, splprep
+    from scipy.optimize import brentq
+
+    resp = np.asarray(resp, dtype=complex)
+    omega = np.asarray(omega, dtype=float)
+    tck, _u = splprep(u=omega, x=[resp.real, resp.imag], w=1.0 / (np.abs(resp) + 0.001),
+                      s=0.0, k=3 if omega.size > 3 else omega.size - 1)
+
+    def at(w):
+        re, im = splev(w, tck, der=0)
+        return np.asarray(re) + 1j * np.asarray(im)
+
+    def arg(w):  # the phase from -180 deg
+        return np.angle(-at(w))
+
+    def mod(w):  # |L| - 1
+        return np.abs(at(w)) - 1
+
+    grid = at(omega)
+    i = np.where(np.diff(np.sign(np.angle(-grid))))[0]
+    i = i[np.real(grid[i]) <= 0]
+    w180 = np.array([brentq(arg, omega[k], omega[k + 1]) for k in i])
+    i = np.where(np.diff(np.sign(np.abs(grid) - 1)))[0]
+    wc = np.array([brentq(mod, omega[k], omega[k + 1]) for k in i])
+    with np.errstate(all="ignore"):  # |L| = 0 gives an infinite margin
+        gm_all = 1.0 / np.abs(at(w180)) if w180.size else np.empty(0)
+        if gm_all.size and not np.isinf(gm_all).all():
+            j = int(np.flatnonzero(np.abs(np.log(gm_all))
+                                   == np.min(np.abs(np.log(gm_all))))[0])
+            gm, wpc = float(gm_all[j]), float(w180[j])
+        else:
+            gm, wpc = math.inf, math.nan
+    if wc.size:
+        pm_all = np.remainder(np.angle(at(wc), deg=True), 360.0) - 180.0
+        j = int(np.flatnonzero(np.abs(pm_all) == np.min(np.abs(pm_all)))[0])
+        pm, wgc = float(pm_all[j]), float(wc[j])
+    else:
+        pm, wgc = math.inf, math.nan
+    return gm, pm, wpc, wgc
+
+
 def _margins_of(cfg, params, R_d, ts, conditions, n, which) -> dict[int, Margins]:
     """:func:`margins` of the axes ``which`` only (indices into :data:`AXES`), by index:
     reading them is the cost (the loop's response is cheap), and a search that asks
     about one axis need not read the others."""
-    import control
-
     w, L = loop_responses(cfg, params, R_d, ts, conditions, n=n)
     out = {}
     for i in sorted(which):
-        sys = control.frd(L[:, i], w, dt=ts)
-        gm, pm, _sm, wpc, wgc, _wms = control.stability_margins(sys)
+        gm, pm, wpc, wgc = frd_margins(L[:, i], w)
         gm_db = 20 * math.log10(gm) if gm is not None and np.isfinite(gm) and gm > 0 \
             else math.inf
         pm = float(pm) if pm is not None and np.isfinite(pm) else math.inf
