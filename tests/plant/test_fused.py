@@ -4,7 +4,9 @@ they replace: the same operations in the same order, so equal bit for bit.
 ``deriv_values`` / ``rk4_ext_into`` keep every intermediate a local value (what the
 compiled loop runs); ``deriv_ws`` / ``rk4_arrays_ws`` compose the mass matrix, the
 bias, the friction, the payload force and the block solve through arrays, each a kernel
-of its own. Both are checked in both bindings (compiled and plain Python). The fused
+of its own. Both are checked in both bindings (compiled and plain Python); the fused RK4
+of either binding is checked against the array RK4 run as plain Python (compiling that
+readable form, which nothing else runs, took 6-14 s of the suite). The fused
 derivative's agreement with independent equations (the manual's state equations, the
 Lagrangian) is in ``test_model.py``, which goes through ``CraneModel.derivative``.
 """
@@ -65,7 +67,7 @@ def test_value_rk4_equals_the_array_rk4_bit_for_bit(name, k):
     for x in random_states(rng, 40):
         u = random_forces(rng)
         for fp in _payload_forces(rng):
-            want = k.rk4_arrays_ws(x, u, fp, m._p, m._fr, 1e-3, 7, np.empty(10),
+            want = PY_KERNELS.rk4_arrays_ws(x, u, fp, m._p, m._fr, 1e-3, 7, np.empty(10),
                                    np.empty((7, 10)), np.empty((5, 5)), np.empty((3, 5)))
             got = k.rk4_ext_into(x, u, fp, m._p, m._fr, 1e-3, 7, np.empty(10))
             np.testing.assert_array_equal(got, want)
