@@ -1,9 +1,11 @@
 """Collection of the source tree's doctests: the modules of an optional extra that is not
-installed are left out (their tests skip themselves); and how pytest-xdist spreads the
-tests, over how many processes."""
+installed are left out (their tests skip themselves); the processes the tests start
+import the source tree under test; and how pytest-xdist spreads the tests, over how many
+processes."""
 
 import importlib.util
 import os
+from pathlib import Path
 
 import pytest
 
@@ -47,6 +49,15 @@ def pytest_configure_node(node):
         node.workerinput["xdist_groups"] = True
 
 
+SRC = str(Path(__file__).resolve().parent / "src")
+
+
 def pytest_configure(config):
+    # The tests import ``src`` (pythonpath in pyproject.toml); a process a test starts
+    # would import an installed copy instead, which may be another version, and whose
+    # Numba cache is another (in CI, empty: it compiled every kernel again).
+    old = os.environ.get("PYTHONPATH", "")
+    if old.split(os.pathsep)[0] != SRC:
+        os.environ["PYTHONPATH"] = SRC + (os.pathsep + old if old else "")
     if getattr(config, "workerinput", {}).get("xdist_groups"):
         config.option.loadgroup = True
