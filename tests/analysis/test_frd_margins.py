@@ -6,7 +6,6 @@ loops whose margins are known in closed form."""
 import itertools
 import math
 
-import control
 import numpy as np
 import pytest
 
@@ -16,6 +15,8 @@ from cranectl.plant import preset
 
 
 def _python_control(resp, omega, dt=None):
+    import control  # (with matplotlib, a second to import: only where it is used)
+
     gm, pm, _sm, wpc, wgc, _ws = control.stability_margins(control.frd(resp, omega, dt=dt))
     return tuple(float(v) for v in (gm, pm, wpc, wgc))
 

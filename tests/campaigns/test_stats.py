@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.stats import wilcoxon
 
 from cranectl.campaigns.stats import bootstrap_median_ci, paired, quantiles, wilcoxon_p
 
@@ -32,6 +31,8 @@ def test_pairing_removes_the_sample_to_sample_spread():
 
 
 def test_null_shift_is_not_significant_and_ci_covers_zero():
+    from scipy.stats import wilcoxon  # (a second or so to import: only where it is used)
+
     rng = np.random.default_rng(1)
     d = rng.normal(0, 1, 60)
     lo, hi = bootstrap_median_ci(d, seed=3)

@@ -11,6 +11,10 @@ from cranectl.experiments import chapter
 from cranectl.experiments.structure import STRUCTURES
 from cranectl.report import chapter_report
 
+# with the quick job's files (tests/conftest.py): both run the structure comparison, whose
+# learning laws are the suite's longest to compile; in one process they compile once
+pytestmark = pytest.mark.xdist_group("chapter-quick")
+
 SMALL = chapter.ChapterSetup(readings=("lambda",), laps=0.05, ramp_out=1.0, hold=1.0,
                              antiswing_scales=(1.0, 2.0), frames=3)
 

@@ -2,7 +2,6 @@
 must agree with: the model's Jacobian, CasADi's exact one, and cranectl's own
 simulation of the same controller on the nonlinear crane."""
 
-import control as ct
 import numpy as np
 import pytest
 
@@ -20,6 +19,8 @@ STIFF = dict(kp=(400.0, 400.0, 200.0), kd=(80.0, 80.0, 60.0))
 
 
 def test_the_crane_system_has_the_package_names_and_dt_convention():
+    import control as ct
+
     sys = cs.crane_system("chapter")
     assert sys.state_labels == list(STATE_NAMES) == sys.output_labels
     assert sys.input_labels == ["F_x", "F_y", "F_R"]
@@ -37,6 +38,8 @@ def test_the_crane_system_has_the_package_names_and_dt_convention():
 
 @pytest.mark.parametrize("R,payload", [(0.4, None), (0.8, 2.0), (1.2, 0.6)])
 def test_linearisation_equals_the_models_and_the_exact_jacobian(R, payload):
+    import control as ct
+
     pytest.importorskip("casadi")
     import casadi as ca
 
@@ -102,6 +105,8 @@ class _Held:
 def _mismatch(ctrl, a, hold, T=8.0):
     """Largest deviation of the nonlinear run from the linear loop's response, relative
     to the linear response's range, for each coordinate."""
+    import control as ct
+
     p, x0, u0 = cs.operating_point(R0)
     cl = cs.closed_loop(cs.linearize(R0), cs.controller_system(ctrl, R=R0))
     N = int(round(T / ctrl.ts))
@@ -143,6 +148,8 @@ def test_linear_loop_step_matches_the_nonlinear_simulation(name):
 
 
 def test_interconnect_feedback_margins_and_bode_work_on_the_loop():
+    import control as ct
+
     ctrl = _controllers()["lqr+i"][0]
     plant = ct.c2d(cs.linearize(R0), ctrl.ts, "zoh")
     K = cs.controller_system(ctrl)

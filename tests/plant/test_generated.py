@@ -21,8 +21,9 @@ COMMITTED = ROOT / "src" / "cranectl" / "plant" / "_generated.py"
 if not COMMITTED.exists():  # pragma: no cover
     COMMITTED = pathlib.Path(_generated.__file__)
 
-sympy = pytest.importorskip(
-    "sympy", reason="sympy (extra 'derive') is needed to regenerate the model code")
+def _sympy():
+    return pytest.importorskip(
+        "sympy", reason="sympy (extra 'derive') is needed to regenerate the model code")
 
 
 def _load(path: pathlib.Path, name: str):
@@ -35,6 +36,7 @@ def _load(path: pathlib.Path, name: str):
 @pytest.fixture(scope="module")
 def regenerated(tmp_path_factory) -> tuple[str, object]:
     """(text, module) of the code generate() writes now."""
+    _sympy()
     if not TOOL.exists():
         pytest.skip(f"the derivation tool is not present at {TOOL}")
     code = _load(TOOL, "_derive_model_under_test").generate()
@@ -56,7 +58,7 @@ def test_generated_code_is_up_to_date(regenerated):
     committed = COMMITTED.read_text()
     version = _header_sympy_version(committed)
     assert version is not None, "the generated file's header does not name its sympy version"
-    if version == sympy.__version__:
+    if version == _sympy().__version__:
         assert code == committed, (
             f"{COMMITTED} is stale: run python tools/derive_model.py")
     else:

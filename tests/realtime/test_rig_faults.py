@@ -217,7 +217,7 @@ def test_run_refuses_a_peer_that_is_not_a_rig_in_one_line(tmp_path, kind):
 ])
 def test_run_ends_cleanly_when_the_rigs_answers_turn_bad_mid_run(tmp_path, spoil, cause):
     server, port = _rig_server()
-    proxy = _Proxy(port, good=400, spoil=spoil)  # about two seconds of the run
+    proxy = _Proxy(port, good=150, spoil=spoil)  # about 0.75 s of the run
     out = tmp_path / "o"
     try:
         run = _run(proxy.port, out)
