@@ -6,7 +6,13 @@ new one, and on one that is gone but still listed."""
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
+
+import pytest
+
+# the tests read one parse of the source (a few seconds): in one process, it is read once
+pytestmark = pytest.mark.xdist_group("layers")
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "cranectl"
 
@@ -50,12 +56,18 @@ def _exists(name: str) -> bool:
 
 
 def imports() -> dict[str, set[str]]:
-    """module -> the package's modules it imports, at the top or inside functions."""
+    """module -> the package's modules it imports, at the top or inside functions (a new
+    graph each call: the source is parsed once)."""
+    return {mod: set(deps) for mod, deps in _parsed_imports().items()}
+
+
+@functools.lru_cache(maxsize=1)
+def _parsed_imports() -> dict[str, frozenset[str]]:
     out = {}
     for path in SRC.rglob("*.py"):
         mod = _module(path)
         pkg = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
-        out[mod] = source_imports(path.read_text(), mod, pkg)
+        out[mod] = frozenset(source_imports(path.read_text(), mod, pkg))
     return out
 
 
