@@ -722,17 +722,30 @@ def main(argv=None) -> int:
                 _quiet_stdout()
                 return 0
         except KeyboardInterrupt:
-            import signal
+            return _interrupted()
+        except Exception:
+            # after an interrupt, an error is the interrupt's: a library that swallowed it
+            # can be left broken (Numba, stopped inside a compile, fails the next one with
+            # "no compiled object yet")
+            if INTERRUPTS.signum is None:
+                raise
+            return _interrupted()
 
-            term = INTERRUPTS.signum == signal.SIGTERM
-            # a KeyboardInterrupt raised inside exec() of a string (scipy runs one while
-            # importing) leaves CPython < 3.12 flagged as if it went unhandled, and under
-            # ``python -m`` it would then end itself by SIGINT instead of our exit status;
-            # a clean exec() of a string clears that flag
-            exec("None")
-            print(f"cranectl: {'terminated' if term else 'interrupted'}; nothing "
-                  f"half-written was left behind", file=sys.stderr)
-            return 143 if term else 130
+
+def _interrupted() -> int:
+    """The one line and the exit status of a job stopped by SIGINT (130) or SIGTERM
+    (143)."""
+    import signal
+
+    term = INTERRUPTS.signum == signal.SIGTERM
+    # a KeyboardInterrupt raised inside exec() of a string (scipy runs one while
+    # importing) leaves CPython < 3.12 flagged as if it went unhandled, and under
+    # ``python -m`` it would then end itself by SIGINT instead of our exit status;
+    # a clean exec() of a string clears that flag
+    exec("None")
+    print(f"cranectl: {'terminated' if term else 'interrupted'}; nothing "
+          f"half-written was left behind", file=sys.stderr)
+    return 143 if term else 130
 
 
 if __name__ == "__main__":

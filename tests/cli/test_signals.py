@@ -140,6 +140,37 @@ def test_an_interrupt_a_library_swallows_still_stops_the_job(tmp_path, monkeypat
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
 
 
+def test_an_error_left_by_a_swallowed_interrupt_is_the_interrupt(tmp_path, monkeypatch, capsys,
+                                                                  ctrl_c_handled):
+    """Numba, interrupted inside a compile, swallows the KeyboardInterrupt and fails the
+    next compile with a RuntimeError: the job ends as interrupted (exit 130, one line,
+    nothing written), not with that error's traceback. Without an interrupt the same error
+    is not hidden."""
+    from cranectl.sim import _fast
+
+    def broken(*a, **k):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass  # swallowed
+        raise RuntimeError("no compiled object yet for <Library 'antiswing_law'>")
+
+    monkeypatch.setattr(_fast, "closed_loop", broken)
+    out = tmp_path / "o"
+    assert main(["simulate", "--quiet", "--duration", "1", "--out", str(out)]) == 130
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cranectl: interrupted"), lines
+    assert not out.exists()
+
+    def failing(*a, **k):
+        raise RuntimeError("a fault of the code, not of a Ctrl-C")
+
+    monkeypatch.setattr(_fast, "closed_loop", failing)
+    with pytest.raises(RuntimeError, match="a fault of the code"):
+        main(["simulate", "--quiet", "--duration", "1", "--out", str(tmp_path / "p")])
+
+
 def test_simulate_interrupt_handlers_are_restored_after_a_run(tmp_path):
     before = signal.getsignal(signal.SIGTERM)
     assert main(["simulate", "--quiet", "--duration", "0.1", "--out", str(tmp_path / "o")]) == 0
