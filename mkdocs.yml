@@ -77,4 +77,5 @@ nav:
       - Realistic conditions: measurements/realistic.md
       - A learned policy: measurements/learned.md
       - Packaged configs on another crane: measurements/adapted.md
+      - Reading the margins: measurements/margins.md
       - Mutation testing: measurements/mutation.md
