@@ -99,10 +99,9 @@ def main(argv=None) -> int:
                 "(`cranectl config adapt`, `cranectl.margins.stabilise`) under the row's "
                 "conditions. " + head + ". ISE and residual swing over the runs that did "
                 "not diverge.", ""] + rows + ["", *summary, ""]
-        out = Path(a.page)
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text("\n".join(page))
-        tmp.replace(out)
+        from cranectl._io import atomic_write
+
+        atomic_write(Path(a.page), lambda fh: fh.write("\n".join(page)))
     return 0
 
 

@@ -79,10 +79,9 @@ def main(argv=None) -> int:
                 "phase margin or crossover frequency differ at all (exact comparison). "
                 "The ratio is python-control's time over frd_margins', measured in the "
                 "same run.", "", *md, ""]
-        out = Path(a.page)
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text("\n".join(page))
-        tmp.replace(out)
+        from cranectl._io import atomic_write
+
+        atomic_write(Path(a.page), lambda fh: fh.write("\n".join(page)))
     return 0
 
 
