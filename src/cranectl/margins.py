@@ -230,13 +230,12 @@ def _margins_of(cfg, params, R_d, ts, conditions, n, which) -> dict[int, Margins
     out = {}
     for i in sorted(which):
         gm, pm, wpc, wgc = frd_margins(L[:, i], w)
-        gm_db = 20 * math.log10(gm) if gm is not None and np.isfinite(gm) and gm > 0 \
-            else math.inf
-        pm = float(pm) if pm is not None and np.isfinite(pm) else math.inf
-        wgc = float(wgc) if wgc is not None and np.isfinite(wgc) else math.nan
+        # frd_margins gives floats: an infinite margin, a NaN frequency where none is read
+        gm_db = 20 * math.log10(gm) if math.isfinite(gm) and gm > 0 else math.inf
+        pm = pm if math.isfinite(pm) else math.inf
+        wgc = wgc if math.isfinite(wgc) else math.nan
         dm = math.radians(pm) / wgc / ts if math.isfinite(pm) and wgc > 0 else math.inf
-        out[i] = Margins(AXES[i], gm_db, pm, dm, float(wpc) if np.isfinite(wpc) else math.nan,
-                         wgc)
+        out[i] = Margins(AXES[i], gm_db, pm, dm, wpc if math.isfinite(wpc) else math.nan, wgc)
     return out
 
 
