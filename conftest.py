@@ -5,7 +5,6 @@ processes."""
 
 import importlib.util
 import os
-from pathlib import Path
 
 import pytest
 
@@ -49,15 +48,14 @@ def pytest_configure_node(node):
         node.workerinput["xdist_groups"] = True
 
 
-SRC = str(Path(__file__).resolve().parent / "src")
-
-
 def pytest_configure(config):
-    # The tests import ``src`` (pythonpath in pyproject.toml); a process a test starts
-    # would import an installed copy instead, which may be another version, and whose
-    # Numba cache is another (in CI, empty: it compiled every kernel again).
-    old = os.environ.get("PYTHONPATH", "")
-    if old.split(os.pathsep)[0] != SRC:
-        os.environ["PYTHONPATH"] = SRC + (os.pathsep + old if old else "")
+    # The tests import the source tree pytest's ``pythonpath`` names (``src``, or the
+    # mutated copy tools/mutation.py gives with ``-o pythonpath=``); a process a test
+    # starts would import an installed copy instead, which may be another version, and
+    # whose Numba cache is another (in CI, empty: it compiled every kernel again).
+    tree = [str(p) for p in config.getini("pythonpath")]
+    old = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    if tree and old[:len(tree)] != tree:
+        os.environ["PYTHONPATH"] = os.pathsep.join(tree + old)
     if getattr(config, "workerinput", {}).get("xdist_groups"):
         config.option.loadgroup = True
