@@ -121,6 +121,11 @@ def _mismatch(ctrl, a, hold, T=8.0):
                      for i, n in enumerate(STATE_NAMES[:5])])
 
 
+#: The controllers of :func:`_controllers`, named at collection without building them (an
+#: LQI design compiles the model's kernels).
+NAMES = ("lqr+i", "pid+antiswing", "pd+damper", "pd+damper+lean")
+
+
 def _controllers():
     model = CraneModel(cs.operating_point(R0)[0])
     return {
@@ -133,7 +138,7 @@ def _controllers():
     }
 
 
-@pytest.mark.parametrize("name", list(_controllers()))
+@pytest.mark.parametrize("name", NAMES)
 def test_linear_loop_step_matches_the_nonlinear_simulation(name):
     ctrl, hold = _controllers()[name]
     a = np.array([0.01, 0.01, 0.005])
@@ -180,6 +185,10 @@ def test_controllers_without_a_linear_form_are_refused():
         cs.controller_system(DampedComposite(PD(), SwingDamper(entry_time=5.0)), R=R0)
 
 
+FORM_NAMES = NAMES + ("pd", "pid", "antiswing", "pd+damper-force", "damper-fixed",
+                      "pid+damper-noreturn")
+
+
 def _all_forms():
     out = {k: v[0] for k, v in _controllers().items()}
     out.update({
@@ -196,7 +205,11 @@ def _all_forms():
     return out
 
 
-@pytest.mark.parametrize("name", list(_all_forms()))
+def test_the_names_the_tests_take_are_the_controllers_built():
+    assert tuple(_controllers()) == NAMES and tuple(_all_forms()) == FORM_NAMES
+
+
+@pytest.mark.parametrize("name", FORM_NAMES)
 def test_each_sample_of_the_linear_form_equals_a_call_of_the_controller(name):
     """Run the discrete form beside the controller on random inputs (the line held at
     the scheduling length R0, at rest, where the damper's gains are those of the form;
