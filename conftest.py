@@ -1,8 +1,9 @@
 """Collection of the source tree's doctests: the modules of an optional extra that is not
 installed are left out (their tests skip themselves); the processes the tests start
 import the source tree under test; and how pytest-xdist spreads the tests, over how many
-processes."""
+processes; and the collector's thresholds in each test process."""
 
+import gc
 import importlib.util
 import os
 
@@ -59,3 +60,18 @@ def pytest_configure(config):
         os.environ["PYTHONPATH"] = os.pathsep.join(tree + old)
     if getattr(config, "workerinput", {}).get("xdist_groups"):
         config.option.loadgroup = True
+    # A test process holds some 300 000 objects once it has collected (NumPy, Numba, SciPy,
+    # Matplotlib, the tests), and every full collection of the garbage collector scans
+    # them all, about 0.35 s each. By default a full collection follows every tenth
+    # collection of the middle generation: some 40 per process, about a seventh of the
+    # suite's CPU time. One in a hundred keeps the cycles collected all the same.
+    young, middle, _ = gc.get_threshold()
+    gc.set_threshold(young, middle, 100)
+
+
+def pytest_collection_finish(session):
+    # What is alive after collection (the modules and the collected tests) lives to the
+    # end: no later collection scans it again (gc.freeze). The real-time loop collects
+    # before each run, and then scans what the tests made since, not everything.
+    gc.collect()
+    gc.freeze()
