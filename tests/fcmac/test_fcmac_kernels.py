@@ -100,3 +100,24 @@ def test_flat_kernels_read_and_write_only_their_block_at_an_offset(law, robust):
         assert math.sqrt(qg) == _norm_at(B, co + L * n, co + 2 * L * n)
         if law == "full":
             assert (sn == 0.2).any() and (sn > 0.2).any()  # the floor bound for some
+
+
+def test_the_networks_hand_their_kernels_writable_arrays():
+    """What a network hands out is read-only (``last_phi``, ``last_active``), but the
+    arrays it gives its kernels are writable: a read-only array is another specialization
+    of a kernel, compiled a second time beside the one the compiled laws use."""
+    from numba import types
+
+    from cranectl.fcmac import AlbusCMAC, AlbusConfig
+    from cranectl.fcmac import _kernels as K
+
+    net = FCMAC(FCMACConfig(2, n_rules=5, lo=-1.0, hi=1.0, law="full"), seed=0)
+    albus = AlbusCMAC(AlbusConfig(2, lo=-1.0, hi=1.0))
+    for x in ([0.1, -0.2], [0.3, 0.4]):
+        for m in (net, albus):
+            m(np.array(x))  # a forward pass, then a step from its cached result
+            m.learn(np.array(x), [0.3], 0.01)
+    assert not net.last_phi.flags.writeable and not albus.last_active.flags.writeable
+    for k in (K.forward_kernel, K.update_kernel, K.albus_forward, K.albus_learn):
+        for sig in k.signatures:
+            assert all(t.mutable for t in sig if isinstance(t, types.Array)), (k, sig)

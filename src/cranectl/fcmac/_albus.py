@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _kernels as _K
-from ._fcmac import _check_dt, _check_int, _check_positive, _normalise_range
+from ._fcmac import _check_dt, _check_int, _check_positive, _normalise_range, _readonly
 
 __all__ = ["AlbusCMAC", "AlbusConfig", "AlbusParams", "active_cells"]
 
@@ -169,6 +169,7 @@ class AlbusCMAC:
         self.seed = seed
         self.W = np.zeros((config.n_outputs, config.n_weights))
         self._last_active = np.zeros(0, dtype=np.int64)
+        self._idx = self._last_active  # the same, writable, for the kernels
         self._last_key = None
 
     def _active(self, x_raw) -> np.ndarray:
@@ -180,10 +181,10 @@ class AlbusCMAC:
         s = (x - cfg._lo) * cfg._inv_range
         key = s.tobytes()
         if key != self._last_key:
-            self._last_active = active_cells(cfg, s)
-            self._last_active.flags.writeable = False
+            self._idx = active_cells(cfg, s)
+            self._last_active = _readonly(self._idx)
             self._last_key = key
-        return self._last_active
+        return self._idx
 
     def __call__(self, x_raw) -> np.ndarray:
         idx = self._active(x_raw)

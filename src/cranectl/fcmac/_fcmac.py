@@ -177,6 +177,15 @@ def _normalise_range(obj):
     object.__setattr__(obj, "_inv_range", inv)
 
 
+def _readonly(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a`` (what :attr:`FCMAC.last_phi` and the like hand out),
+    with ``a`` itself left writable for the kernels: a compiled kernel given a read-only
+    array is another specialization, compiled again."""
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
 def _check_dt(dt):
     if not (_is_real(dt) and math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a finite positive number, got {dt!r}")
@@ -533,9 +542,8 @@ class FCMAC:
             y = np.empty(self.config.n_outputs)
             phi = np.empty(self.config.n_rules)
             if _KERNELS[0](p.W, p.c, p.sigma, s, y, phi):
-                phi.flags.writeable = False
                 self._cache = (s.tobytes(), p, (y, phi))
-                self._last_phi = phi
+                self._last_phi = _readonly(phi)
                 return y.copy()
         layers = _layers(self._params, s)
         y, phi = layers[0], layers[1]
@@ -571,8 +579,7 @@ class FCMAC:
         if _KERNELS is not None:
             phi = self._learn_compiled(s, r, dt, layers)
             if phi is not None:
-                phi.flags.writeable = False
-                self._last_phi = phi
+                self._last_phi = _readonly(phi)
                 return
             layers = None
         elif layers is not None and len(layers) == 2:
