@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -60,6 +61,45 @@ def test_the_notice_says_a_long_block_compiles_and_how_long_it_took():
     text = out.getvalue()
     assert text.startswith("cranectl: compiling the compiled loop's kernels (first run only)")
     assert text.endswith(" s\n") and " done in " in text and text.count("\n") == 1
+
+
+def _notice_in_a_worker(path):
+    with open(path, "w") as out, _compile.compile_notice(after=0.01, stream=out):
+        time.sleep(0.3)
+
+
+def test_a_workers_notice_is_two_whole_lines(tmp_path):
+    """A pool's worker shares its parent's stderr with the other workers and the progress
+    bar: it says that it compiles, and what it took, in lines of their own."""
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no fork here")
+    p = multiprocessing.get_context("fork").Process(target=_notice_in_a_worker,
+                                                    args=(tmp_path / "err",))
+    p.start()
+    p.join(30)
+    assert p.exitcode == 0
+    lines = (tmp_path / "err").read_text().split("\n")
+    assert lines[0] == "cranectl: compiling the compiled loop's kernels (first run only) ..."
+    assert re.fullmatch(r"cranectl: compiled the compiled loop's kernels in \d+ s", lines[1])
+    assert lines[2:] == [""]
+
+
+def test_a_workers_notice_on_a_terminal_clears_the_bars_line_first(monkeypatch):
+    import multiprocessing
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    monkeypatch.setattr(multiprocessing, "parent_process", lambda: object())
+    out = Terminal()
+    with _compile.compile_notice(after=0.01, stream=out):
+        time.sleep(0.3)
+    lines = out.getvalue().split("\n")
+    assert len(lines) == 3 and lines[2] == ""
+    assert all(ln.startswith("\r\x1b[2Kcranectl: compil") for ln in lines[:2]), lines
 
 
 def test_the_notice_stays_quiet_for_a_short_block():

@@ -148,23 +148,40 @@ def njit(*args, **options):
     return lambda f: _cached(numba, args, options, f)
 
 
+def _say_line(text: str, stream) -> None:
+    """One whole line, in one write; on a terminal the line the cursor is on (a parent's
+    progress bar) is cleared first, and the bar is drawn again below at its next update."""
+    clear = "\r\x1b[2K" if getattr(stream, "isatty", lambda: False)() else ""
+    stream.write(f"{clear}{text}\n")
+    stream.flush()
+
+
 @contextmanager
 def compile_notice(what: str = "the compiled loop's kernels", after: float = 1.0,
                    stream=None):
     """Say on stderr (``stream``) that the block compiles, when it is still running
     after ``after`` seconds, and how long it took: one line, ``cranectl: compiling ...
-    (first run only) ... done in N s``. A block that ends sooner says nothing."""
+    (first run only) ... done in N s``. A block that ends sooner says nothing. In a worker
+    process (a pool's: it shares its parent's stderr, the progress bar's, with the other
+    workers) it says both in whole lines of their own, each written at once, so that the
+    workers' lines do not run into each other or into the bar."""
+    import multiprocessing
+
     t0 = time.perf_counter()
     lock = threading.Lock()
     state = {"said": False, "over": False}
+    worker = multiprocessing.parent_process() is not None
 
     def say():
         with lock:
             if state["over"]:
                 return
             state["said"] = True
-            print(f"cranectl: compiling {what} (first run only) ...", end="",
-                  file=stream or sys.stderr, flush=True)
+            text = f"cranectl: compiling {what} (first run only) ..."
+            if worker:
+                _say_line(text, stream or sys.stderr)
+            else:
+                print(text, end="", file=stream or sys.stderr, flush=True)
 
     timer = threading.Timer(after, say)
     timer.daemon = True
@@ -176,5 +193,8 @@ def compile_notice(what: str = "the compiled loop's kernels", after: float = 1.0
         with lock:
             state["over"] = True
             if state["said"]:
-                print(f" done in {time.perf_counter() - t0:.0f} s", file=stream or sys.stderr,
-                      flush=True)
+                took = f"{time.perf_counter() - t0:.0f} s"
+                if worker:
+                    _say_line(f"cranectl: compiled {what} in {took}", stream or sys.stderr)
+                else:
+                    print(f" done in {took}", file=stream or sys.stderr, flush=True)
