@@ -61,10 +61,11 @@ def pytest_configure(config):
     if getattr(config, "workerinput", {}).get("xdist_groups"):
         config.option.loadgroup = True
     # A test process holds some 300 000 objects once it has collected (NumPy, Numba, SciPy,
-    # Matplotlib, the tests), and every full collection of the garbage collector scans
-    # them all, about 0.35 s each. By default a full collection follows every tenth
-    # collection of the middle generation: some 40 per process, about a seventh of the
-    # suite's CPU time. One in a hundred keeps the cycles collected all the same.
+    # Matplotlib, the tests), and a full collection of the garbage collector scans them
+    # all: about 0.35 s. With the default thresholds (a full collection after every tenth
+    # of the middle generation) each process made about 40, and the collector took about
+    # a seventh of the suite's CPU time. After every hundredth, cycles are still
+    # collected; the full collections are three times fewer.
     young, middle, _ = gc.get_threshold()
     gc.set_threshold(young, middle, 100)
 
