@@ -40,8 +40,9 @@ def test_licence_names_its_holder_and_matches_the_metadata():
     text = (ROOT / "LICENSE").read_text()
     assert text.startswith("MIT License")
     assert re.search(r"Copyright \(c\) \d{4} The cranectl developers", text)
-    assert PROJECT["license"]["text"] == "MIT"
-    assert "License :: OSI Approved :: MIT License" in PROJECT["classifiers"]
+    # an SPDX expression, the licence file named (PEP 639), no classifier to contradict it
+    assert PROJECT["license"] == "MIT" and PROJECT["license-files"] == ["LICENSE"]
+    assert not [c for c in PROJECT["classifiers"] if c.startswith("License ::")]
     assert PROJECT["authors"] == [{"name": "The cranectl developers"}]
 
 
