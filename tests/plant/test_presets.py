@@ -62,6 +62,13 @@ def test_the_swing_bound_stops_a_run_before_the_coordinates_fail(lim):
     assert np.linalg.cond(at_bound) < 1e4
 
 
+@pytest.mark.parametrize("bad", [math.pi / 2, 1.6, 3.0])
+def test_a_swing_bound_at_or_beyond_the_singularity_is_refused(bad):
+    with pytest.raises(ValueError, match=rf"angle_max must be below pi/2.*{bad!r}"):
+        Limits(angle_max=bad)
+    assert Limits(angle_max=math.pi / 2 - 1e-3).angle_max < math.pi / 2
+
+
 @pytest.mark.parametrize("p", [INDUSTRIAL, WORKSHOP], ids=["industrial", "workshop"])
 def test_industrial_friction_follows_the_stated_derivations(p):
     """Rolling resistance is stated as 0.7 % of the wheel load: the bridge carries the

@@ -101,6 +101,9 @@ class Limits:
         if len(self.u_max) != 3 or not all(math.isfinite(v) and v > 0 for v in self.u_max):
             raise ValueError(f"Limits.u_max must be three finite positive forces, got {self.u_max!r}")
         _check_positive(self, ("angle_max",))
+        if not self.angle_max < math.pi / 2:
+            raise ValueError(f"Limits.angle_max must be below pi/2 rad (at |beta| = pi/2 the "
+                             f"swing angles are singular coordinates), got {self.angle_max!r}")
         _check_nonneg(self, ("margin",))
         if len(self.v_max) != 3 or not all(math.isfinite(v) and v > 0 for v in self.v_max):
             raise ValueError(f"Limits.v_max must be three finite positive speeds, got "
