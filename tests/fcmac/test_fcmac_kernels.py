@@ -103,21 +103,40 @@ def test_flat_kernels_read_and_write_only_their_block_at_an_offset(law, robust):
 
 
 def test_the_networks_hand_their_kernels_writable_arrays():
-    """What a network hands out is read-only (``last_phi``, ``last_active``), but the
-    arrays it gives its kernels are writable: a read-only array is another specialization
-    of a kernel, compiled a second time beside the one the compiled laws use."""
+    """What a network hands out is read-only (``last_phi``, ``last_active``, a bound
+    network's parameters), and so may be what a caller hands in, but the arrays a network
+    gives its kernels are writable: a read-only array is another specialization of a
+    kernel, compiled a second time beside the one the compiled laws use. Only what this
+    test compiles is looked at (other tests in this process may have compiled others)."""
     from numba import types
 
+    from cranectl.control.pd_fcmac import PDFCMAC
     from cranectl.fcmac import AlbusCMAC, AlbusConfig
     from cranectl.fcmac import _kernels as K
+    from cranectl.reference import RefSample
 
+    kernels = (K.forward_kernel, K.update_kernel, K.albus_forward, K.albus_learn)
+    before = [set(k.signatures) for k in kernels]
     net = FCMAC(FCMACConfig(2, n_rules=5, lo=-1.0, hi=1.0, law="full"), seed=0)
     albus = AlbusCMAC(AlbusConfig(2, lo=-1.0, hi=1.0))
+    r = np.array([0.3])
+    r.flags.writeable = False  # a caller's read-only error
     for x in ([0.1, -0.2], [0.3, 0.4]):
         for m in (net, albus):
             m(np.array(x))  # a forward pass, then a step from its cached result
-            m.learn(np.array(x), [0.3], 0.01)
+            m.learn(np.array(x), r, 0.01)
     assert not net.last_phi.flags.writeable and not albus.last_active.flags.writeable
-    for k in (K.forward_kernel, K.update_kernel, K.albus_forward, K.albus_learn):
-        for sig in k.signatures:
+    # networks bound to a controller's fused state: their parameters are read-only views
+    pd = PDFCMAC(ts=0.01)
+    q = np.r_[0.1, 0.2, 0.0, 0.0, 0.6]
+    x = np.zeros(10)
+    x[4] = 0.6
+    pd(0.0, x, RefSample(q, np.zeros(5), np.zeros(5)))
+    bound = pd.nets[0]
+    assert not bound.params.W.flags.writeable
+    z = np.zeros(bound.config.n_inputs)
+    bound(z)
+    bound.learn(z, r, 0.01)
+    for k, old in zip(kernels, before):
+        for sig in set(k.signatures) - old:
             assert all(t.mutable for t in sig if isinstance(t, types.Array)), (k, sig)

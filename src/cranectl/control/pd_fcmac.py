@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._layout import IA, IB, IR, IX, IY
+from ..fcmac._fcmac import _readonly
 from ..fcmac._kernels import ALBUS_MAX_TILINGS
 from ..fcmac._kernels import ROBUST_CODES as K_ROBUST
 from . import _calls
@@ -350,8 +351,8 @@ class PDFCMAC(LazyLog):
                 nw, l = net.config.n_weights, net.config.n_tilings
                 net.W = s[o:o + nw].reshape(1, nw)
                 if phis is not None:
-                    net._last_active = phis[q:q + l].astype(np.int64)
-                    net._last_active.flags.writeable = False
+                    net._idx = phis[q:q + l].astype(np.int64)
+                    net._last_active = _readonly(net._idx)
                 net._last_key = None
                 o += nw
                 q += l

@@ -36,7 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _kernels as _K
-from ._fcmac import _check_dt, _check_int, _check_positive, _normalise_range, _readonly
+from ._fcmac import (_check_dt, _check_int, _check_positive, _normalise_range, _readonly,
+                     _writable)
 
 __all__ = ["AlbusCMAC", "AlbusConfig", "AlbusParams", "active_cells"]
 
@@ -206,12 +207,12 @@ class AlbusCMAC:
         idx = self._active(x_raw)
         if not self.W.flags.writeable:  # a snapshot handed in (set_kernel_state's view)
             self.W = self.W.copy()
-        _K.albus_learn(self.W, idx, r, float(dt), cfg.k_w)
+        _K.albus_learn(self.W, idx, _writable(r), float(dt), cfg.k_w)
 
     def reset(self) -> None:
         """Weights back to zero."""
         self.W = np.zeros((self.config.n_outputs, self.config.n_weights))
-        self._last_active = np.zeros(0, dtype=np.int64)
+        self._last_active = self._idx = np.zeros(0, dtype=np.int64)
         self._last_key = None
 
     @property

@@ -177,6 +177,12 @@ def _normalise_range(obj):
     object.__setattr__(obj, "_inv_range", inv)
 
 
+def _writable(a: np.ndarray) -> np.ndarray:
+    """``a``, or a copy of it when it is read-only (a bound network's parameters, a
+    caller's read-only error): what the kernels are given (see :func:`_readonly`)."""
+    return a if a.flags.writeable else a.copy()
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     """A read-only view of ``a`` (what :attr:`FCMAC.last_phi` and the like hand out),
     with ``a`` itself left writable for the kernels: a compiled kernel given a read-only
@@ -541,7 +547,7 @@ class FCMAC:
             p = self._params
             y = np.empty(self.config.n_outputs)
             phi = np.empty(self.config.n_rules)
-            if _KERNELS[0](p.W, p.c, p.sigma, s, y, phi):
+            if _KERNELS[0](_writable(p.W), _writable(p.c), _writable(p.sigma), s, y, phi):
                 self._cache = (s.tobytes(), p, (y, phi))
                 self._last_phi = _readonly(phi)
                 return y.copy()
@@ -593,18 +599,19 @@ class FCMAC:
         """The compiled step; returns the phi it used, or None to fall back to NumPy (the
         overflow guard of departure 7, or a cached NumPy forward pass)."""
         cfg, p = self.config, self._params
+        W0, c0, sg0, r = _writable(p.W), _writable(p.c), _writable(p.sigma), _writable(r)
         if layers is not None and len(layers) == 2:
             y, phi = layers
         else:
             y = np.empty(cfg.n_outputs)
             phi = np.empty(cfg.n_rules)
-            if not _KERNELS[0](p.W, p.c, p.sigma, s, y, phi):
+            if not _KERNELS[0](W0, c0, sg0, s, y, phi):
                 return None
         if cfg.robust == "deadzone" and math.sqrt(float(r @ r)) < cfg.deadzone:
             self._cache = None
             return phi
         W, c, sg = np.empty_like(p.W), np.empty_like(p.c), np.empty_like(p.sigma)
-        _KERNELS[1](p.W, p.c, p.sigma, 1.0 / p.sigma, s, r, float(dt), y, phi, cfg.k_w, cfg.k_c,
+        _KERNELS[1](W0, c0, sg0, 1.0 / p.sigma, s, r, float(dt), y, phi, cfg.k_w, cfg.k_c,
                     cfg.k_b, cfg.sigma_min, cfg.law == "full", _ROBUST_CODES[cfg.robust],
                     cfg.sigma_mod, cfg.deadzone, cfg.w_max, W, c, sg, np.empty_like(p.sigma))
         self._own(FCMACParams(W, c, sg))
