@@ -76,3 +76,7 @@ def pytest_collection_finish(session):
     # before each run, and then scans what the tests made since, not everything.
     gc.collect()
     gc.freeze()
+
+
+def pytest_unconfigure(config):
+    gc.unfreeze()  # a session run in a process that goes on (pytest.main) leaves nothing pinned

@@ -54,7 +54,10 @@ def test_a_folder_of_the_users_takes_the_cache_when_numba_has_none(tmp_path):
     assert list(d.rglob("*.nbi")), "nothing was cached there"
 
 
-def test_the_notice_says_a_long_block_compiles_and_how_long_it_took():
+def test_the_notice_says_a_long_block_compiles_and_how_long_it_took(monkeypatch):
+    import multiprocessing
+
+    monkeypatch.setattr(multiprocessing, "parent_process", lambda: None)  # a main process
     out = io.StringIO()
     with _compile.compile_notice(after=0.01, stream=out):
         time.sleep(0.3)
