@@ -15,6 +15,10 @@ KP = KD * np.array([5.0, 5.0, 1.0])  # the lambda reading: Lambda = (5, 5, 1) 1/
 MODEL = CraneModel("chapter")
 REF = Circle(R_d=0.6)
 
+# one process for the module: its tests share the two runs of the module fixture
+pytestmark = pytest.mark.xdist_group("lyapunov")
+
+
 
 class _Flipped:
     """A network whose learning law has the opposite sign (for the can-fail check)."""

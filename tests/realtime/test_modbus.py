@@ -19,6 +19,9 @@ import numpy as np
 import pytest
 
 pytest.importorskip("pymodbus")
+# one process for the module: its tests share the fault-injection server (a module fixture; spread over
+# the xdist processes, each of them started one)
+pytestmark = pytest.mark.xdist_group("modbus")
 
 from cranectl.control import PID, AntiSwingPID, Composite  # noqa: E402
 from cranectl.plant import preset  # noqa: E402

@@ -16,6 +16,9 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("pymodbus")
+# one process for the module: its tests share its rig server (a module fixture; spread over
+# the xdist processes, each of them started one)
+pytestmark = pytest.mark.xdist_group("rig-access")
 
 from cranectl.realtime import RigError  # noqa: E402
 from cranectl.realtime.client import ModbusRig  # noqa: E402

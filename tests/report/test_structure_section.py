@@ -9,6 +9,11 @@ from cranectl.experiments.setup import ChapterSetup
 from cranectl.experiments.structure import STRUCTURES, compare_structures, structure_setup
 from cranectl.report.chapter_report import structure_section
 
+# with the quick job's files (tests/conftest.py): this comparison runs the switching
+# ensemble too, whose law is the suite's longest to compile; in one process it compiles once
+pytestmark = pytest.mark.xdist_group("chapter-quick")
+
+
 
 @pytest.fixture(scope="module")
 def comparison():
