@@ -19,6 +19,15 @@ COLUMNS = ("sample", "manoeuvre", "controller", *RUN_METRICS, "status", "wall_s"
            "compiled", "ctrl_ms_per_sample")
 
 
+def _horizontal() -> dict:
+    """``boxplot``'s horizontal boxes: ``orientation`` from Matplotlib 3.10 (``vert`` is
+    deprecated from 3.11), ``vert`` before."""
+    import matplotlib
+
+    major, minor = (int(v) for v in matplotlib.__version__.split(".")[:2])
+    return {"orientation": "horizontal"} if (major, minor) >= (3, 10) else {"vert": False}
+
+
 def _have_pyarrow() -> bool:
     try:
         import pyarrow  # noqa: F401
@@ -210,7 +219,7 @@ def box_plots(rows, cfg, out: Path) -> list[Path]:
             for c in cfg.controllers:
                 v = [r[met] for r in rows if r["controller"] == c and r["manoeuvre"] == m]
                 data.append([x for x in v if math.isfinite(x)] or [math.nan])
-            ax.boxplot(data, vert=False, showfliers=True, flierprops={"markersize": 2})
+            ax.boxplot(data, showfliers=True, flierprops={"markersize": 2}, **_horizontal())
             ax.set_yticks(range(1, len(cfg.controllers) + 1), cfg.controllers, fontsize=7)
             ax.set_title(m, fontsize=9)
             ax.set_xlabel(f"{met} [{unit}]", fontsize=8)
