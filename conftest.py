@@ -1,7 +1,7 @@
 """Collection of the source tree's doctests: the modules of an optional extra that is not
 installed are left out (their tests skip themselves); the processes the tests start
-import the source tree under test; and how pytest-xdist spreads the tests, over how many
-processes; and the collector's thresholds in each test process."""
+import the source tree under test; how pytest-xdist spreads the tests, over how many
+processes; and the garbage collector's settings in each test process."""
 
 import gc
 import importlib.util

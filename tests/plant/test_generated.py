@@ -17,13 +17,13 @@ from ._support import random_q, random_qd
 # one process for both tests: they share the regenerated code (a module fixture, 2-3 s)
 pytestmark = pytest.mark.xdist_group("generated")
 
-
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 TOOL = ROOT / "tools" / "derive_model.py"
 #: the file in the repository (the installed module's copy if the tests run elsewhere)
 COMMITTED = ROOT / "src" / "cranectl" / "plant" / "_generated.py"
 if not COMMITTED.exists():  # pragma: no cover
     COMMITTED = pathlib.Path(_generated.__file__)
+
 
 def _sympy():
     return pytest.importorskip(
